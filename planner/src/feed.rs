@@ -1,0 +1,92 @@
+//! The transit feed: what the global layer sees of the cars, one epoch at a time.
+//!
+//! An [`Epoch`] is a time and the cars active then, each with its position and its remaining
+//! route as waypoints with ETAs (or `None` once the route has finished). A [`TransitFeed`] yields
+//! epochs one at a time, so an agent only ever sees the present and the past. The synthetic grid
+//! generator, the DreamrHHP episode-file reader and the SUMO bridge all implement it.
+//!
+//! Frame: the planner frame, metres, x east and y north. Times are seconds since the episode
+//! start.
+
+/// A 2-D point or vector in the planner frame (metres, or metres per second).
+pub type Vec2 = [f64; 2];
+
+/// One waypoint of a car's remaining route.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Waypoint {
+    /// Waypoint id, unique within the car and increasing along the route.
+    pub id: u32,
+    /// Where the car will be (planner frame, metres).
+    pub pos: Vec2,
+    /// Estimated time of arrival there (seconds since episode start).
+    pub eta: f64,
+}
+
+/// A car's position at one simulator sub-step inside an epoch (finer than the epoch).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrackPoint {
+    /// Simulation time of the sample (seconds since episode start).
+    pub time: f64,
+    /// Car position then (planner frame, metres).
+    pub pos: Vec2,
+}
+
+/// One car as seen at one epoch.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct CarInfo {
+    /// Car id, stable across epochs ("car-17", or the SUMO vehicle id).
+    pub id: String,
+    /// The car's position at the epoch time.
+    pub pos: Vec2,
+    /// Remaining waypoints in id order, ETAs non-decreasing; `None` once the route has finished.
+    pub route: Option<Vec<Waypoint>>,
+    /// Positions of the car at simulator sub-steps in the half-open interval
+    /// (previous epoch time, this epoch time], oldest first. Empty when the feed has no finer
+    /// resolution than the epoch (the synthetic feed); the episode simulator then falls back to the
+    /// reference boarding rule.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub track: Vec<TrackPoint>,
+}
+
+/// The cars active at one time.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Epoch {
+    /// Epoch index, 0 for the first.
+    pub index: u32,
+    /// Epoch time (seconds since episode start).
+    pub time: f64,
+    /// Cars in a deterministic order (the order the feed first saw them).
+    pub cars: Vec<CarInfo>,
+}
+
+/// Error from a transit feed (a file that does not parse, a simulator that died).
+#[derive(Debug, thiserror::Error)]
+#[error("transit feed: {0}")]
+pub struct FeedError(pub String);
+
+/// A request the agent makes of the world it rides in; feeds that cannot honour it ignore it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FeedRequest {
+    /// Ask car `car` to stop briefly at waypoint `waypoint` so the drone can board (cooperative pickup).
+    Pickup {
+        /// Car id.
+        car: String,
+        /// Waypoint id on that car's route.
+        waypoint: u32,
+    },
+    /// Where the drone is now, for visualisation (a POI in sumo-gui).
+    DronePosition(Vec2),
+}
+
+/// A source of epochs. Implementations never reveal the future: `next_epoch` is the only way
+/// forward, and a consumer sees epoch k only after asking for it.
+pub trait TransitFeed {
+    /// The time between epochs (seconds); 5 s in the paper.
+    fn epoch_duration(&self) -> f64;
+
+    /// Advance to the next epoch, or `Ok(None)` when the feed has ended.
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError>;
+
+    /// Pass a request to the world before the next epoch is produced. The default ignores it.
+    fn request(&mut self, _request: FeedRequest) {}
+}

@@ -1,0 +1,1 @@
+//! Integration tests against a real SUMO: one binary, one module per area.

@@ -1,0 +1,1 @@
+//! TraCI client for SUMO: a sans-IO codec (`proto`), a blocking client, a launcher and SUMO provisioning (`sumo`).
