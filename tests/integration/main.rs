@@ -1,1 +1,7 @@
 //! Integration tests against a real SUMO: one binary, one module per area.
+//!
+//! A missing SUMO is a visible skip locally and a failure with `REQUIRE_SUMO=1` (CI); see
+//! [`support::sumo`].
+
+mod cli;
+mod support;

@@ -1,0 +1,1 @@
+//! Agents: the HHP agent (Algorithm 1) and the direct-flight baseline.

@@ -1,0 +1,1 @@
+//! DreamrHHP episode JSON: streaming reader and writer.

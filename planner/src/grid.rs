@@ -1,0 +1,1 @@
+//! Rectilinear grids with cubic-scale axes and multilinear interpolation.

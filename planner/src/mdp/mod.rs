@@ -1,0 +1,1 @@
+//! Macro-action MDPs solved offline: constrained flight, unconstrained flight, riding.

@@ -1,0 +1,1 @@
+//! Planner parameters: one serde/TOML config with the paper's values in SI units, and the fidelity switch.

@@ -1,0 +1,1 @@
+//! Synthetic grid scenarios exactly as the reference generator (hhp-reference.md section 9).

@@ -1,0 +1,124 @@
+//! The `dreamr` binary's SUMO provisioning as a user meets it: locate, install, wrong versions.
+
+use std::path::Path;
+use std::process::Command;
+
+fn dreamr() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_dreamr"))
+}
+
+/// A fake `sumo` that reports another version, in a directory put first on PATH.
+fn fake_sumo(dir: &Path, version_line: &str) {
+    use std::os::unix::fs::PermissionsExt as _;
+    let p = dir.join("sumo");
+    std::fs::write(&p, format!("#!/bin/sh\necho '{version_line}'\n")).expect("write fake sumo");
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o755)).expect("chmod");
+}
+
+fn path_with(dir: &Path) -> std::ffi::OsString {
+    let old = std::env::var_os("PATH").unwrap_or_default();
+    let mut paths = vec![dir.to_path_buf()];
+    paths.extend(std::env::split_paths(&old));
+    std::env::join_paths(paths).expect("join PATH")
+}
+
+#[test]
+fn locate_finds_the_pinned_sumo() {
+    let Some(s) = crate::support::sumo() else {
+        return;
+    };
+    assert!(s.version.starts_with("1.28."), "version {}", s.version);
+    let out = dreamr()
+        .args(["sumo", "locate"])
+        .env("SUMO_HOME", &s.home)
+        .output()
+        .expect("run dreamr");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("version   1.28."), "{stdout}");
+    assert!(stdout.contains("found via SUMO_HOME"), "{stdout}");
+}
+
+#[test]
+fn install_is_idempotent_when_sumo_is_present() {
+    let Some(s) = crate::support::sumo() else {
+        return;
+    };
+    let out = dreamr()
+        .args(["sumo", "install"])
+        .env("SUMO_HOME", &s.home)
+        .output()
+        .expect("run dreamr");
+    assert!(
+        out.status.success(),
+        "stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("nothing to install"), "{stderr}");
+}
+
+#[test]
+fn wrong_sumo_version_on_path_is_a_clear_error() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    fake_sumo(dir.path(), "Eclipse SUMO sumo 1.19.0");
+    let out = dreamr()
+        .args(["sumo", "locate"])
+        .env_remove("SUMO_HOME")
+        .env_remove("DREAMR_ALLOW_ANY_SUMO")
+        .env("PATH", path_with(dir.path()))
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("found SUMO 1.19.0"), "{stderr}");
+    assert!(stderr.contains("needs 1.28.x"), "{stderr}");
+    assert!(stderr.contains("--allow-any-sumo-version"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+
+    let ok = dreamr()
+        .args(["sumo", "locate", "--allow-any-sumo-version"])
+        .env_remove("SUMO_HOME")
+        .env("PATH", path_with(dir.path()))
+        .output()
+        .expect("run dreamr");
+    assert!(
+        ok.status.success(),
+        "override refused: {}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("version   1.19.0"));
+}
+
+#[test]
+fn sumo_home_without_sumo_names_the_variable() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dreamr()
+        .args(["sumo", "locate"])
+        .env("SUMO_HOME", dir.path())
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("SUMO_HOME="), "{stderr}");
+    assert!(stderr.contains("has no bin/sumo"), "{stderr}");
+}
+
+#[test]
+fn garbage_version_output_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    fake_sumo(dir.path(), "segmentation fault");
+    let out = dreamr()
+        .args(["sumo", "locate"])
+        .env_remove("SUMO_HOME")
+        .env("PATH", path_with(dir.path()))
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(stderr.contains("could not read the version"), "{stderr}");
+}
