@@ -122,3 +122,55 @@ fn garbage_version_output_is_an_error_not_a_panic() {
     assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
     assert!(stderr.contains("could not read the version"), "{stderr}");
 }
+
+fn python3() -> Option<std::path::PathBuf> {
+    let path = std::env::var_os("PATH")?;
+    std::env::split_paths(&path)
+        .map(|d| d.join("python3"))
+        .find(|p| p.is_file())
+}
+
+/// `dreamr sumo install` on a machine where neither SUMO nor a registry can be reached.
+fn install_in_empty_cache(extra_env: &[(&str, &str)]) -> std::process::Output {
+    let cache = tempfile::tempdir().expect("tempdir");
+    let mut cmd = dreamr();
+    cmd.args(["sumo", "install"])
+        .env_remove("SUMO_HOME")
+        .env("PATH", "/usr/bin:/bin")
+        .env("DREAMR_CACHE_DIR", cache.path())
+        .env("PIP_INDEX_URL", "http://127.0.0.1:9/simple")
+        .env("PIP_RETRIES", "0")
+        .env("PIP_TIMEOUT", "2")
+        .env("PIP_NO_CACHE_DIR", "1");
+    for (k, v) in extra_env {
+        cmd.env(k, v);
+    }
+    cmd.output().expect("run dreamr")
+}
+
+#[test]
+fn unreachable_registry_is_a_one_line_error() {
+    let Some(py) = python3() else {
+        eprintln!("SKIPPED: no python3 on PATH");
+        return;
+    };
+    let out = install_in_empty_cache(&[("DREAMR_PYTHON", py.to_str().expect("utf-8 path"))]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("error: installing SUMO: pip could not install eclipse-sumo==1.28.0"),
+        "{stderr}"
+    );
+    assert!(last.contains("registry reachable"), "{last}");
+}
+
+#[test]
+fn missing_python_is_a_one_line_error() {
+    let out = install_in_empty_cache(&[("DREAMR_PYTHON", "/nonexistent/python3")]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(last.contains("no python 3 found"), "{stderr}");
+    assert!(last.contains("python3-venv"), "{last}");
+}
