@@ -1,1 +1,9 @@
-//! SUMO co-simulation bridge: network model, frames, routes to timed waypoints with ETAs, and the co-simulation loop.
+//! SUMO co-simulation bridge: network model, frames, routes to timed waypoints with ETAs, and
+//! the co-simulation loop.
+//!
+//! Pure parts (no SUMO): [`net`] (the `.net.xml` model), [`frames`] (SUMO x/y, planner frame,
+//! lon/lat). The planner never sees SUMO; this crate is the only place that does.
+
+pub mod frames;
+pub mod net;
+pub mod waypoints;

@@ -1,0 +1,352 @@
+//! Routes to boardable waypoints with ETAs: a pure function of a vehicle snapshot and the time.
+//!
+//! Waypoints are placed once per route (at departure, or again after a reroute), at fixed
+//! distances along the route, so their positions and ids stay stable from epoch to epoch as the
+//! planner's graph assumes; only their ETAs change. Every position is where the vehicle's
+//! *centre* will be (SUMO reports the front bumper, so distances are shifted by half a length).
+//!
+//! Distances along a route ("route distance") are measured from the start of the route's first
+//! edge, junction crossings included, in front-bumper terms for the vehicle and in centre terms
+//! for waypoints.
+
+use crate::net::{EdgeIdx, Network, XY};
+
+/// How waypoints are placed along a route.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WaypointConfig {
+    /// Minimum distance between consecutive waypoints along the route (m).
+    pub min_spacing: f64,
+    /// At most this many waypoints per route (the paper's routes have 5 to 15).
+    pub max_waypoints: usize,
+    /// Waypoints keep at least this far from an edge's ends (out of junctions) (m).
+    pub edge_margin: f64,
+}
+
+impl Default for WaypointConfig {
+    fn default() -> Self {
+        WaypointConfig {
+            min_spacing: 150.0,
+            max_waypoints: 15,
+            edge_margin: 8.0,
+        }
+    }
+}
+
+/// A waypoint fixed on a route.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannedWaypoint {
+    /// Id, unique within the vehicle, increasing along the route.
+    pub id: u32,
+    /// Index of the route edge it lies on.
+    pub route_index: usize,
+    /// Route distance of the vehicle's centre when it is there (m).
+    pub centre_dist: f64,
+    /// Where the vehicle centre is then (SUMO x/y).
+    pub pos: XY,
+}
+
+/// What SUMO says about a vehicle at one moment (the per-vehicle part of a snapshot).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleState {
+    /// Index of the current edge in the route (SUMO keeps it on the last normal edge while the
+    /// vehicle crosses a junction).
+    pub route_index: usize,
+    /// Front-bumper position on the current lane (m).
+    pub lane_pos: f64,
+    /// Whether the current lane is internal (inside a junction).
+    pub on_internal: bool,
+    /// Speed (m/s).
+    pub speed: f64,
+}
+
+/// Per-edge current travel times (s), indexed by [`EdgeIdx`]; `NaN` = unknown (free flow).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TravelTimes(pub Vec<f64>);
+
+impl TravelTimes {
+    /// All unknown: every edge at free flow.
+    pub fn free_flow(net: &Network) -> Self {
+        TravelTimes(vec![f64::NAN; net.edges.len()])
+    }
+
+    /// The time to traverse `edge`, floored at free flow and capped where SUMO's one-step mean
+    /// speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
+    pub fn edge_time(&self, net: &Network, edge: EdgeIdx) -> f64 {
+        const MAX_SLOWDOWN: f64 = 6.0;
+        let ff = net.edge(edge).free_flow_time();
+        match self.0.get(edge.0 as usize) {
+            Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
+            _ => ff,
+        }
+    }
+}
+
+/// One route with its fixed waypoints.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RoutePlan {
+    /// The route's edges (normal edges).
+    pub edges: Vec<EdgeIdx>,
+    /// Route distance of each edge's start (front terms), plus the total as a last entry.
+    starts: Vec<f64>,
+    /// Vehicle length (m).
+    pub length: f64,
+    /// Waypoints in route order.
+    pub waypoints: Vec<PlannedWaypoint>,
+}
+
+impl RoutePlan {
+    /// Places waypoints on `edges` for a vehicle of `length` whose front is at route distance
+    /// `front_now`; ids start at `first_id`.
+    ///
+    /// ```
+    /// use dreamr_bridge::{net::parse_net_bytes, waypoints::*};
+    /// let xml = br#"<net><location netOffset="0,0" convBoundary="0,0,1000,0"
+    ///   origBoundary="0,0,1000,0" projParameter="!"/><edge id="a" from="A" to="B">
+    ///   <lane id="a_0" index="0" speed="10" length="1000" shape="0,0 1000,0"/></edge></net>"#;
+    /// let net = parse_net_bytes(xml, "toy".as_ref()).unwrap();
+    /// let cfg = WaypointConfig { min_spacing: 200.0, max_waypoints: 15, edge_margin: 10.0 };
+    /// let plan = RoutePlan::new(&net, vec![net.edge_idx("a").unwrap()], 4.0, 4.0, 1, &cfg);
+    /// // 1000 m minus the margin and the vehicle: four waypoints about 245 m apart.
+    /// assert_eq!(plan.waypoints.len(), 4);
+    /// let state = VehicleState { route_index: 0, lane_pos: 4.0, on_internal: false, speed: 10.0 };
+    /// let etas = plan.etas(&net, &state, &TravelTimes::free_flow(&net), 0.0);
+    /// assert!((etas[0].1 - 24.65).abs() < 0.01);
+    /// ```
+    pub fn new(
+        net: &Network,
+        edges: Vec<EdgeIdx>,
+        length: f64,
+        front_now: f64,
+        first_id: u32,
+        cfg: &WaypointConfig,
+    ) -> Self {
+        let starts = route_starts(net, &edges);
+        let mut plan = RoutePlan {
+            edges,
+            starts,
+            length,
+            waypoints: Vec::new(),
+        };
+        plan.waypoints = plan.place(net, front_now, first_id, cfg);
+        plan
+    }
+
+    /// Total route length (front terms).
+    pub fn total(&self) -> f64 {
+        self.starts.last().copied().unwrap_or(0.0)
+    }
+
+    fn place(
+        &self,
+        net: &Network,
+        front_now: f64,
+        first_id: u32,
+        cfg: &WaypointConfig,
+    ) -> Vec<PlannedWaypoint> {
+        let half = self.length / 2.0;
+        let c0 = front_now - half;
+        let c_end = self.total() - cfg.edge_margin - half;
+        let span = c_end - c0;
+        let spacing = cfg.min_spacing.max(1.0);
+        let n = ((span / spacing).floor().max(0.0) as usize).min(cfg.max_waypoints);
+        let mut out: Vec<PlannedWaypoint> = Vec::with_capacity(n);
+        let mut last = c0;
+        for k in 1..=n {
+            let nominal = c0 + span * k as f64 / n as f64;
+            let Some((route_index, centre_dist, pos)) = self.boardable(net, nominal, cfg) else {
+                continue;
+            };
+            // Snapping may pull two points together; keep the configured spacing strictly.
+            if centre_dist - last < spacing * 0.999 || centre_dist <= c0 {
+                continue;
+            }
+            let id = first_id + out.len() as u32;
+            out.push(PlannedWaypoint {
+                id,
+                route_index,
+                centre_dist,
+                pos,
+            });
+            last = centre_dist;
+        }
+        out
+    }
+
+    /// The boardable point nearest to centre route distance `d`: on a normal edge whose
+    /// boarding lane allows cars, `edge_margin` away from its ends (or mid-edge if shorter).
+    fn boardable(&self, net: &Network, d: f64, cfg: &WaypointConfig) -> Option<(usize, f64, XY)> {
+        let i = self.edge_at(d);
+        let edge = net.edge(self.edges[i]);
+        let lane = edge.boarding_lane()?;
+        let len = edge.length();
+        let local = if len > 2.0 * cfg.edge_margin {
+            (d - self.starts[i]).clamp(cfg.edge_margin, len - cfg.edge_margin)
+        } else {
+            len / 2.0
+        };
+        Some((i, self.starts[i] + local, lane.point_at(local)))
+    }
+
+    /// The route edge whose span (edge plus the following junction) contains route distance `d`.
+    fn edge_at(&self, d: f64) -> usize {
+        let n = self.edges.len();
+        let i = self.starts[..n].partition_point(|&s| s <= d);
+        i.saturating_sub(1).min(n.saturating_sub(1))
+    }
+
+    /// The vehicle's front route distance in `state`.
+    pub fn front_dist(&self, net: &Network, state: &VehicleState) -> f64 {
+        let i = state.route_index.min(self.edges.len().saturating_sub(1));
+        let Some(&start) = self.starts.get(i) else {
+            return 0.0;
+        };
+        if state.on_internal {
+            let end = start + net.edge(self.edges[i]).length();
+            (end + state.lane_pos).min(self.starts[i + 1])
+        } else {
+            start + state.lane_pos
+        }
+    }
+
+    /// The waypoints not yet passed by a vehicle whose centre is at route distance `centre`.
+    pub fn remaining(&self, centre: f64) -> &[PlannedWaypoint] {
+        let k = self.waypoints.partition_point(|w| w.centre_dist <= centre);
+        &self.waypoints[k..]
+    }
+
+    /// Remaining waypoints with their ETAs (seconds, same clock as `now`).
+    ///
+    /// The vehicle covers the rest of its current edge at its own speed (floored by the edge's
+    /// current mean speed, so a car waiting at a light is not "never"), then each edge ahead in
+    /// its current travel time (free-flow floor) plus the junction crossings at free flow.
+    pub fn etas(
+        &self,
+        net: &Network,
+        state: &VehicleState,
+        times: &TravelTimes,
+        now: f64,
+    ) -> Vec<(PlannedWaypoint, f64)> {
+        let front = self.front_dist(net, state);
+        let half = self.length / 2.0;
+        let remaining = self.remaining(front - half);
+        let mut out = Vec::with_capacity(remaining.len());
+        let mut clock = TimeAlong::new(self, net, state, times, front);
+        for w in remaining {
+            let t = clock.time_to(w.centre_dist + half);
+            out.push((*w, now + t));
+        }
+        out
+    }
+
+    /// The waypoints whose centre distance the vehicle's centre crossed between two SUMO steps,
+    /// with the interpolated crossing time.
+    pub fn passed_between(&self, c0: f64, t0: f64, c1: f64, t1: f64) -> Vec<(u32, f64)> {
+        if c1 <= c0 {
+            return Vec::new();
+        }
+        self.waypoints
+            .iter()
+            .filter(|w| w.centre_dist > c0 && w.centre_dist <= c1)
+            .map(|w| (w.id, t0 + (w.centre_dist - c0) / (c1 - c0) * (t1 - t0)))
+            .collect()
+    }
+
+    /// Route distance of the start of route edge `i` (front terms).
+    pub fn edge_start(&self, i: usize) -> Option<f64> {
+        self.starts.get(i).copied()
+    }
+}
+
+/// Route distance of each edge start, with the total appended.
+fn route_starts(net: &Network, edges: &[EdgeIdx]) -> Vec<f64> {
+    let mut starts = Vec::with_capacity(edges.len() + 1);
+    let mut d = 0.0;
+    for (k, &e) in edges.iter().enumerate() {
+        starts.push(d);
+        d += net.edge(e).length();
+        if let Some(&next) = edges.get(k + 1) {
+            d += net.junction_crossing(e, next).0;
+        }
+    }
+    starts.push(d);
+    starts
+}
+
+/// Accumulates travel time along a route from the vehicle's position, edge by edge.
+struct TimeAlong<'a> {
+    plan: &'a RoutePlan,
+    net: &'a Network,
+    times: &'a TravelTimes,
+    /// The next route edge whose time has not been added yet.
+    next: usize,
+    /// Route distance up to which `elapsed` is accounted.
+    at: f64,
+    elapsed: f64,
+    /// Speed on the current stretch (before `next`'s start).
+    speed: f64,
+}
+
+impl<'a> TimeAlong<'a> {
+    fn new(
+        plan: &'a RoutePlan,
+        net: &'a Network,
+        state: &VehicleState,
+        times: &'a TravelTimes,
+        front: f64,
+    ) -> Self {
+        let i = state.route_index.min(plan.edges.len().saturating_sub(1));
+        let edge = plan.edges.get(i).copied();
+        let mean = edge.map_or(1.0, |e| {
+            let t = times.edge_time(net, e);
+            if t > 0.0 {
+                net.edge(e).length() / t
+            } else {
+                net.edge(e).speed()
+            }
+        });
+        let speed = state.speed.max(mean).max(0.5);
+        TimeAlong {
+            plan,
+            net,
+            times,
+            next: i + 1,
+            at: front,
+            elapsed: 0.0,
+            speed,
+        }
+    }
+
+    /// Seconds until the front reaches route distance `target` (targets must not decrease).
+    fn time_to(&mut self, target: f64) -> f64 {
+        while self.next < self.plan.edges.len() && self.plan.starts[self.next] <= target {
+            let boundary = self.plan.starts[self.next];
+            self.elapsed += (boundary - self.at).max(0.0) / self.speed;
+            self.at = boundary;
+            self.enter_edge();
+        }
+        self.elapsed + (target - self.at).max(0.0) / self.speed
+    }
+
+    /// Moves onto route edge `next`: its travel time sets the speed on it; the junction after it
+    /// is crossed at that same effective speed scaled to the crossing's free flow.
+    fn enter_edge(&mut self) {
+        let e = self.plan.edges[self.next];
+        let edge = self.net.edge(e);
+        let t = self.times.edge_time(self.net, e);
+        let span = self.plan.starts[self.next + 1] - self.plan.starts[self.next];
+        let crossing_time = match self.plan.edges.get(self.next + 1) {
+            Some(&n) => self.net.junction_crossing(e, n).1,
+            None => 0.0,
+        };
+        let total_t = t + crossing_time;
+        self.speed = if total_t > 0.0 {
+            span / total_t
+        } else {
+            edge.speed().max(0.5)
+        };
+        self.next += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,184 @@
+//! Data-driven tests of waypoint placement and ETAs: `testdata/etas.txt` in, a table out,
+//! compared with `testdata/etas.expected` (rewrite it with `UPDATE_EXPECT=1` after checking).
+
+use super::*;
+use crate::net::read_net;
+use std::fmt::Write;
+use std::path::Path;
+
+fn testdata(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("testdata")
+        .join(name)
+}
+
+fn line_net() -> Network {
+    read_net(&testdata("line.net.xml")).unwrap()
+}
+
+fn route(net: &Network) -> Vec<EdgeIdx> {
+    ["a", "b", "c"]
+        .iter()
+        .map(|e| net.edge_idx(e).unwrap())
+        .collect()
+}
+
+fn plan(net: &Network) -> RoutePlan {
+    RoutePlan::new(net, route(net), 4.0, 4.0, 1, &WaypointConfig::default())
+}
+
+#[test]
+fn placement_is_spaced_capped_and_boardable() {
+    let net = line_net();
+    let p = plan(&net);
+    // Total 1020 m; centre span 2 .. 1010 m, so six waypoints 168 m apart.
+    assert_eq!(p.total(), 1020.0);
+    assert_eq!(p.waypoints.len(), 6);
+    let ids: Vec<u32> = p.waypoints.iter().map(|w| w.id).collect();
+    assert_eq!(ids, vec![1, 2, 3, 4, 5, 6]);
+    for pair in p.waypoints.windows(2) {
+        assert!(pair[1].centre_dist - pair[0].centre_dist >= 150.0 * 0.999);
+    }
+    for w in &p.waypoints {
+        let start = p.edge_start(w.route_index).unwrap();
+        let local = w.centre_dist - start;
+        let len = net.edge(p.edges[w.route_index]).length();
+        assert!(
+            local >= 8.0 && local <= len - 8.0,
+            "{w:?} off the edge interior"
+        );
+        assert_eq!(w.pos[1], 0.0);
+    }
+    let capped = RoutePlan::new(
+        &net,
+        route(&net),
+        4.0,
+        4.0,
+        7,
+        &WaypointConfig {
+            min_spacing: 10.0,
+            max_waypoints: 5,
+            edge_margin: 8.0,
+        },
+    );
+    assert_eq!(capped.waypoints.len(), 5);
+    assert_eq!(capped.waypoints[0].id, 7);
+}
+
+#[test]
+fn a_route_shorter_than_the_spacing_has_no_waypoints() {
+    let net = line_net();
+    let cfg = WaypointConfig {
+        min_spacing: 2000.0,
+        ..WaypointConfig::default()
+    };
+    assert!(
+        RoutePlan::new(&net, route(&net), 4.0, 4.0, 1, &cfg)
+            .waypoints
+            .is_empty()
+    );
+}
+
+#[test]
+fn positions_are_vehicle_centres() {
+    // A 10 m vehicle whose front is at 20 m has its centre at 15 m.
+    let net = line_net();
+    let cfg = WaypointConfig::default();
+    let p = RoutePlan::new(&net, route(&net), 10.0, 20.0, 1, &cfg);
+    let state = VehicleState {
+        route_index: 0,
+        lane_pos: 20.0,
+        on_internal: false,
+        speed: 10.0,
+    };
+    assert_eq!(p.front_dist(&net, &state), 20.0);
+    let first = p.waypoints[0];
+    let eta = p.etas(&net, &state, &TravelTimes::free_flow(&net), 0.0)[0].1;
+    // The centre travels (first.centre_dist - 15) m at 10 m/s on edge a.
+    assert!((eta - (first.centre_dist - 15.0) / 10.0).abs() < 1e-9);
+}
+
+#[test]
+fn passing_times_are_interpolated() {
+    let net = line_net();
+    let p = plan(&net);
+    let d = p.waypoints[1].centre_dist;
+    let got = p.passed_between(d - 5.0, 10.0, d + 5.0, 11.0);
+    assert_eq!(got, vec![(2, 10.5)]);
+    assert!(p.passed_between(d + 1.0, 10.0, d + 5.0, 11.0).is_empty());
+}
+
+fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> VehicleState {
+    let f: Vec<&str> = s.split(':').collect();
+    let e = net.edge_idx(f[0]).unwrap();
+    VehicleState {
+        route_index: p.edges.iter().position(|&x| x == e).unwrap(),
+        lane_pos: f[1].parse().unwrap(),
+        on_internal: f[2] == "1",
+        speed,
+    }
+}
+
+fn parse_times(net: &Network, s: &str) -> TravelTimes {
+    let mut t = TravelTimes::free_flow(net);
+    for kv in s.split_whitespace().filter(|&kv| kv != "-") {
+        let (k, v) = kv.split_once('=').unwrap();
+        t.0[net.edge_idx(k).unwrap().0 as usize] = v.parse().unwrap();
+    }
+    t
+}
+
+fn render_cases() -> String {
+    let net = line_net();
+    let p = plan(&net);
+    let mut out = String::from("# case | front | waypoint:centre_dist:eta ...\n");
+    let cases = std::fs::read_to_string(testdata("etas.txt")).unwrap();
+    for line in cases
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
+        let f: Vec<&str> = line.split('|').map(str::trim).collect();
+        let state = parse_state(&net, &p, f[1], f[2].parse().unwrap());
+        let times = parse_times(&net, f[3]);
+        let etas = p.etas(&net, &state, &times, f[4].parse().unwrap());
+        write!(out, "{} | {:.1} |", f[0], p.front_dist(&net, &state)).unwrap();
+        for (w, eta) in etas {
+            write!(out, " {}:{:.1}:{:.2}", w.id, w.centre_dist, eta).unwrap();
+        }
+        out.push('\n');
+    }
+    out
+}
+
+#[test]
+fn eta_table_matches_expected() {
+    let got = render_cases();
+    let path = testdata("etas.expected");
+    if std::env::var("UPDATE_EXPECT").is_ok_and(|v| v == "1") {
+        std::fs::write(&path, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(&path).unwrap();
+    assert_eq!(
+        got, want,
+        "ETA table changed; check it and rerun with UPDATE_EXPECT=1"
+    );
+}
+
+#[test]
+fn etas_are_non_decreasing_and_in_the_future() {
+    let net = line_net();
+    let p = plan(&net);
+    for speed in [0.0, 3.0, 15.0] {
+        for pos in [0.0, 50.0, 299.0] {
+            let s = VehicleState {
+                route_index: 0,
+                lane_pos: pos,
+                on_internal: false,
+                speed,
+            };
+            let etas = p.etas(&net, &s, &TravelTimes::free_flow(&net), 100.0);
+            assert!(etas.windows(2).all(|w| w[0].1 <= w[1].1));
+            assert!(etas.iter().all(|(_, t)| *t >= 100.0));
+        }
+    }
+}
