@@ -1,0 +1,472 @@
+//! Batches: many commands queued into one message, sent in one write and answered by SUMO in one
+//! reply. Each command gets a typed [`Handle`]; the [`BatchReply`] yields each command's value or
+//! its own error, so one failing command (a vehicle that just left) leaves the others intact.
+
+use crate::proto::constants as c;
+use crate::proto::frame::{self, read_command};
+use crate::proto::response::{expect_end, read_status};
+use crate::proto::typed::{Domain, LonLat, RoadPosition, Stage, Var, VarError, VarType};
+use crate::proto::value::{Color, Pos2D, Value};
+use crate::proto::{ProtoError, Reader, request, writer as w};
+use std::marker::PhantomData;
+use std::ops::Range;
+
+/// What the reply to one queued command looks like.
+#[derive(Debug, Clone)]
+pub(crate) enum Kind {
+    /// A status response only (SET and control commands).
+    Status { cmd: u8 },
+    /// Status, then (if OK) a GET response for `var` of the object whose id sits at `id` in the
+    /// request buffer.
+    Get {
+        cmd: u8,
+        response: u8,
+        var: u8,
+        id: Range<u32>,
+    },
+}
+
+/// A queue of commands sent as one message.
+#[derive(Debug)]
+pub struct Batch {
+    pub(crate) buf: Vec<u8>,
+    pub(crate) kinds: Vec<Kind>,
+}
+
+impl Default for Batch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// A typed reference to one queued command's result.
+#[derive(Debug)]
+pub struct Handle<T> {
+    index: u32,
+    _t: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for Handle<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+impl<T> Copy for Handle<T> {}
+
+impl<T> Handle<T> {
+    /// Position of the command in its batch.
+    pub fn index(&self) -> usize {
+        self.index as usize
+    }
+}
+
+/// Parameters of `vehicle.setStop`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StopRequest {
+    /// Edge (or stopping place id when `flags` says so).
+    pub edge: String,
+    /// End position on the edge, metres.
+    pub pos: f64,
+    /// Lane index.
+    pub lane: u8,
+    /// Stop duration, seconds (`INVALID_DOUBLE_VALUE` = none).
+    pub duration: f64,
+    /// `STOP_*` flags.
+    pub flags: u8,
+    /// Start position, metres (`INVALID_DOUBLE_VALUE` = default).
+    pub start_pos: f64,
+    /// Stop until this time, seconds (`INVALID_DOUBLE_VALUE` = none).
+    pub until: f64,
+}
+
+impl StopRequest {
+    /// A plain stop at `pos` on lane `lane` of `edge` for `duration` seconds.
+    pub fn new(edge: impl Into<String>, pos: f64, lane: u8, duration: f64) -> Self {
+        StopRequest {
+            edge: edge.into(),
+            pos,
+            lane,
+            duration,
+            flags: c::STOP_DEFAULT,
+            start_pos: c::INVALID_DOUBLE_VALUE,
+            until: c::INVALID_DOUBLE_VALUE,
+        }
+    }
+}
+
+impl Batch {
+    /// An empty batch.
+    pub fn new() -> Self {
+        let mut buf = Vec::with_capacity(256);
+        frame::begin_message(&mut buf);
+        Batch {
+            buf,
+            kinds: Vec::new(),
+        }
+    }
+
+    /// Removes all commands, keeping the buffers for reuse.
+    pub fn clear(&mut self) {
+        frame::begin_message(&mut self.buf);
+        self.kinds.clear();
+    }
+
+    /// Number of queued commands.
+    pub fn len(&self) -> usize {
+        self.kinds.len()
+    }
+
+    /// True when nothing is queued.
+    pub fn is_empty(&self) -> bool {
+        self.kinds.is_empty()
+    }
+
+    fn push<T>(&mut self, kind: Kind) -> Handle<T> {
+        self.kinds.push(kind);
+        Handle {
+            index: (self.kinds.len() - 1) as u32,
+            _t: PhantomData,
+        }
+    }
+
+    /// Queues a GET of `var` for object `id`.
+    pub fn get<T: VarType>(&mut self, var: Var<T>, id: &str) -> Handle<T> {
+        self.get_with(var, id, |_| {})
+    }
+
+    /// Queues a GET with typed parameters appended by `params`.
+    pub fn get_with<T: VarType>(
+        &mut self,
+        var: Var<T>,
+        id: &str,
+        params: impl FnOnce(&mut Vec<u8>),
+    ) -> Handle<T> {
+        let d = var.domain;
+        let start = self.buf.len();
+        request::get(&mut self.buf, d, var.var, id, params);
+        // Locate the id inside the request so the answer can be checked without copying it.
+        let header = if self.buf[start] == 0 { 6 } else { 2 };
+        let id_at = (start + header + 1 + 4) as u32;
+        self.push(Kind::Get {
+            cmd: d.get,
+            response: d.get_response,
+            var: var.var,
+            id: id_at..id_at + id.len() as u32,
+        })
+    }
+
+    /// Queues a SET of `var` of `id`; `value` appends the typed value.
+    pub fn set_raw(
+        &mut self,
+        domain: Domain,
+        var: u8,
+        id: &str,
+        value: impl FnOnce(&mut Vec<u8>),
+    ) -> Handle<()> {
+        request::set(&mut self.buf, domain, var, id, value);
+        self.push(Kind::Status { cmd: domain.set })
+    }
+
+    /// Queues `simulation.convertGeo(x, y)`: network coordinates to lon/lat.
+    pub fn convert_to_geo(&mut self, x: f64, y: f64) -> Handle<LonLat> {
+        let var = Var::<LonLat>::new(Domain::SIMULATION, c::POSITION_CONVERSION);
+        self.get_with(var, "", |o| {
+            w::put_compound(o, 2);
+            w::put_pos2d(o, x, y);
+            w::put_typed_ubyte(o, c::POSITION_LON_LAT);
+        })
+    }
+
+    /// Queues `simulation.convertGeo(lon, lat, fromGeo=True)`: lon/lat to network coordinates.
+    pub fn convert_from_geo(&mut self, lon: f64, lat: f64) -> Handle<Pos2D> {
+        let var = Var::<Pos2D>::new(Domain::SIMULATION, c::POSITION_CONVERSION);
+        self.get_with(var, "", |o| {
+            w::put_compound(o, 2);
+            w::put_lonlat(o, lon, lat);
+            w::put_typed_ubyte(o, c::POSITION_2D);
+        })
+    }
+
+    /// Queues `simulation.convert2D(edge, pos, lane)`: road position to network coordinates.
+    pub fn convert_road_to_xy(&mut self, edge: &str, pos: f64, lane: u8) -> Handle<Pos2D> {
+        let var = Var::<Pos2D>::new(Domain::SIMULATION, c::POSITION_CONVERSION);
+        self.get_with(var, "", |o| {
+            w::put_compound(o, 2);
+            w::put_roadmap(o, edge, pos, lane);
+            w::put_typed_ubyte(o, c::POSITION_2D);
+        })
+    }
+
+    /// Queues `simulation.convertRoad(x, y)`: network coordinates to the nearest road position.
+    pub fn convert_xy_to_road(&mut self, x: f64, y: f64, vclass: &str) -> Handle<RoadPosition> {
+        let var = Var::<RoadPosition>::new(Domain::SIMULATION, c::POSITION_CONVERSION);
+        self.get_with(var, "", |o| {
+            w::put_compound(o, 3);
+            w::put_pos2d(o, x, y);
+            w::put_typed_ubyte(o, c::POSITION_ROADMAP);
+            w::put_typed_string(o, vclass);
+        })
+    }
+
+    /// Queues `simulation.findRoute(from, to, vtype, depart, routing_mode)`.
+    pub fn find_route(
+        &mut self,
+        from: &str,
+        to: &str,
+        vtype: &str,
+        depart: f64,
+        routing_mode: i32,
+    ) -> Handle<Stage> {
+        let var = Var::<Stage>::new(Domain::SIMULATION, c::FIND_ROUTE);
+        self.get_with(var, "", |o| {
+            w::put_compound(o, 7);
+            w::put_typed_string(o, from);
+            w::put_typed_string(o, to);
+            w::put_typed_string(o, vtype);
+            w::put_typed_f64(o, depart);
+            w::put_typed_i32(o, routing_mode);
+            w::put_typed_f64(o, 0.0);
+            w::put_typed_f64(o, c::INVALID_DOUBLE_VALUE);
+        })
+    }
+
+    /// Queues `vehicle.setStop`.
+    pub fn vehicle_set_stop(&mut self, id: &str, stop: &StopRequest) -> Handle<()> {
+        self.set_raw(Domain::VEHICLE, c::CMD_STOP, id, |o| {
+            w::put_compound(o, 7);
+            w::put_typed_string(o, &stop.edge);
+            w::put_typed_f64(o, stop.pos);
+            w::put_typed_byte(o, stop.lane as i8);
+            w::put_typed_f64(o, stop.duration);
+            w::put_typed_byte(o, stop.flags as i8);
+            w::put_typed_f64(o, stop.start_pos);
+            w::put_typed_f64(o, stop.until);
+        })
+    }
+
+    /// Queues `vehicle.moveToXY(id, edge, lane, x, y, angle, keep_route)` (match threshold 100 m).
+    #[allow(clippy::too_many_arguments)]
+    pub fn vehicle_move_to_xy(
+        &mut self,
+        id: &str,
+        edge: &str,
+        lane: i32,
+        x: f64,
+        y: f64,
+        angle: f64,
+        keep_route: u8,
+    ) -> Handle<()> {
+        self.set_raw(Domain::VEHICLE, c::MOVE_TO_XY, id, |o| {
+            w::put_compound(o, 7);
+            w::put_typed_string(o, edge);
+            w::put_typed_i32(o, lane);
+            w::put_typed_f64(o, x);
+            w::put_typed_f64(o, y);
+            w::put_typed_f64(o, angle);
+            w::put_typed_byte(o, keep_route as i8);
+            w::put_typed_f64(o, 100.0);
+        })
+    }
+
+    /// Queues `vehicle.add(id, route, vtype, depart)` with SUMO's defaults for the rest
+    /// (`depart` like `"now"` or `"12.5"`).
+    pub fn vehicle_add(&mut self, id: &str, route: &str, vtype: &str, depart: &str) -> Handle<()> {
+        let fields = [
+            route, vtype, depart, "first", "base", "0", "current", "max", "current", "", "", "",
+        ];
+        self.set_raw(Domain::VEHICLE, c::ADD_FULL, id, |o| {
+            w::put_compound(o, 14);
+            for f in fields {
+                w::put_typed_string(o, f);
+            }
+            w::put_typed_i32(o, 0);
+            w::put_typed_i32(o, 0);
+        })
+    }
+
+    /// Queues `vehicle.remove(id, reason)` (`REMOVE_VAPORIZED` is Python's default).
+    pub fn vehicle_remove(&mut self, id: &str, reason: u8) -> Handle<()> {
+        self.set_raw(Domain::VEHICLE, c::REMOVE, id, |o| {
+            w::put_typed_byte(o, reason as i8)
+        })
+    }
+
+    /// Queues `route.add(id, edges)`.
+    pub fn route_add<S: AsRef<str>>(&mut self, id: &str, edges: &[S]) -> Handle<()> {
+        self.set_raw(Domain::ROUTE, c::ADD, id, |o| {
+            w::put_typed_string_list(o, edges)
+        })
+    }
+
+    /// Queues `poi.add(id, x, y, color, poi_type, layer)` (no image, size 1, angle 0).
+    pub fn poi_add(
+        &mut self,
+        id: &str,
+        pos: Pos2D,
+        color: Color,
+        poi_type: &str,
+        layer: i32,
+    ) -> Handle<()> {
+        self.set_raw(Domain::POI, c::ADD, id, |o| {
+            w::put_compound(o, 9);
+            w::put_typed_string(o, poi_type);
+            w::put_color(o, [color.r, color.g, color.b, color.a]);
+            w::put_typed_i32(o, layer);
+            w::put_pos2d(o, pos.x, pos.y);
+            w::put_typed_string(o, "");
+            w::put_typed_f64(o, 1.0);
+            w::put_typed_f64(o, 1.0);
+            w::put_typed_f64(o, 0.0);
+            w::put_typed_string(o, "");
+        })
+    }
+
+    /// Queues `poi.setPosition(id, x, y)`.
+    pub fn poi_set_position(&mut self, id: &str, pos: Pos2D) -> Handle<()> {
+        self.set_raw(Domain::POI, c::VAR_POSITION, id, |o| {
+            w::put_pos2d(o, pos.x, pos.y)
+        })
+    }
+
+    /// Queues `poi.remove(id, layer)`.
+    pub fn poi_remove(&mut self, id: &str, layer: i32) -> Handle<()> {
+        self.set_raw(Domain::POI, c::REMOVE, id, |o| w::put_typed_i32(o, layer))
+    }
+
+    /// The finished message bytes (length prefix patched).
+    pub(crate) fn message(&mut self) -> &[u8] {
+        frame::finish_message(&mut self.buf);
+        &self.buf
+    }
+}
+
+/// Where one command's answer sits in the reply.
+#[derive(Debug, Clone)]
+pub(crate) enum Entry {
+    Done,
+    Value(u32),
+    Sumo(u32, u32),
+    Proto(ProtoError),
+}
+
+/// Decodes the reply to `batch` (already framed) into `entries`. A framing error aborts (the
+/// rest cannot be matched to commands); anything else is recorded per command.
+pub(crate) fn decode_reply(
+    batch: &Batch,
+    reply: &[u8],
+    entries: &mut Vec<Entry>,
+) -> Result<(), ProtoError> {
+    entries.clear();
+    let mut r = Reader::new(reply);
+    for kind in &batch.kinds {
+        let cmd = match kind {
+            Kind::Status { cmd } | Kind::Get { cmd, .. } => *cmd,
+        };
+        let status = read_status(&mut r, cmd)?;
+        if !status.is_ok() {
+            let end = r.position() as u32;
+            entries.push(Entry::Sumo(end - status.description.len() as u32, end));
+            continue;
+        }
+        let Kind::Get {
+            response, var, id, ..
+        } = kind
+        else {
+            entries.push(Entry::Done);
+            continue;
+        };
+        let c = read_command(&mut r)?;
+        let end = r.position();
+        let mut cr = Reader::at(&reply[..end], end - c.content.len());
+        let id = batch
+            .buf
+            .get(id.start as usize..id.end as usize)
+            .unwrap_or(&[]);
+        entries.push(match check_get(c.id, *response, *var, id, &mut cr) {
+            Ok(at) => Entry::Value(at),
+            Err(e) => Entry::Proto(e),
+        });
+    }
+    expect_end(&r, 0)
+}
+
+fn check_get(
+    found: u8,
+    response: u8,
+    var: u8,
+    id: &[u8],
+    r: &mut Reader<'_>,
+) -> Result<u32, ProtoError> {
+    if found != response {
+        return Err(ProtoError::UnexpectedCommand {
+            expected: response,
+            found,
+        });
+    }
+    let got_var = r.u8()?;
+    let got_id = r.string()?;
+    if got_var != var || got_id.as_bytes() != id {
+        return Err(ProtoError::WrongAnswer {
+            var,
+            found_var: got_var,
+            object: got_id.to_owned(),
+        });
+    }
+    let at = r.position() as u32;
+    Value::decode(r)?;
+    expect_end(r, found)?;
+    Ok(at)
+}
+
+/// The answers to one executed batch, borrowed from the client until its next call.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchReply<'c> {
+    pub(crate) buf: &'c [u8],
+    pub(crate) entries: &'c [Entry],
+}
+
+impl<'c> BatchReply<'c> {
+    /// Number of answered commands.
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    /// True for an empty batch.
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+
+    /// The raw value or error of command `index`.
+    pub fn value(&self, index: usize) -> Result<Option<Value<'c>>, VarError> {
+        match self.entries.get(index) {
+            None => Err(VarError::Missing(0)),
+            Some(Entry::Done) => Ok(None),
+            Some(Entry::Value(at)) => Value::decode(&mut Reader::at(self.buf, *at as usize))
+                .map(Some)
+                .map_err(VarError::Proto),
+            Some(Entry::Sumo(a, b)) => {
+                let text = self.buf.get(*a as usize..*b as usize).unwrap_or(&[]);
+                Err(VarError::Sumo(String::from_utf8_lossy(text).into_owned()))
+            }
+            Some(Entry::Proto(e)) => Err(VarError::Proto(e.clone())),
+        }
+    }
+
+    /// The typed (borrowed) result of a GET.
+    pub fn get<T: VarType>(&self, h: Handle<T>) -> Result<T::Ref<'c>, VarError> {
+        match self.value(h.index())? {
+            Some(v) => T::from_value(v).map_err(VarError::Proto),
+            None => Err(VarError::Missing(0)),
+        }
+    }
+
+    /// The typed owned result of a GET.
+    pub fn owned<T: VarType>(&self, h: Handle<T>) -> Result<T::Owned, VarError> {
+        self.get(h).map(T::to_owned)
+    }
+
+    /// The outcome of a SET or control command.
+    pub fn status(&self, h: Handle<()>) -> Result<(), VarError> {
+        self.value(h.index()).map(|_| ())
+    }
+}

@@ -1,0 +1,389 @@
+//! The blocking TraCI client: owns the TCP stream, writes each message with one `write_all`,
+//! reads replies with timeouts and hands them to the `proto` decoders. After an IO failure or a
+//! timeout the client refuses further use instead of reading a half-received message.
+
+use crate::batch::{Batch, BatchReply, Entry, Handle, decode_reply};
+use crate::proto::constants as c;
+use crate::proto::frame::{self, DEFAULT_MAX_MESSAGE, payload_len};
+use crate::proto::response::{read_status, read_version};
+use crate::proto::typed::{Domain, Var, VarError, VarType};
+use crate::proto::{ProtoError, Reader, SubscriptionResults, request};
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::time::Duration;
+
+/// Connection settings.
+#[derive(Debug, Clone)]
+pub struct ClientOptions {
+    /// Read and write timeout per message (a step of a large scenario stays far below it).
+    pub timeout: Duration,
+    /// Largest accepted reply.
+    pub max_message: usize,
+}
+
+impl Default for ClientOptions {
+    fn default() -> Self {
+        ClientOptions {
+            timeout: Duration::from_secs(60),
+            max_message: DEFAULT_MAX_MESSAGE,
+        }
+    }
+}
+
+/// A client-level failure.
+#[derive(Debug, thiserror::Error)]
+pub enum ClientError {
+    /// The socket failed.
+    #[error("traci io error: {0}")]
+    Io(#[from] std::io::Error),
+    /// SUMO did not answer in time.
+    #[error("no reply from sumo within {0:?}")]
+    Timeout(Duration),
+    /// SUMO closed the connection (it exited or was killed).
+    #[error("sumo closed the connection")]
+    Closed,
+    /// An earlier failure left the stream mid-message; the client cannot be used any more.
+    #[error("connection unusable after an earlier error")]
+    Broken,
+    /// SUMO's reply could not be decoded.
+    #[error("traci protocol error: {0}")]
+    Proto(#[from] ProtoError),
+    /// SUMO answered the command with an error.
+    #[error("sumo rejected command 0x{cmd:02x}: {message}")]
+    Sumo {
+        /// Command id.
+        cmd: u8,
+        /// SUMO's error text.
+        message: String,
+    },
+    /// The server speaks another TraCI API version.
+    #[error(
+        "traci api version mismatch: client speaks {expected}, server ({server}) speaks {found}"
+    )]
+    VersionMismatch {
+        /// Our version.
+        expected: i32,
+        /// The server's version.
+        found: i32,
+        /// The server's identification string.
+        server: String,
+    },
+}
+
+/// Key of one of our subscriptions, to find its result in [`SubscriptionResults`].
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct SubscriptionKey {
+    /// Response command id.
+    pub response: u8,
+    /// Subscribed object id.
+    pub object: String,
+}
+
+impl SubscriptionKey {
+    /// This subscription's result in `results`, if SUMO sent one.
+    pub fn find<'r>(
+        &self,
+        results: &'r SubscriptionResults,
+    ) -> Option<crate::proto::SubscriptionView<'r>> {
+        results.find(self.response, &self.object)
+    }
+}
+
+/// A blocking TraCI connection to one SUMO.
+#[derive(Debug)]
+pub struct Client {
+    stream: TcpStream,
+    opts: ClientOptions,
+    wbuf: Vec<u8>,
+    rbuf: Vec<u8>,
+    single: Batch,
+    entries: Vec<Entry>,
+    results: SubscriptionResults,
+    broken: bool,
+    server: String,
+}
+
+impl Client {
+    /// Connects to `addr` and checks the API version.
+    pub fn connect(addr: SocketAddr, opts: &ClientOptions) -> Result<Client, ClientError> {
+        let stream = TcpStream::connect_timeout(&addr, opts.timeout)?;
+        Self::from_stream(stream, opts)
+    }
+
+    /// Wraps a connected stream: sets TCP_NODELAY and timeouts, then checks the API version.
+    pub fn from_stream(stream: TcpStream, opts: &ClientOptions) -> Result<Client, ClientError> {
+        stream.set_nodelay(true)?;
+        stream.set_read_timeout(Some(opts.timeout))?;
+        stream.set_write_timeout(Some(opts.timeout))?;
+        let mut client = Client {
+            stream,
+            opts: opts.clone(),
+            wbuf: Vec::with_capacity(64),
+            rbuf: Vec::with_capacity(4096),
+            single: Batch::new(),
+            entries: Vec::new(),
+            results: SubscriptionResults::new(),
+            broken: false,
+            server: String::new(),
+        };
+        let (api, server) = client.version()?;
+        if api != c::TRACI_VERSION {
+            return Err(ClientError::VersionMismatch {
+                expected: c::TRACI_VERSION,
+                found: api,
+                server,
+            });
+        }
+        client.server = server;
+        Ok(client)
+    }
+
+    /// The server's identification string, e.g. `"SUMO 1.28.0"`.
+    pub fn server(&self) -> &str {
+        &self.server
+    }
+
+    /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
+    fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
+        if self.broken {
+            return Err(ClientError::Broken);
+        }
+        let res = self.exchange(msg);
+        if res.is_err() {
+            self.broken = true;
+        }
+        res
+    }
+
+    fn exchange(&mut self, msg: &[u8]) -> Result<(), ClientError> {
+        let t = self.opts.timeout;
+        self.stream.write_all(msg).map_err(|e| io_error(e, t))?;
+        let mut prefix = [0u8; 4];
+        self.stream
+            .read_exact(&mut prefix)
+            .map_err(|e| io_error(e, t))?;
+        let len = payload_len(prefix, self.opts.max_message)?;
+        self.rbuf.clear();
+        // `take` + `read_to_end` grows the buffer only as bytes arrive, so a hostile prefix
+        // below the cap still cannot make us allocate more than was actually sent.
+        let got = (&mut self.stream)
+            .take(len as u64)
+            .read_to_end(&mut self.rbuf)
+            .map_err(|e| io_error(e, t))?;
+        if got < len {
+            return Err(ClientError::Closed);
+        }
+        Ok(())
+    }
+
+    fn simple(&mut self, cmd: u8, encode: impl FnOnce(&mut Vec<u8>)) -> Result<(), ClientError> {
+        let mut w = std::mem::take(&mut self.wbuf);
+        frame::begin_message(&mut w);
+        encode(&mut w);
+        frame::finish_message(&mut w);
+        let res = self.round_trip(&w);
+        self.wbuf = w;
+        res?;
+        let mut r = Reader::new(&self.rbuf);
+        let st = read_status(&mut r, cmd)?;
+        if !st.is_ok() {
+            return Err(ClientError::Sumo {
+                cmd,
+                message: st.description.to_owned(),
+            });
+        }
+        Ok(())
+    }
+
+    /// `getVersion`: API version and server string.
+    pub fn version(&mut self) -> Result<(i32, String), ClientError> {
+        self.simple(c::CMD_GETVERSION, request::get_version)?;
+        let mut r = Reader::new(&self.rbuf);
+        read_status(&mut r, c::CMD_GETVERSION)?;
+        let (api, name) = read_version(&mut r)?;
+        Ok((api, name.to_owned()))
+    }
+
+    /// `setOrder(order)`: required first call of each client when SUMO has several.
+    pub fn set_order(&mut self, order: i32) -> Result<(), ClientError> {
+        self.simple(c::CMD_SETORDER, |w| request::set_order(w, order))
+    }
+
+    /// `load(args)`: restarts the simulation with new SUMO arguments (single client only).
+    pub fn load<S: AsRef<str>>(&mut self, args: &[S]) -> Result<(), ClientError> {
+        self.simple(c::CMD_LOAD, |w| request::load(w, args))
+    }
+
+    /// `simulationStep(target)` (0 = one step); returns this step's subscription results.
+    pub fn simulation_step(&mut self, target: f64) -> Result<&SubscriptionResults, ClientError> {
+        self.simple(c::CMD_SIMSTEP, |w| request::simulation_step(w, target))?;
+        let mut r = Reader::new(&self.rbuf);
+        read_status(&mut r, c::CMD_SIMSTEP)?;
+        let at = r.position();
+        self.results.decode_step(&mut self.rbuf, at)?;
+        Ok(&self.results)
+    }
+
+    /// The subscription results of the last step.
+    pub fn results(&self) -> &SubscriptionResults {
+        &self.results
+    }
+
+    /// `close`: ends this client's session (SUMO exits when its last client closes).
+    pub fn close(mut self) -> Result<(), ClientError> {
+        self.simple(c::CMD_CLOSE, request::close)
+    }
+
+    /// Sends a batch as one message and decodes every answer.
+    pub fn execute(&mut self, batch: &mut Batch) -> Result<BatchReply<'_>, ClientError> {
+        if batch.is_empty() {
+            self.entries.clear();
+            return Ok(BatchReply {
+                buf: &self.rbuf,
+                entries: &self.entries,
+            });
+        }
+        self.round_trip(batch.message())?;
+        decode_reply(batch, &self.rbuf, &mut self.entries)?;
+        Ok(BatchReply {
+            buf: &self.rbuf,
+            entries: &self.entries,
+        })
+    }
+
+    /// Runs a one-command batch built by `build` and returns its owned result.
+    pub fn one<T: VarType>(
+        &mut self,
+        build: impl FnOnce(&mut Batch) -> Handle<T>,
+    ) -> Result<T::Owned, ClientError> {
+        let mut b = std::mem::take(&mut self.single);
+        b.clear();
+        let h = build(&mut b);
+        let res = self
+            .execute(&mut b)
+            .and_then(|r| r.owned(h).map_err(|e| command_error(&b, e)));
+        self.single = b;
+        res
+    }
+
+    /// Runs a one-command SET batch built by `build`.
+    pub fn one_set(
+        &mut self,
+        build: impl FnOnce(&mut Batch) -> Handle<()>,
+    ) -> Result<(), ClientError> {
+        let mut b = std::mem::take(&mut self.single);
+        b.clear();
+        let h = build(&mut b);
+        let res = self
+            .execute(&mut b)
+            .and_then(|r| r.status(h).map_err(|e| command_error(&b, e)));
+        self.single = b;
+        res
+    }
+
+    /// GETs one variable: `client.get(vars::vehicle::SPEED, "v0")`.
+    pub fn get<T: VarType>(&mut self, var: Var<T>, id: &str) -> Result<T::Owned, ClientError> {
+        self.one(|b| b.get(var, id))
+    }
+
+    /// Subscribes to `vars` of `id` in `domain`; results arrive with every step.
+    pub fn subscribe(
+        &mut self,
+        domain: Domain,
+        id: &str,
+        vars: &[u8],
+    ) -> Result<SubscriptionKey, ClientError> {
+        let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
+        self.subscribe_raw(
+            domain.subscribe,
+            domain.subscribe_response,
+            id,
+            !vars.is_empty(),
+            |w| request::subscribe(w, domain, id, vars, b, e),
+        )
+    }
+
+    /// Context subscription: `vars` of every `target` object within `range` metres of `id`.
+    pub fn subscribe_context(
+        &mut self,
+        domain: Domain,
+        id: &str,
+        target: Domain,
+        range: f64,
+        vars: &[u8],
+    ) -> Result<SubscriptionKey, ClientError> {
+        let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
+        self.subscribe_raw(
+            domain.context,
+            domain.context_response,
+            id,
+            !vars.is_empty(),
+            |w| request::subscribe_context(w, domain, id, target, range, vars, b, e),
+        )
+    }
+
+    /// Subscribes to `vars` of every vehicle in the network (a simulation context subscription).
+    pub fn subscribe_all_vehicles(&mut self, vars: &[u8]) -> Result<SubscriptionKey, ClientError> {
+        self.subscribe_context(Domain::SIMULATION, "", Domain::VEHICLE, ALL_RANGE, vars)
+    }
+
+    fn subscribe_raw(
+        &mut self,
+        cmd: u8,
+        response: u8,
+        id: &str,
+        on: bool,
+        enc: impl FnOnce(&mut Vec<u8>),
+    ) -> Result<SubscriptionKey, ClientError> {
+        self.simple(cmd, enc)?;
+        let mut r = Reader::new(&self.rbuf);
+        read_status(&mut r, cmd)?;
+        if on {
+            // The immediate result is checked for its id; values arrive with the next step.
+            let answer = frame::read_command(&mut r)?;
+            if answer.id != response {
+                return Err(ProtoError::UnexpectedCommand {
+                    expected: response,
+                    found: answer.id,
+                }
+                .into());
+            }
+            self.results.register(response, id);
+        } else {
+            self.results.unregister(response, id);
+        }
+        Ok(SubscriptionKey {
+            response,
+            object: id.to_owned(),
+        })
+    }
+}
+
+/// Range for "every object": SUMO collects all objects for a simulation context, but the range
+/// must still be a finite positive number.
+pub const ALL_RANGE: f64 = 1e9;
+
+fn command_error(b: &Batch, e: VarError) -> ClientError {
+    let cmd = b.kinds.first().map_or(0, |k| match k {
+        crate::batch::Kind::Status { cmd } | crate::batch::Kind::Get { cmd, .. } => *cmd,
+    });
+    match e {
+        VarError::Sumo(message) => ClientError::Sumo { cmd, message },
+        VarError::Proto(p) => ClientError::Proto(p),
+        VarError::Missing(v) => ClientError::Proto(ProtoError::UnexpectedCommand {
+            expected: v,
+            found: 0,
+        }),
+    }
+}
+
+fn io_error(e: std::io::Error, timeout: Duration) -> ClientError {
+    use std::io::ErrorKind as K;
+    match e.kind() {
+        K::WouldBlock | K::TimedOut => ClientError::Timeout(timeout),
+        K::UnexpectedEof | K::ConnectionReset | K::ConnectionAborted | K::BrokenPipe => {
+            ClientError::Closed
+        }
+        _ => ClientError::Io(e),
+    }
+}
