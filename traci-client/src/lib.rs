@@ -9,14 +9,22 @@
 //! - [`launcher`]: starts `sumo`/`sumo-gui` on a free port and connects, with SUMO's own error
 //!   lines when it fails to start.
 
+#![doc = include_str!("../README.md")]
+
 pub mod batch;
 pub mod client;
+pub mod launcher;
 pub mod proto;
+pub mod scenario;
+pub mod snapshot;
 pub mod sumo;
 pub mod vars;
 
 pub use batch::{Batch, BatchReply, Handle, StopRequest};
 pub use client::{Client, ClientError, ClientOptions, SubscriptionKey};
+pub use launcher::{LaunchError, LaunchOptions, Simulation, launch};
+pub use proto::{Domain, Var};
+pub use snapshot::{VEHICLE_STATE_VARS, VehicleState};
 
 #[cfg(test)]
 pub(crate) mod test_support {
