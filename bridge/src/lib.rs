@@ -4,6 +4,8 @@
 //! Pure parts (no SUMO): [`net`] (the `.net.xml` model), [`frames`] (SUMO x/y, planner frame,
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
+pub mod eta_quality;
 pub mod frames;
 pub mod net;
+pub mod svg;
 pub mod waypoints;

@@ -1,0 +1,185 @@
+//! ETA quality: every exported ETA compared with the time the vehicle actually passed the
+//! waypoint, by look-ahead bucket, and the change of each waypoint's ETA between epochs.
+//!
+//! The paper assumes ETAs are good and their changes bounded; this measures both on real traffic.
+
+use std::collections::HashMap;
+
+/// Look-ahead buckets (seconds from the prediction to the predicted ETA).
+pub const BUCKETS: [(&str, f64, f64); 3] = [
+    ("<30s", 0.0, 30.0),
+    ("30-120s", 30.0, 120.0),
+    (">120s", 120.0, f64::INFINITY),
+];
+
+/// Summary statistics of a set of values.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct Stats {
+    /// Number of values.
+    pub count: usize,
+    /// Median of the absolute values.
+    pub median_abs: f64,
+    /// 90th percentile of the absolute values.
+    pub p90_abs: f64,
+    /// Largest absolute value.
+    pub max_abs: f64,
+    /// Mean of the signed values (positive = predicted late, i.e. the car came early).
+    pub mean: f64,
+}
+
+impl Stats {
+    /// Statistics of `values` (all zero when empty).
+    ///
+    /// ```
+    /// let s = dreamr_bridge::eta_quality::Stats::of(&[-3.0, 1.0, 2.0]);
+    /// assert_eq!((s.count, s.median_abs, s.max_abs, s.mean), (3, 2.0, 3.0, 0.0));
+    /// ```
+    pub fn of(values: &[f64]) -> Self {
+        if values.is_empty() {
+            return Stats::default();
+        }
+        let mut abs: Vec<f64> = values.iter().map(|v| v.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let pick = |q: f64| abs[((abs.len() - 1) as f64 * q).round() as usize];
+        Stats {
+            count: values.len(),
+            median_abs: pick(0.5),
+            p90_abs: pick(0.9),
+            max_abs: abs[abs.len() - 1],
+            mean: values.iter().sum::<f64>() / values.len() as f64,
+        }
+    }
+}
+
+/// The ETA-quality report written into the run metrics.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+pub struct EtaReport {
+    /// Error (predicted − actual, s) per look-ahead bucket, in [`BUCKETS`] order.
+    pub error_by_lookahead: Vec<(String, Stats)>,
+    /// Change of a waypoint's ETA from one epoch to the next (s).
+    pub change_between_epochs: Stats,
+    /// Predictions whose waypoint was never passed (route replaced, car vanished, run ended).
+    pub unresolved: usize,
+}
+
+/// One prediction awaiting the vehicle's pass.
+#[derive(Debug, Clone, Copy)]
+struct Prediction {
+    made_at: f64,
+    eta: f64,
+}
+
+/// Collects predictions and passes during a run.
+#[derive(Debug, Default)]
+pub struct EtaTracker {
+    pending: HashMap<(String, u32), Vec<Prediction>>,
+    errors: [Vec<f64>; 3],
+    changes: Vec<f64>,
+    dropped: usize,
+}
+
+impl EtaTracker {
+    /// An empty tracker.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Records the ETA of waypoint `wp` of car `car` predicted at time `now`.
+    pub fn predict(&mut self, car: &str, wp: u32, now: f64, eta: f64) {
+        let list = self.pending.entry((car.to_owned(), wp)).or_default();
+        if let Some(prev) = list.last() {
+            self.changes.push(eta - prev.eta);
+        }
+        list.push(Prediction { made_at: now, eta });
+    }
+
+    /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
+    pub fn passed(&mut self, car: &str, wp: u32, actual: f64) {
+        let Some(list) = self.pending.remove(&(car.to_owned(), wp)) else {
+            return;
+        };
+        for p in list {
+            let look = (p.eta - p.made_at).max(0.0);
+            let b = BUCKETS
+                .iter()
+                .position(|(_, lo, hi)| look >= *lo && look < *hi)
+                .unwrap_or(2);
+            self.errors[b].push(p.eta - actual);
+        }
+    }
+
+    /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
+    pub fn forget_car(&mut self, car: &str) {
+        let mut dropped = 0;
+        self.pending.retain(|(c, _), list| {
+            let keep = c != car;
+            if !keep {
+                dropped += list.len();
+            }
+            keep
+        });
+        self.dropped += dropped;
+    }
+
+    /// The report so far (predictions still pending count as unresolved).
+    pub fn report(&self) -> EtaReport {
+        let pending: usize = self.pending.values().map(Vec::len).sum();
+        EtaReport {
+            error_by_lookahead: BUCKETS
+                .iter()
+                .zip(&self.errors)
+                .map(|((name, _, _), e)| ((*name).to_owned(), Stats::of(e)))
+                .collect(),
+            change_between_epochs: Stats::of(&self.changes),
+            unresolved: self.dropped + pending,
+        }
+    }
+}
+
+impl EtaReport {
+    /// A small Markdown table for the README and the run summary.
+    pub fn table(&self) -> String {
+        let mut s = String::from("| look-ahead | n | median abs err s | p90 s | bias s |\n");
+        s.push_str("|---|---|---|---|---|\n");
+        for (name, st) in &self.error_by_lookahead {
+            s.push_str(&format!(
+                "| {name} | {} | {:.1} | {:.1} | {:+.1} |\n",
+                st.count, st.median_abs, st.p90_abs, st.mean
+            ));
+        }
+        let c = &self.change_between_epochs;
+        s.push_str(&format!(
+            "| ETA change/epoch | {} | {:.1} | {:.1} | max {:.1} |\n",
+            c.count, c.median_abs, c.p90_abs, c.max_abs
+        ));
+        s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_land_in_their_lookahead_bucket() {
+        let mut t = EtaTracker::new();
+        t.predict("v", 1, 0.0, 20.0); // look-ahead 20 s
+        t.predict("v", 1, 5.0, 26.0); // change +6, look-ahead 21 s
+        t.predict("v", 2, 0.0, 100.0); // 30-120
+        t.predict("v", 3, 0.0, 500.0); // >120
+        t.passed("v", 1, 24.0);
+        t.passed("v", 2, 90.0);
+        t.passed("w", 9, 1.0); // unknown: ignored
+        let r = t.report();
+        assert_eq!(r.error_by_lookahead[0].1.count, 2);
+        assert_eq!(r.error_by_lookahead[0].1.mean, -1.0);
+        assert_eq!(r.error_by_lookahead[1].1.median_abs, 10.0);
+        assert_eq!(r.error_by_lookahead[2].1.count, 0);
+        assert_eq!(r.change_between_epochs.count, 1);
+        assert_eq!(r.change_between_epochs.max_abs, 6.0);
+        assert_eq!(r.unresolved, 1);
+        t.forget_car("v");
+        assert_eq!(t.report().unresolved, 1);
+        assert!(r.table().contains("| 30-120s | 1 | 10.0 |"));
+    }
+}
