@@ -1,1 +1,590 @@
 //! DreamrHHP episode JSON: streaming reader and writer.
+//!
+//! The format (hhp-reference.md section 9.5) is one JSON object:
+//! `{"num_epochs": 360, "start_pos": [x, y], "goal_pos": [x, y], "epochs": {"0": E, ..., "360": E}}`
+//! where an epoch `E` is `{"time": t, "car-info": {"car-1": {"pos": [x, y], "route": R}, ...}}` and
+//! `R` is `null` (finished) or a map from numeric waypoint id to `[[x, y], eta]`. Positions are on
+//! the unit grid `[-1, 1]^2` with 1 unit = 5 km; this module converts to and from planner metres,
+//! so nothing else ever sees units.
+//!
+//! Two optional extensions are written and read (older readers ignore unknown keys):
+//! `"epoch_duration"` at the top level and `"track": [[t, [x, y]], ...]` per car (sub-epoch car
+//! positions from a finer simulator, see [`crate::feed::CarInfo::track`]).
+//!
+//! Streaming: [`EpisodeWriter`] writes one epoch at a time; [`EpisodeReader`] first scans the file
+//! once without parsing to find where each epoch's text starts (JSON objects have no key order, and
+//! Julia writes its dictionaries in hash order), then parses one epoch per `next_epoch` call. So
+//! only one epoch is ever held in memory, never the whole episode.
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
+
+use serde::Deserialize;
+
+use crate::feed::{CarInfo, Epoch, FeedError, TrackPoint, TransitFeed, Vec2, Waypoint};
+
+/// Metres per DreamrHHP grid unit.
+pub const METRES_PER_UNIT: f64 = 5000.0;
+
+/// The epoch length DreamrHHP files use when they do not say (seconds).
+pub const DEFAULT_EPOCH_DURATION: f64 = 5.0;
+
+/// Error reading or writing an episode file.
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeError {
+    /// The underlying reader or writer failed.
+    #[error("episode file: {0}")]
+    Io(#[from] std::io::Error),
+    /// The bytes are not a DreamrHHP episode.
+    #[error("episode file: byte {offset}: {message}")]
+    Format {
+        /// Byte offset where the problem was found.
+        offset: u64,
+        /// What was expected and what was found.
+        message: String,
+    },
+    /// A JSON value did not have the expected shape.
+    #[error("episode file: {context}: {source}")]
+    Json {
+        /// Which value was being parsed.
+        context: String,
+        /// The parse error.
+        source: serde_json::Error,
+    },
+}
+
+impl From<EpisodeError> for FeedError {
+    fn from(e: EpisodeError) -> Self {
+        FeedError(e.to_string())
+    }
+}
+
+/// The episode's fixed facts: where the drone starts and must go, and how many epochs follow.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeHeader {
+    /// Number of epochs after epoch 0 (the file holds epochs 0..=num_epochs).
+    pub num_epochs: u32,
+    /// Drone start (planner frame, metres).
+    pub start: Vec2,
+    /// Drone goal (planner frame, metres).
+    pub goal: Vec2,
+    /// Seconds between epochs.
+    pub epoch_duration: f64,
+}
+
+fn to_units(p: Vec2) -> Vec2 {
+    [p[0] / METRES_PER_UNIT, p[1] / METRES_PER_UNIT]
+}
+
+fn to_metres(p: Vec2) -> Vec2 {
+    [p[0] * METRES_PER_UNIT, p[1] * METRES_PER_UNIT]
+}
+
+/// Writes a DreamrHHP episode one epoch at a time.
+#[derive(Debug)]
+pub struct EpisodeWriter<W: Write> {
+    out: W,
+    written: u32,
+}
+
+impl<W: Write> EpisodeWriter<W> {
+    /// Start a file: writes the header and opens the `"epochs"` map.
+    pub fn new(mut out: W, header: &EpisodeHeader) -> Result<Self, EpisodeError> {
+        write!(out, "{{\"num_epochs\":{},\"start_pos\":", header.num_epochs)?;
+        write_json(&mut out, &to_units(header.start))?;
+        out.write_all(b",\"goal_pos\":")?;
+        write_json(&mut out, &to_units(header.goal))?;
+        out.write_all(b",\"epoch_duration\":")?;
+        write_json(&mut out, &header.epoch_duration)?;
+        out.write_all(b",\"epochs\":{")?;
+        Ok(Self { out, written: 0 })
+    }
+
+    /// Append one epoch (keyed by its index), one line per epoch.
+    pub fn write_epoch(&mut self, epoch: &Epoch) -> Result<(), EpisodeError> {
+        let out = &mut self.out;
+        if self.written > 0 {
+            out.write_all(b",")?;
+        }
+        write!(out, "\n\"{}\":{{\"time\":", epoch.index)?;
+        write_json(out, &epoch.time)?;
+        out.write_all(b",\"car-info\":{")?;
+        for (i, car) in epoch.cars.iter().enumerate() {
+            if i > 0 {
+                out.write_all(b",")?;
+            }
+            write_car(out, car)?;
+        }
+        out.write_all(b"}}")?;
+        self.written += 1;
+        Ok(())
+    }
+
+    /// Close the maps and return the writer (flushed).
+    pub fn finish(mut self) -> Result<W, EpisodeError> {
+        self.out.write_all(b"\n}}\n")?;
+        self.out.flush()?;
+        Ok(self.out)
+    }
+}
+
+fn write_json<W: Write, T: serde::Serialize + ?Sized>(
+    out: &mut W,
+    v: &T,
+) -> Result<(), EpisodeError> {
+    serde_json::to_writer(out, v).map_err(|source| EpisodeError::Json {
+        context: "writing".into(),
+        source,
+    })
+}
+
+fn write_car<W: Write>(out: &mut W, car: &CarInfo) -> Result<(), EpisodeError> {
+    write_json(out, car.id.as_str())?;
+    out.write_all(b":{\"pos\":")?;
+    write_json(out, &to_units(car.pos))?;
+    out.write_all(b",\"route\":")?;
+    match &car.route {
+        None => out.write_all(b"null")?,
+        Some(route) => {
+            out.write_all(b"{")?;
+            for (i, w) in route.iter().enumerate() {
+                if i > 0 {
+                    out.write_all(b",")?;
+                }
+                write!(out, "\"{}\":[", w.id)?;
+                write_json(out, &to_units(w.pos))?;
+                out.write_all(b",")?;
+                write_json(out, &w.eta)?;
+                out.write_all(b"]")?;
+            }
+            out.write_all(b"}")?;
+        }
+    }
+    if !car.track.is_empty() {
+        out.write_all(b",\"track\":[")?;
+        for (i, t) in car.track.iter().enumerate() {
+            if i > 0 {
+                out.write_all(b",")?;
+            }
+            out.write_all(b"[")?;
+            write_json(out, &t.time)?;
+            out.write_all(b",")?;
+            write_json(out, &to_units(t.pos))?;
+            out.write_all(b"]")?;
+        }
+        out.write_all(b"]")?;
+    }
+    out.write_all(b"}")?;
+    Ok(())
+}
+
+/// Write a whole episode from a feed, streaming (epochs are written as they are produced).
+pub fn write_feed<W: Write, F: TransitFeed + ?Sized>(
+    out: W,
+    header: &EpisodeHeader,
+    feed: &mut F,
+) -> Result<W, EpisodeError> {
+    let mut w = EpisodeWriter::new(out, header)?;
+    while let Some(epoch) = feed.next_epoch().map_err(|e| EpisodeError::Format {
+        offset: 0,
+        message: e.to_string(),
+    })? {
+        w.write_epoch(&epoch)?;
+    }
+    w.finish()
+}
+
+/// A JSON object read into a vector of (key, value) pairs in file order.
+#[derive(Debug)]
+struct OrderedMap<T>(Vec<(String, T)>);
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for OrderedMap<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for V<T> {
+            type Value = OrderedMap<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a JSON object")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut m: A,
+            ) -> Result<Self::Value, A::Error> {
+                let mut v = Vec::with_capacity(m.size_hint().unwrap_or(0));
+                while let Some(kv) = m.next_entry()? {
+                    v.push(kv);
+                }
+                Ok(OrderedMap(v))
+            }
+        }
+        d.deserialize_map(V(std::marker::PhantomData))
+    }
+}
+
+#[derive(Debug, Deserialize)]
+struct RawCar {
+    pos: Vec2,
+    route: Option<OrderedMap<(Vec2, f64)>>,
+    #[serde(default)]
+    track: Vec<(f64, Vec2)>,
+}
+
+#[derive(Debug, Deserialize)]
+struct RawEpoch {
+    time: f64,
+    #[serde(rename = "car-info")]
+    car_info: OrderedMap<RawCar>,
+}
+
+/// Reads a DreamrHHP episode file epoch by epoch; implements [`TransitFeed`].
+#[derive(Debug)]
+pub struct EpisodeReader<R: Read + Seek> {
+    scan: Scanner<R>,
+    header: EpisodeHeader,
+    /// Byte offset of each epoch's value, by index.
+    offsets: Vec<u64>,
+    next: usize,
+    /// First-seen rank of every car id, so cars come out in a stable order.
+    rank: HashMap<String, usize>,
+    buf: Vec<u8>,
+}
+
+impl EpisodeReader<std::fs::File> {
+    /// Open an episode file.
+    pub fn open(path: &std::path::Path) -> Result<Self, EpisodeError> {
+        let f = std::fs::File::open(path).map_err(|e| {
+            EpisodeError::Io(std::io::Error::new(
+                e.kind(),
+                format!("{}: {e}", path.display()),
+            ))
+        })?;
+        Self::new(f)
+    }
+}
+
+impl<R: Read + Seek> EpisodeReader<R> {
+    /// Scan the file's structure (no epoch is parsed yet).
+    pub fn new(inner: R) -> Result<Self, EpisodeError> {
+        let mut scan = Scanner::new(inner);
+        let mut num_epochs = None;
+        let (mut start, mut goal, mut dt) = (None, None, None);
+        let mut offsets: Vec<(u32, u64)> = Vec::new();
+        let mut buf = Vec::new();
+        scan.expect(b'{')?;
+        while let Some(key) = scan.next_key()? {
+            match key.as_str() {
+                "epochs" => offsets = scan_epochs(&mut scan)?,
+                "num_epochs" => num_epochs = Some(scan.parse::<u32>(&mut buf, "num_epochs")?),
+                "start_pos" => start = Some(scan.parse::<Vec2>(&mut buf, "start_pos")?),
+                "goal_pos" => goal = Some(scan.parse::<Vec2>(&mut buf, "goal_pos")?),
+                "epoch_duration" => dt = Some(scan.parse::<f64>(&mut buf, "epoch_duration")?),
+                _ => scan.skip_value()?,
+            }
+        }
+        let missing = |k: &str| EpisodeError::Format {
+            offset: 0,
+            message: format!("no \"{k}\" at the top level"),
+        };
+        offsets.sort_by_key(|&(i, _)| i);
+        for (k, &(i, _)) in offsets.iter().enumerate() {
+            if i as usize != k {
+                return Err(EpisodeError::Format {
+                    offset: 0,
+                    message: format!("epoch {k} is missing (found {i} next)"),
+                });
+            }
+        }
+        let header = EpisodeHeader {
+            num_epochs: num_epochs.ok_or_else(|| missing("num_epochs"))?,
+            start: to_metres(start.ok_or_else(|| missing("start_pos"))?),
+            goal: to_metres(goal.ok_or_else(|| missing("goal_pos"))?),
+            epoch_duration: dt.unwrap_or(DEFAULT_EPOCH_DURATION),
+        };
+        let offsets = offsets.into_iter().map(|(_, o)| o).collect();
+        Ok(Self {
+            scan,
+            header,
+            offsets,
+            next: 0,
+            rank: HashMap::new(),
+            buf,
+        })
+    }
+
+    /// The episode header (start, goal, epoch count).
+    pub fn header(&self) -> &EpisodeHeader {
+        &self.header
+    }
+
+    /// Number of epochs in the file (usually `num_epochs + 1`).
+    pub fn len(&self) -> usize {
+        self.offsets.len()
+    }
+
+    /// True when the file holds no epoch.
+    pub fn is_empty(&self) -> bool {
+        self.offsets.is_empty()
+    }
+
+    fn read_epoch(&mut self, index: usize) -> Result<Epoch, EpisodeError> {
+        let offset = self.offsets[index];
+        self.scan.seek(offset)?;
+        self.buf.clear();
+        self.scan.capture_value(&mut self.buf)?;
+        let raw: RawEpoch =
+            serde_json::from_slice(&self.buf).map_err(|source| EpisodeError::Json {
+                context: format!("epoch {index}"),
+                source,
+            })?;
+        let mut cars = Vec::with_capacity(raw.car_info.0.len());
+        for (id, rc) in raw.car_info.0 {
+            let car =
+                convert_car(id, rc).map_err(|message| EpisodeError::Format { offset, message })?;
+            cars.push(car);
+        }
+        for car in &cars {
+            let n = self.rank.len();
+            self.rank.entry(car.id.clone()).or_insert(n);
+        }
+        cars.sort_by_key(|c| self.rank[&c.id]);
+        Ok(Epoch {
+            index: index as u32,
+            time: raw.time,
+            cars,
+        })
+    }
+}
+
+fn convert_car(id: String, rc: RawCar) -> Result<CarInfo, String> {
+    let route = match rc.route {
+        None => None,
+        Some(map) => {
+            let mut wps = Vec::with_capacity(map.0.len());
+            for (key, (pos, eta)) in map.0 {
+                let wid: u32 = key
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("car {id}: waypoint id {key:?} is not a number"))?;
+                wps.push(Waypoint {
+                    id: wid,
+                    pos: to_metres(pos),
+                    eta,
+                });
+            }
+            // Numeric order: lexicographic order is wrong for ids >= 10.
+            wps.sort_by_key(|w| w.id);
+            Some(wps)
+        }
+    };
+    let track = rc
+        .track
+        .into_iter()
+        .map(|(time, pos)| TrackPoint {
+            time,
+            pos: to_metres(pos),
+        })
+        .collect();
+    Ok(CarInfo {
+        id,
+        pos: to_metres(rc.pos),
+        route,
+        track,
+    })
+}
+
+fn scan_epochs<R: Read + Seek>(scan: &mut Scanner<R>) -> Result<Vec<(u32, u64)>, EpisodeError> {
+    let mut offsets = Vec::new();
+    scan.expect(b'{')?;
+    while let Some(key) = scan.next_key()? {
+        let offset = scan.offset;
+        let index: u32 = key.trim().parse().map_err(|_| EpisodeError::Format {
+            offset,
+            message: format!("epoch key {key:?} is not a number"),
+        })?;
+        scan.skip_ws()?;
+        offsets.push((index, scan.offset));
+        scan.skip_value()?;
+    }
+    Ok(offsets)
+}
+
+impl<R: Read + Seek> TransitFeed for EpisodeReader<R> {
+    fn epoch_duration(&self) -> f64 {
+        self.header.epoch_duration
+    }
+
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError> {
+        if self.next >= self.offsets.len() {
+            return Ok(None);
+        }
+        let e = self.read_epoch(self.next)?;
+        self.next += 1;
+        Ok(Some(e))
+    }
+}
+
+/// A byte-level JSON structure scanner: finds keys and value extents without building values.
+#[derive(Debug)]
+struct Scanner<R: Read + Seek> {
+    r: BufReader<R>,
+    offset: u64,
+    /// Whether the next entry of the innermost open object is its first (no comma expected).
+    first: Vec<bool>,
+}
+
+impl<R: Read + Seek> Scanner<R> {
+    fn new(inner: R) -> Self {
+        Self {
+            r: BufReader::with_capacity(1 << 16, inner),
+            offset: 0,
+            first: Vec::new(),
+        }
+    }
+
+    fn err<T>(&self, message: String) -> Result<T, EpisodeError> {
+        Err(EpisodeError::Format {
+            offset: self.offset,
+            message,
+        })
+    }
+
+    fn peek(&mut self) -> Result<Option<u8>, EpisodeError> {
+        Ok(self.r.fill_buf()?.first().copied())
+    }
+
+    fn bump(&mut self) -> Result<u8, EpisodeError> {
+        match self.peek()? {
+            Some(b) => {
+                self.r.consume(1);
+                self.offset += 1;
+                Ok(b)
+            }
+            None => self.err("unexpected end of file".into()),
+        }
+    }
+
+    fn seek(&mut self, offset: u64) -> Result<(), EpisodeError> {
+        self.r.seek(SeekFrom::Start(offset))?;
+        self.offset = offset;
+        Ok(())
+    }
+
+    fn skip_ws(&mut self) -> Result<(), EpisodeError> {
+        while let Some(b) = self.peek()? {
+            if !b.is_ascii_whitespace() {
+                break;
+            }
+            self.bump()?;
+        }
+        Ok(())
+    }
+
+    fn expect(&mut self, want: u8) -> Result<(), EpisodeError> {
+        self.skip_ws()?;
+        let got = self.bump()?;
+        if got != want {
+            return self.err(format!(
+                "expected '{}', found '{}'",
+                want as char, got as char
+            ));
+        }
+        if want == b'{' {
+            self.first.push(true);
+        }
+        Ok(())
+    }
+
+    /// The next key of the innermost open object, or `None` (consuming the `}`) at its end.
+    fn next_key(&mut self) -> Result<Option<String>, EpisodeError> {
+        self.skip_ws()?;
+        if self.peek()? == Some(b'}') {
+            self.bump()?;
+            self.first.pop();
+            return Ok(None);
+        }
+        if !self.first.last().copied().unwrap_or(true) {
+            self.expect(b',')?;
+            self.skip_ws()?;
+        }
+        if let Some(f) = self.first.last_mut() {
+            *f = false;
+        }
+        let mut raw = Vec::new();
+        self.capture_value(&mut raw)?;
+        let key: String = serde_json::from_slice(&raw).map_err(|source| EpisodeError::Json {
+            context: format!("object key at byte {}", self.offset),
+            source,
+        })?;
+        self.expect(b':')?;
+        Ok(Some(key))
+    }
+
+    fn skip_value(&mut self) -> Result<(), EpisodeError> {
+        self.walk_value(None)
+    }
+
+    fn capture_value(&mut self, out: &mut Vec<u8>) -> Result<(), EpisodeError> {
+        self.walk_value(Some(out))
+    }
+
+    fn parse<T: serde::de::DeserializeOwned>(
+        &mut self,
+        buf: &mut Vec<u8>,
+        what: &str,
+    ) -> Result<T, EpisodeError> {
+        buf.clear();
+        self.capture_value(buf)?;
+        serde_json::from_slice(buf).map_err(|source| EpisodeError::Json {
+            context: what.into(),
+            source,
+        })
+    }
+
+    /// Walk one JSON value (string-aware bracket matching), optionally copying its bytes.
+    fn walk_value(&mut self, mut out: Option<&mut Vec<u8>>) -> Result<(), EpisodeError> {
+        self.skip_ws()?;
+        let mut depth = 0usize;
+        let (mut in_str, mut esc) = (false, false);
+        loop {
+            let Some(b) = self.peek()? else {
+                if depth == 0 && !in_str {
+                    return Ok(());
+                }
+                return self.err("unexpected end of file inside a value".into());
+            };
+            if !in_str && depth == 0 && matches!(b, b',' | b'}' | b']') {
+                return Ok(());
+            }
+            self.bump()?;
+            if let Some(o) = out.as_deref_mut() {
+                o.push(b);
+            }
+            if in_str {
+                match (esc, b) {
+                    (true, _) => esc = false,
+                    (false, b'\\') => esc = true,
+                    (false, b'"') => in_str = false,
+                    _ => {}
+                }
+                if !in_str && depth == 0 {
+                    return Ok(());
+                }
+                continue;
+            }
+            match b {
+                b'"' => in_str = true,
+                b'{' | b'[' => depth += 1,
+                b'}' | b']' => {
+                    depth -= 1;
+                    if depth == 0 {
+                        return Ok(());
+                    }
+                }
+                _ => {}
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

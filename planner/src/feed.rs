@@ -90,3 +90,73 @@ pub trait TransitFeed {
     /// Pass a request to the world before the next epoch is produced. The default ignores it.
     fn request(&mut self, _request: FeedRequest) {}
 }
+
+impl CarInfo {
+    /// True once the car's route has finished (`route` is `None`).
+    pub fn is_finished(&self) -> bool {
+        self.route.is_none()
+    }
+
+    /// The remaining waypoints (empty once finished).
+    pub fn waypoints(&self) -> &[Waypoint] {
+        self.route.as_deref().unwrap_or(&[])
+    }
+
+    /// The remaining waypoint with id `id`, if it has not been passed.
+    pub fn waypoint(&self, id: u32) -> Option<&Waypoint> {
+        self.waypoints().iter().find(|w| w.id == id)
+    }
+}
+
+impl Epoch {
+    /// The car with id `id`, if it is in this epoch.
+    pub fn car(&self, id: &str) -> Option<&CarInfo> {
+        self.cars.iter().find(|c| c.id == id)
+    }
+
+    /// Total number of remaining waypoints over all cars (the graph's |V| contribution).
+    pub fn num_waypoints(&self) -> usize {
+        self.cars.iter().map(|c| c.waypoints().len()).sum()
+    }
+}
+
+/// A feed over epochs already in memory (tests, small hand-made episodes).
+#[derive(Debug, Clone)]
+pub struct VecFeed {
+    epochs: std::collections::VecDeque<Epoch>,
+    epoch_duration: f64,
+}
+
+impl VecFeed {
+    /// A feed yielding `epochs` in order, `epoch_duration` seconds apart.
+    pub fn new(epochs: Vec<Epoch>, epoch_duration: f64) -> Self {
+        Self {
+            epochs: epochs.into(),
+            epoch_duration,
+        }
+    }
+}
+
+impl TransitFeed for VecFeed {
+    fn epoch_duration(&self) -> f64 {
+        self.epoch_duration
+    }
+
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError> {
+        Ok(self.epochs.pop_front())
+    }
+}
+
+impl<F: TransitFeed + ?Sized> TransitFeed for Box<F> {
+    fn epoch_duration(&self) -> f64 {
+        (**self).epoch_duration()
+    }
+
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError> {
+        (**self).next_epoch()
+    }
+
+    fn request(&mut self, request: FeedRequest) {
+        (**self).request(request)
+    }
+}
