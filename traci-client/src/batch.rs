@@ -333,20 +333,44 @@ impl Batch {
         self.set_raw(Domain::POI, c::REMOVE, id, |o| w::put_typed_i32(o, layer))
     }
 
-    /// The finished message bytes (length prefix patched).
-    pub(crate) fn message(&mut self) -> &[u8] {
+    /// The finished message bytes (length prefix patched), ready to send.
+    pub fn message(&mut self) -> &[u8] {
         frame::finish_message(&mut self.buf);
         &self.buf
     }
 }
 
-/// Where one command's answer sits in the reply.
+/// Where one command's answer sits in the reply (opaque; read through [`BatchReply`]).
 #[derive(Debug, Clone)]
-pub(crate) enum Entry {
+pub enum Entry {
+    /// Answered with OK status and no value.
+    #[doc(hidden)]
     Done,
+    /// A value at this offset.
+    #[doc(hidden)]
     Value(u32),
+    /// SUMO's error text at this range.
+    #[doc(hidden)]
     Sumo(u32, u32),
+    /// The answer could not be decoded.
+    #[doc(hidden)]
     Proto(ProtoError),
+}
+
+impl Batch {
+    /// Decodes the reply payload (without the length prefix) to this batch, sans IO;
+    /// `entries` is scratch storage reused between calls.
+    pub fn decode<'a>(
+        &self,
+        payload: &'a [u8],
+        entries: &'a mut Vec<Entry>,
+    ) -> Result<BatchReply<'a>, ProtoError> {
+        decode_reply(self, payload, entries)?;
+        Ok(BatchReply {
+            buf: payload,
+            entries,
+        })
+    }
 }
 
 /// Decodes the reply to `batch` (already framed) into `entries`. A framing error aborts (the

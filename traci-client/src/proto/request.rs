@@ -8,8 +8,8 @@ use super::writer as w;
 
 /// Begin time meaning "from now on" (SUMO's `INVALID_DOUBLE_VALUE`).
 pub const SUBSCRIBE_BEGIN: f64 = c::INVALID_DOUBLE_VALUE;
-/// End time meaning "forever" (what Python traci sends: `+2^30`).
-pub const SUBSCRIBE_END: f64 = -c::INVALID_DOUBLE_VALUE;
+/// End time meaning "forever"; Python traci 1.28 sends `INVALID_DOUBLE_VALUE` here too.
+pub const SUBSCRIBE_END: f64 = c::INVALID_DOUBLE_VALUE;
 
 /// `getVersion`.
 pub fn get_version(out: &mut Vec<u8>) {
