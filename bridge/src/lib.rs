@@ -5,6 +5,7 @@
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
 pub mod eta_quality;
+pub mod fleet;
 pub mod frames;
 pub mod net;
 pub mod svg;

@@ -1,0 +1,442 @@
+//! The bridge's pure core: what it knows about every SUMO vehicle, updated from one SUMO step's
+//! observations at a time, and turned into a planner [`Epoch`] at each epoch boundary.
+//!
+//! No IO and no clock: the SUMO shell ([`crate::sumo_feed`]) reads the observations and the
+//! travel times and hands them in with the simulation time. Same inputs, same epochs.
+//!
+//! Events: a departure creates a car; a reroute (the route id changes) or the end of a teleport
+//! replaces the car's waypoints by exposing the vehicle under a new feed id (`veh~1`, `veh~2`,
+//! ...), the old id finishing (route `None`), so the planner never sees a waypoint move; an
+//! arrival or the start of a teleport finishes the car. A finished car is reported once with a
+//! `None` route and then dropped from later epochs.
+
+use crate::eta_quality::EtaTracker;
+use crate::frames::Frames;
+use crate::net::{EdgeIdx, Network, XY};
+use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
+use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
+use std::collections::HashMap;
+
+/// One vehicle as one SUMO step reports it (a subscription result).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepObs {
+    /// SUMO vehicle id.
+    pub id: String,
+    /// Front-bumper position (SUMO x/y).
+    pub front: XY,
+    /// Heading, degrees clockwise from north.
+    pub angle: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Current edge or internal lane's edge (`:` prefix).
+    pub road: String,
+    /// Front position on the current lane (m).
+    pub lane_pos: f64,
+    /// Index of the current edge in the route.
+    pub route_index: i32,
+    /// Route id; a change means the vehicle was rerouted.
+    pub route_id: String,
+}
+
+/// What happened to a vehicle, for the run log and the event tests.
+#[derive(Debug, Clone, PartialEq)]
+pub enum FleetEvent {
+    /// A vehicle entered the network (feed id).
+    Departed(String),
+    /// A vehicle finished its route (feed id).
+    Arrived(String),
+    /// A vehicle started teleporting (feed id; it is finished under that id).
+    Teleported(String),
+    /// A vehicle's route changed: its old feed id finished, it continues under the new one.
+    Rerouted {
+        /// Feed id before.
+        old: String,
+        /// Feed id after.
+        new: String,
+    },
+    /// A vehicle came back after a teleport: it continues under a new feed id.
+    Reappeared {
+        /// Feed id before the teleport.
+        old: String,
+        /// Feed id after.
+        new: String,
+    },
+    /// A vehicle left the network without arriving (removed, or the run lost it).
+    Vanished(String),
+}
+
+/// The SUMO step-level events of one step (simulation subscription lists).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct StepEvents {
+    /// Vehicles that arrived in the step.
+    pub arrived: Vec<String>,
+    /// Vehicles that started teleporting in the step.
+    pub teleport_start: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+struct Car {
+    sumo_id: String,
+    feed_id: String,
+    generation: u32,
+    route_id: String,
+    length: f64,
+    plan: Option<RoutePlan>,
+    last: Option<StepObs>,
+    /// Centre position (SUMO x/y) at the last observation.
+    centre: XY,
+    /// Centre route distance and time of the last observation (for pass detection).
+    last_centre_dist: Option<(f64, f64)>,
+    /// Sub-step centre positions since the last epoch.
+    track: Vec<TrackPoint>,
+    /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
+    active: bool,
+    /// Feed ids of this vehicle that finished since the last epoch, to report once.
+    finished: Vec<CarInfo>,
+    next_wp_id: u32,
+}
+
+/// A vehicle whose route edges and length the shell must fetch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RouteNeeded {
+    /// SUMO id.
+    pub id: String,
+}
+
+/// The bridge's knowledge of the fleet.
+#[derive(Debug)]
+pub struct Fleet {
+    net: std::sync::Arc<Network>,
+    frames: Frames,
+    cfg: WaypointConfig,
+    cars: Vec<Car>,
+    by_sumo: HashMap<String, usize>,
+    eta: EtaTracker,
+    events: Vec<FleetEvent>,
+    epoch_index: u32,
+}
+
+/// SUMO's angle (degrees clockwise from north) as a unit heading vector.
+fn heading(angle: f64) -> XY {
+    let a = angle.to_radians();
+    [a.sin(), a.cos()]
+}
+
+/// The per-vehicle snapshot the waypoint model needs.
+fn vehicle_state(o: &StepObs) -> VehicleState {
+    VehicleState {
+        route_index: o.route_index.max(0) as usize,
+        lane_pos: o.lane_pos,
+        on_internal: o.road.starts_with(':'),
+        speed: o.speed,
+    }
+}
+
+impl Fleet {
+    /// An empty fleet on `net`.
+    pub fn new(net: std::sync::Arc<Network>, frames: Frames, cfg: WaypointConfig) -> Self {
+        Fleet {
+            net,
+            frames,
+            cfg,
+            cars: Vec::new(),
+            by_sumo: HashMap::new(),
+            eta: EtaTracker::new(),
+            events: Vec::new(),
+            epoch_index: 0,
+        }
+    }
+
+    /// The network.
+    pub fn net(&self) -> &Network {
+        &self.net
+    }
+
+    /// The frames.
+    pub fn frames(&self) -> &Frames {
+        &self.frames
+    }
+
+    /// The ETA-quality tracker.
+    pub fn eta(&self) -> &EtaTracker {
+        &self.eta
+    }
+
+    /// Events since the last call.
+    pub fn take_events(&mut self) -> Vec<FleetEvent> {
+        std::mem::take(&mut self.events)
+    }
+
+    /// Number of vehicles on the network with a route.
+    pub fn active_count(&self) -> usize {
+        self.cars.iter().filter(|c| c.active).count()
+    }
+
+    /// Feeds one SUMO step at `time`: every vehicle's observation (all vehicles on the network)
+    /// and the step's event lists. Returns the vehicles whose route must be fetched (new,
+    /// rerouted, back from a teleport), to be answered with [`Fleet::set_route`].
+    pub fn observe_step(
+        &mut self,
+        time: f64,
+        obs: &[StepObs],
+        ev: &StepEvents,
+    ) -> Vec<RouteNeeded> {
+        for id in &ev.arrived {
+            self.finish_id(id, time, FleetEvent::Arrived);
+        }
+        for id in &ev.teleport_start {
+            self.finish_id(id, time, FleetEvent::Teleported);
+        }
+        self.vanish_missing(obs, time);
+        let mut needed = Vec::new();
+        for o in obs {
+            let k = match self.by_sumo.get(&o.id).copied() {
+                Some(k) => k,
+                None => self.add_car(&o.id),
+            };
+            let car = &mut self.cars[k];
+            car.last = Some(o.clone());
+            if !car.active || car.route_id != o.route_id {
+                needed.push(RouteNeeded { id: o.id.clone() });
+            } else {
+                self.advance(k, time);
+            }
+        }
+        needed
+    }
+
+    /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
+    /// another client): they finish as vanished.
+    fn vanish_missing(&mut self, present: &[StepObs], time: f64) {
+        let seen: std::collections::HashSet<&str> = present.iter().map(|o| o.id.as_str()).collect();
+        let gone: Vec<usize> = (0..self.cars.len())
+            .filter(|&k| self.cars[k].active && !seen.contains(self.cars[k].sumo_id.as_str()))
+            .collect();
+        for k in gone {
+            self.finish(k, time, FleetEvent::Vanished);
+        }
+    }
+
+    fn finish_id(&mut self, sumo_id: &str, time: f64, event: fn(String) -> FleetEvent) {
+        if let Some(&k) = self.by_sumo.get(sumo_id) {
+            self.finish(k, time, event);
+        }
+    }
+
+    /// Ends car `k` under its current feed id: reported once with a `None` route.
+    fn finish(&mut self, k: usize, _time: f64, event: fn(String) -> FleetEvent) {
+        let car = &mut self.cars[k];
+        if !car.active {
+            return;
+        }
+        car.active = false;
+        self.eta.forget_car(&car.feed_id);
+        let info = CarInfo {
+            id: car.feed_id.clone(),
+            pos: self.frames.sumo_to_planner(car.centre),
+            route: None,
+            track: std::mem::take(&mut car.track),
+        };
+        car.finished.push(info);
+        self.events.push(event(car.feed_id.clone()));
+    }
+
+    /// Answers a [`RouteNeeded`]: the vehicle's route edges (SUMO ids) and length, at `time`.
+    pub fn set_route(
+        &mut self,
+        id: &str,
+        edges: &[String],
+        length: f64,
+        time: f64,
+    ) -> Result<(), String> {
+        let idx = edges
+            .iter()
+            .map(|e| {
+                self.net
+                    .edge_idx(e)
+                    .ok_or_else(|| format!("vehicle {id}: route edge {e} is not in the network"))
+            })
+            .collect::<Result<Vec<EdgeIdx>, String>>()?;
+        let k = match self.by_sumo.get(id).copied() {
+            Some(k) => k,
+            None => self.add_car(id),
+        };
+        let Some(obs) = self.cars[k].last.clone() else {
+            return Err(format!("vehicle {id}: route set before any observation"));
+        };
+        if self.cars[k].plan.is_some() {
+            self.renew_id(k, time);
+        }
+        let net = self.net.clone();
+        let car = &mut self.cars[k];
+        let state = vehicle_state(&obs);
+        let probe = RoutePlan::new(
+            &net,
+            idx,
+            length,
+            0.0,
+            car.next_wp_id,
+            &WaypointConfig {
+                max_waypoints: 0,
+                ..self.cfg
+            },
+        );
+        let front = probe.front_dist(&net, &state);
+        let plan = RoutePlan::new(&net, probe.edges, length, front, car.next_wp_id, &self.cfg);
+        car.next_wp_id += plan.waypoints.len() as u32;
+        car.plan = Some(plan);
+        car.route_id = obs.route_id.clone();
+        car.length = length;
+        car.active = true;
+        car.last_centre_dist = None;
+        self.advance(k, time);
+        Ok(())
+    }
+
+    /// A vehicle that already had a plan gets new waypoints under a new feed id; the old id
+    /// finishes (reroute) or has already finished (teleport, then back on the network).
+    fn renew_id(&mut self, k: usize, time: f64) {
+        let was_active = self.cars[k].active;
+        if was_active {
+            // The Rerouted event below says what happened; drop finish's own event.
+            self.finish(k, time, FleetEvent::Vanished);
+            self.events.pop();
+        }
+        let car = &mut self.cars[k];
+        let old = car.feed_id.clone();
+        car.generation += 1;
+        car.feed_id = format!("{}~{}", car.sumo_id, car.generation);
+        let new = car.feed_id.clone();
+        self.events.push(if was_active {
+            FleetEvent::Rerouted { old, new }
+        } else {
+            FleetEvent::Reappeared { old, new }
+        });
+    }
+
+    fn add_car(&mut self, id: &str) -> usize {
+        let k = self.cars.len();
+        self.cars.push(Car {
+            sumo_id: id.to_owned(),
+            feed_id: id.to_owned(),
+            generation: 0,
+            route_id: String::new(),
+            length: 0.0,
+            plan: None,
+            last: None,
+            centre: [0.0, 0.0],
+            last_centre_dist: None,
+            track: Vec::new(),
+            active: false,
+            finished: Vec::new(),
+            next_wp_id: 1,
+        });
+        self.by_sumo.insert(id.to_owned(), k);
+        self.events.push(FleetEvent::Departed(id.to_owned()));
+        k
+    }
+
+    /// Updates car `k`'s centre, track and waypoint passes from its last observation.
+    fn advance(&mut self, k: usize, time: f64) {
+        let car = &mut self.cars[k];
+        let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+            return;
+        };
+        let h = heading(o.angle);
+        let half = car.length / 2.0;
+        car.centre = [o.front[0] - h[0] * half, o.front[1] - h[1] * half];
+        car.track.push(TrackPoint {
+            time,
+            pos: self.frames.sumo_to_planner(car.centre),
+        });
+        let c = plan.front_dist(&self.net, &vehicle_state(o)) - half;
+        if let Some((c0, t0)) = car.last_centre_dist {
+            for (wp, t) in plan.passed_between(c0, t0, c, time) {
+                self.eta.passed(&car.feed_id, wp, t);
+            }
+        }
+        car.last_centre_dist = Some((c, time));
+    }
+
+    /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
+    pub fn edges_ahead(&self) -> Vec<EdgeIdx> {
+        let mut out: Vec<EdgeIdx> = Vec::new();
+        for car in self.cars.iter().filter(|c| c.active) {
+            let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+                continue;
+            };
+            let i = o.route_index.max(0) as usize;
+            out.extend(plan.edges.iter().skip(i + 1).copied());
+        }
+        out.sort_unstable();
+        out.dedup();
+        out
+    }
+
+    /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every
+    /// feed id that finished since the last epoch (route `None`, reported once). Records the
+    /// ETAs in the quality tracker.
+    pub fn epoch(&mut self, time: f64, times: &TravelTimes) -> Epoch {
+        let mut cars = Vec::with_capacity(self.cars.len());
+        for car in &mut self.cars {
+            cars.append(&mut car.finished);
+            if !car.active {
+                continue;
+            }
+            let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+                continue;
+            };
+            let etas = plan.etas(&self.net, &vehicle_state(o), times, time);
+            let mut route = Vec::with_capacity(etas.len());
+            for (w, eta) in etas {
+                self.eta.predict(&car.feed_id, w.id, time, eta);
+                route.push(Waypoint {
+                    id: w.id,
+                    pos: self.frames.sumo_to_planner(w.pos),
+                    eta,
+                });
+            }
+            cars.push(CarInfo {
+                id: car.feed_id.clone(),
+                pos: self.frames.sumo_to_planner(car.centre),
+                route: (!route.is_empty()).then_some(route),
+                track: std::mem::take(&mut car.track),
+            });
+        }
+        let epoch = Epoch {
+            index: self.epoch_index,
+            time,
+            cars,
+        };
+        self.epoch_index += 1;
+        epoch
+    }
+
+    /// Where a stop must go for car `feed_id` to halt with its centre at waypoint `wp`:
+    /// (SUMO vehicle id, edge id, front position on the edge, lane index).
+    pub fn pickup_stop(&self, feed_id: &str, wp: u32) -> Option<(String, String, f64, u8)> {
+        let car = self
+            .cars
+            .iter()
+            .find(|c| c.active && c.feed_id == feed_id)?;
+        let plan = car.plan.as_ref()?;
+        let w = plan.waypoints.iter().find(|w| w.id == wp)?;
+        let edge = self.net.edge(plan.edges[w.route_index]);
+        let start = plan.edge_start(w.route_index)?;
+        let pos = (w.centre_dist + car.length / 2.0 - start).clamp(0.0, edge.length());
+        let lane = edge.boarding_lane()?.index as u8;
+        Some((car.sumo_id.clone(), edge.id.clone(), pos, lane))
+    }
+
+    /// The centre of car `feed_id` at its last observation (planner frame), if it is active.
+    pub fn position(&self, feed_id: &str) -> Option<Vec2> {
+        let car = self
+            .cars
+            .iter()
+            .find(|c| c.active && c.feed_id == feed_id)?;
+        Some(self.frames.sumo_to_planner(car.centre))
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,192 @@
+//! Scripted fleet scenarios on the line fixture: each event in, the epochs out.
+
+use super::*;
+use crate::net::read_net;
+use std::sync::Arc;
+
+fn fleet() -> Fleet {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/line.net.xml");
+    let net = read_net(&path).unwrap();
+    let frames = Frames::new(&net.location).unwrap();
+    Fleet::new(Arc::new(net), frames, WaypointConfig::default())
+}
+
+/// A vehicle driving east along a b c at 10 m/s: its observation at front route distance `d`.
+fn obs(id: &str, d: f64, route_id: &str) -> StepObs {
+    let (road, route_index, lane_pos) = if d < 300.0 {
+        ("a", 0, d)
+    } else if d < 310.0 {
+        (":J1_0", 0, d - 300.0)
+    } else if d < 610.0 {
+        ("b", 1, d - 310.0)
+    } else {
+        ("c", 2, d - 620.0)
+    };
+    StepObs {
+        id: id.into(),
+        front: [d, 0.0],
+        angle: 90.0,
+        speed: 10.0,
+        road: road.into(),
+        lane_pos,
+        route_index,
+        route_id: route_id.into(),
+    }
+}
+
+fn route() -> Vec<String> {
+    ["a", "b", "c"].map(String::from).to_vec()
+}
+
+/// Steps `f` from `from` to `to` seconds, the vehicle at 10 m/s from front distance 5.
+fn drive(f: &mut Fleet, id: &str, from: u32, to: u32, route_id: &str) {
+    for t in from..=to {
+        let o = obs(id, 5.0 + 10.0 * t as f64, route_id);
+        for need in f.observe_step(t as f64, &[o], &StepEvents::default()) {
+            f.set_route(&need.id, &route(), 4.0, t as f64).unwrap();
+        }
+    }
+}
+
+#[test]
+fn departure_gives_a_car_with_centre_position_track_and_waypoints() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 5, "r0");
+    assert_eq!(f.take_events(), vec![FleetEvent::Departed("v".into())]);
+    let e = f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    assert_eq!(e.cars.len(), 1);
+    let car = &e.cars[0];
+    // Front at 55 m heading east, 4 m long: centre at 53 m; planner origin at x = 510.
+    assert!((car.pos[0] - (53.0 - 510.0)).abs() < 1e-9, "{:?}", car.pos);
+    assert_eq!(car.track.len(), 6);
+    let route = car.route.as_ref().unwrap();
+    assert!(route.len() >= 5 && route[0].eta > 5.0);
+    // The next epoch's track holds only the new sub-steps.
+    drive(&mut f, "v", 6, 10, "r0");
+    assert_eq!(
+        f.epoch(10.0, &TravelTimes::free_flow(f.net())).cars[0]
+            .track
+            .len(),
+        5
+    );
+}
+
+#[test]
+fn passes_resolve_eta_predictions() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 0, "r0");
+    f.epoch(0.0, &TravelTimes::free_flow(f.net()));
+    drive(&mut f, "v", 1, 40, "r0");
+    let r = f.eta().report();
+    let resolved: usize = r.error_by_lookahead.iter().map(|(_, s)| s.count).sum();
+    assert!(resolved >= 1, "{r:?}");
+    // Constant speed on free-flowing edges at the limit on a: the first waypoint is exact.
+    assert!(r.error_by_lookahead[0].1.median_abs < 1.0, "{r:?}");
+}
+
+#[test]
+fn reroute_finishes_the_old_id_and_continues_under_a_new_one() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 5, "r0");
+    f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    f.take_events();
+    drive(&mut f, "v", 6, 10, "r1");
+    let evs = f.take_events();
+    assert_eq!(
+        evs,
+        vec![FleetEvent::Rerouted {
+            old: "v".into(),
+            new: "v~1".into()
+        }]
+    );
+    let e = f.epoch(10.0, &TravelTimes::free_flow(f.net()));
+    let ids: Vec<(&str, bool)> = e
+        .cars
+        .iter()
+        .map(|c| (c.id.as_str(), c.route.is_some()))
+        .collect();
+    assert_eq!(ids, vec![("v", false), ("v~1", true)]);
+    // New waypoint ids continue after the old ones, so no id is ever reused.
+    let old_max = 6;
+    assert!(e.cars[1].route.as_ref().unwrap()[0].id > old_max);
+    let next = f.epoch(15.0, &TravelTimes::free_flow(f.net()));
+    assert_eq!(next.cars.len(), 1, "the finished id is reported once");
+}
+
+#[test]
+fn arrival_is_reported_once_with_no_route() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 3, "r0");
+    f.epoch(3.0, &TravelTimes::free_flow(f.net()));
+    let ev = StepEvents {
+        arrived: vec!["v".into()],
+        ..Default::default()
+    };
+    assert!(f.observe_step(4.0, &[], &ev).is_empty());
+    let e = f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    assert_eq!(e.cars.len(), 1);
+    assert!(e.cars[0].route.is_none());
+    assert!(
+        f.epoch(10.0, &TravelTimes::free_flow(f.net()))
+            .cars
+            .is_empty()
+    );
+    assert!(f.take_events().contains(&FleetEvent::Arrived("v".into())));
+}
+
+#[test]
+fn teleport_finishes_and_the_return_is_a_new_id() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 3, "r0");
+    let ev = StepEvents {
+        teleport_start: vec!["v".into()],
+        ..Default::default()
+    };
+    f.observe_step(4.0, &[], &ev);
+    assert!(f.position("v").is_none());
+    drive(&mut f, "v", 30, 31, "r0");
+    let evs = f.take_events();
+    assert!(evs.contains(&FleetEvent::Teleported("v".into())));
+    assert!(evs.contains(&FleetEvent::Reappeared {
+        old: "v".into(),
+        new: "v~1".into()
+    }));
+    assert!(f.position("v~1").is_some());
+}
+
+#[test]
+fn a_vehicle_missing_from_a_step_vanishes() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 2, "r0");
+    drive(&mut f, "w", 0, 2, "r0");
+    let keep = obs("w", 40.0, "r0");
+    f.observe_step(3.0, &[keep], &StepEvents::default());
+    assert!(f.take_events().contains(&FleetEvent::Vanished("v".into())));
+    assert_eq!(f.active_count(), 1);
+}
+
+#[test]
+fn pickup_stop_puts_the_centre_on_the_waypoint() {
+    let mut f = fleet();
+    drive(&mut f, "v", 0, 1, "r0");
+    let e = f.epoch(1.0, &TravelTimes::free_flow(f.net()));
+    let w = e.cars[0].route.as_ref().unwrap()[1];
+    let (veh, edge, pos, lane) = f.pickup_stop("v", w.id).unwrap();
+    let edge_start = if edge == "b" { 310.0 } else { 0.0 };
+    // Front 2 m ahead of the centre.
+    let centre_x = f.frames().planner_to_sumo(w.pos)[0];
+    assert_eq!((veh.as_str(), lane), ("v", 0));
+    assert!((edge_start + pos - 2.0 - centre_x).abs() < 1e-6);
+    assert!(f.pickup_stop("nobody", 1).is_none());
+}
+
+#[test]
+fn unknown_route_edges_are_an_error() {
+    let mut f = fleet();
+    f.observe_step(0.0, &[obs("v", 5.0, "r0")], &StepEvents::default());
+    let err = f
+        .set_route("v", &["a".into(), "zz".into()], 4.0, 0.0)
+        .unwrap_err();
+    assert!(err.contains("zz"));
+    assert_eq!(f.edges_ahead(), vec![]);
+}
