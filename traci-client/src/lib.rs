@@ -13,6 +13,8 @@
 
 pub mod batch;
 pub mod client;
+#[cfg(test)]
+mod constants_gen;
 pub mod launcher;
 pub mod proto;
 pub mod scenario;

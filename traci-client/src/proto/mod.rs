@@ -5,8 +5,6 @@
 //! and no allocation is sized from an unchecked length prefix.
 
 pub mod constants;
-#[cfg(test)]
-mod constants_gen;
 pub mod frame;
 pub mod reader;
 pub mod request;
