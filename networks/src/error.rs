@@ -1,0 +1,91 @@
+//! The errors of recipe loading and network building; each message says what to fix.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong between a recipe name and a ready network.
+#[derive(Debug, thiserror::Error)]
+pub enum NetworkError {
+    /// No built-in recipe of that name.
+    #[error(
+        "unknown network {name:?}; known networks: {known} (or give the path of a recipe .toml)"
+    )]
+    UnknownNetwork {
+        /// The name asked for.
+        name: String,
+        /// The built-in names, comma separated.
+        known: String,
+    },
+    /// A recipe that does not parse or does not make sense.
+    #[error("malformed recipe {file}: {problem}")]
+    Recipe {
+        /// The recipe file (or `<built-in NAME.toml>`).
+        file: String,
+        /// What is wrong.
+        problem: String,
+    },
+    /// The recipe's data file is not in the data directory.
+    #[error(
+        "data file {} not found (data directory {}); point DREAMR_OSM_DIR or --data-dir at the directory holding it, or use --download for a recipe with a bbox",
+        .path.display(), .dir.display()
+    )]
+    MissingData {
+        /// The file looked for.
+        path: PathBuf,
+        /// The data directory it was looked for in.
+        dir: PathBuf,
+    },
+    /// `--download` for a recipe without a bounding box.
+    #[error("network {name:?} has no bbox to download (only OSM-based recipes can be downloaded)")]
+    NoBBox {
+        /// The recipe name.
+        name: String,
+    },
+    /// A SUMO tool exited with an error; `lines` are its own error lines.
+    #[error("{tool} failed ({status}); its log is {}:\n{}", .log.display(), .lines.join("\n"))]
+    Tool {
+        /// The tool (`netconvert`, `randomTrips.py`, ...).
+        tool: String,
+        /// Its exit status.
+        status: String,
+        /// The error lines it printed.
+        lines: Vec<String>,
+        /// The full captured output.
+        log: PathBuf,
+    },
+    /// A SUMO tool could not be started at all.
+    #[error("cannot run {tool} ({}): {source}", .program.display())]
+    Spawn {
+        /// The tool.
+        tool: String,
+        /// The program that was started.
+        program: PathBuf,
+        /// Why it failed.
+        source: std::io::Error,
+    },
+    /// A tool succeeded but an output it should have written is missing or unreadable.
+    #[error("{tool} wrote no usable {}: {problem}", .path.display())]
+    BadOutput {
+        /// The tool.
+        tool: String,
+        /// The file expected.
+        path: PathBuf,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// Reading or writing a file of the build failed.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+}
+
+impl NetworkError {
+    /// An [`NetworkError::Io`] for `path`.
+    pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> NetworkError {
+        let path = path.into();
+        move |source| NetworkError::Io { path, source }
+    }
+}
