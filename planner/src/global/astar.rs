@@ -1,0 +1,218 @@
+//! Implicit A* over densely numbered nodes: successors come from a callback at expansion time.
+//!
+//! Graphs.jl-style semantics (hhp-reference.md section 7.6): a min-heap on f = g + h, closed nodes
+//! are never reopened, and the search stops when a goal node is popped. The heap uses lazy
+//! deletion (a node is pushed again when its g improves and stale entries are skipped), which pops
+//! nodes in the same order as decrease-key. Costs are `f64` wrapped in the totally ordered
+//! [`Cost`]. The scratch arrays are kept between searches, so replanning allocates nothing.
+//!
+//! ```
+//! use dreamr_planner::global::astar::{AStar, ImplicitGraph};
+//! // A 1-D line 0..10 with unit steps, plus a costly shortcut 0 -> 9.
+//! struct Line;
+//! impl ImplicitGraph for Line {
+//!     fn successors(&mut self, v: usize, _parent: usize, _g: &[f64], out: &mut Vec<(usize, f64)>) {
+//!         if v < 9 { out.push((v + 1, 1.0)); }
+//!         if v == 0 { out.push((9, 20.0)); }
+//!     }
+//!     fn heuristic(&self, v: usize) -> f64 { (9 - v) as f64 }
+//!     fn is_goal(&self, v: usize) -> bool { v == 9 }
+//! }
+//! let mut astar = AStar::default();
+//! let found = astar.search(10, 0, &mut Line).unwrap();
+//! assert_eq!(found.cost, 9.0);
+//! assert_eq!(astar.path(found.goal), (0..10).collect::<Vec<_>>());
+//! ```
+
+use std::cmp::{Ordering, Reverse};
+use std::collections::BinaryHeap;
+
+/// A cost with a total order (`f64::total_cmp`), so it can key a heap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cost(pub f64);
+
+impl Eq for Cost {}
+
+impl PartialOrd for Cost {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl Ord for Cost {
+    fn cmp(&self, other: &Self) -> Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+/// A graph given implicitly by its successor function.
+pub trait ImplicitGraph {
+    /// Append the successors of `v` (reached from `parent`; the source is its own parent) with
+    /// their edge costs to `out`. `g` holds the current best costs of all nodes, so an
+    /// implementation may skip edges that cannot improve them.
+    fn successors(&mut self, v: usize, parent: usize, g: &[f64], out: &mut Vec<(usize, f64)>);
+    /// An estimate of the cost from `v` to a goal.
+    fn heuristic(&self, v: usize) -> f64;
+    /// Whether `v` is a goal (the search stops when one is popped).
+    fn is_goal(&self, v: usize) -> bool;
+}
+
+/// What a successful search found.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Found {
+    /// The goal node popped.
+    pub goal: usize,
+    /// Its cost from the source.
+    pub cost: f64,
+    /// Number of nodes expanded.
+    pub expansions: usize,
+}
+
+/// Reusable A* scratch space.
+#[derive(Debug, Default, Clone)]
+pub struct AStar {
+    g: Vec<f64>,
+    parent: Vec<u32>,
+    closed: Vec<bool>,
+    heap: BinaryHeap<Reverse<(Cost, u32)>>,
+    succ: Vec<(usize, f64)>,
+}
+
+impl AStar {
+    /// Search from `source` over nodes `0..n`; `None` when no goal is reachable.
+    pub fn search<G: ImplicitGraph + ?Sized>(
+        &mut self,
+        n: usize,
+        source: usize,
+        graph: &mut G,
+    ) -> Option<Found> {
+        self.reset(n);
+        self.g[source] = 0.0;
+        self.parent[source] = source as u32;
+        self.heap
+            .push(Reverse((Cost(graph.heuristic(source)), source as u32)));
+        let mut expansions = 0;
+        while let Some(Reverse((_, v))) = self.heap.pop() {
+            let v = v as usize;
+            if self.closed[v] {
+                continue;
+            }
+            self.closed[v] = true;
+            if graph.is_goal(v) {
+                return Some(Found {
+                    goal: v,
+                    cost: self.g[v],
+                    expansions,
+                });
+            }
+            expansions += 1;
+            self.succ.clear();
+            graph.successors(v, self.parent[v] as usize, &self.g, &mut self.succ);
+            let gv = self.g[v];
+            for &(w, c) in &self.succ {
+                let cand = gv + c;
+                if !self.closed[w] && cand < self.g[w] {
+                    self.g[w] = cand;
+                    self.parent[w] = v as u32;
+                    self.heap
+                        .push(Reverse((Cost(cand + graph.heuristic(w)), w as u32)));
+                }
+            }
+        }
+        None
+    }
+
+    fn reset(&mut self, n: usize) {
+        self.g.clear();
+        self.g.resize(n, f64::INFINITY);
+        self.parent.clear();
+        self.parent.resize(n, u32::MAX);
+        self.closed.clear();
+        self.closed.resize(n, false);
+        self.heap.clear();
+    }
+
+    /// The cost of the best path found so far to `v` (infinite if never reached).
+    pub fn g(&self, v: usize) -> f64 {
+        self.g.get(v).copied().unwrap_or(f64::INFINITY)
+    }
+
+    /// The node sequence from the source to `v` (empty if `v` was never reached).
+    pub fn path(&self, v: usize) -> Vec<usize> {
+        let mut out = Vec::new();
+        if self.parent.get(v).is_none_or(|&p| p == u32::MAX) {
+            return out;
+        }
+        let mut cur = v;
+        loop {
+            out.push(cur);
+            let p = self.parent[cur] as usize;
+            if p == cur {
+                break;
+            }
+            cur = p;
+        }
+        out.reverse();
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random dense digraph; A* with a zero heuristic must match a Dijkstra by relaxation.
+    struct Dense {
+        w: Vec<Vec<f64>>,
+    }
+
+    impl ImplicitGraph for Dense {
+        fn successors(&mut self, v: usize, _p: usize, _g: &[f64], out: &mut Vec<(usize, f64)>) {
+            out.extend(
+                self.w[v]
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, c)| c.is_finite())
+                    .map(|(i, &c)| (i, c)),
+            );
+        }
+        fn heuristic(&self, _v: usize) -> f64 {
+            0.0
+        }
+        fn is_goal(&self, v: usize) -> bool {
+            v == self.w.len() - 1
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn matches_bellman_ford(seed in 0u64..500) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let n = rng.random_range(2..12);
+            let w: Vec<Vec<f64>> = (0..n)
+                .map(|_| (0..n).map(|_| if rng.random::<f64>() < 0.3 { rng.random_range(0.0..10.0) } else { f64::INFINITY }).collect())
+                .collect();
+            let mut d = vec![f64::INFINITY; n];
+            d[0] = 0.0;
+            for _ in 0..n {
+                for a in 0..n {
+                    for b in 0..n {
+                        d[b] = d[b].min(d[a] + w[a][b]);
+                    }
+                }
+            }
+            let mut astar = AStar::default();
+            let found = astar.search(n, 0, &mut Dense { w: w.clone() });
+            match found {
+                None => proptest::prop_assert!(d[n - 1].is_infinite()),
+                Some(f) => {
+                    proptest::prop_assert!((f.cost - d[n - 1]).abs() < 1e-9);
+                    let p = astar.path(f.goal);
+                    let sum: f64 = p.windows(2).map(|e| w[e[0]][e[1]]).sum();
+                    proptest::prop_assert!((sum - f.cost).abs() < 1e-9);
+                }
+            }
+        }
+    }
+}

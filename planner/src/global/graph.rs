@@ -1,0 +1,257 @@
+//! The time-dependent graph: an append-only vertex arena updated every epoch, with no stored edges.
+//!
+//! Every car waypoint is a vertex (position, current ETA), appended when the car is first seen, in
+//! waypoint-id order, so one car's vertices are contiguous. Per car, `remaining..end` is the range
+//! of vertices not yet passed. Drone vertices (the goal at t = infinity, and a source appended at
+//! each plan) live in the same arena. Edges are generated on the fly by the successor function
+//! (hhp-reference.md section 7.1-7.2).
+
+use std::collections::HashMap;
+
+use crate::feed::{Epoch, Vec2};
+
+/// Index of a vertex in the arena.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
+pub struct VertexId(pub u32);
+
+/// Index of a car in the graph (dense, in order of first appearance).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct CarIdx(pub u32);
+
+/// Marks a drone vertex in [`Graph::car_of`].
+pub(crate) const NO_CAR: u32 = u32::MAX;
+
+/// One car's route in the arena.
+#[derive(Debug, Clone)]
+pub struct CarRoute {
+    /// The car's feed id.
+    pub id: String,
+    /// First vertex of the route.
+    pub first: u32,
+    /// One past the last vertex.
+    pub end: u32,
+    /// First vertex not yet passed (== `end` when none remain).
+    pub remaining: u32,
+    /// False once the route has finished or the car left the feed.
+    pub active: bool,
+    /// The car's position at the latest epoch.
+    pub pos: Vec2,
+}
+
+/// The vertex arena plus per-car route ranges.
+#[derive(Debug, Clone)]
+pub struct Graph {
+    pub(crate) pos: Vec<Vec2>,
+    pub(crate) time: Vec<f64>,
+    pub(crate) last_time: Vec<f64>,
+    pub(crate) car_of: Vec<u32>,
+    pub(crate) wp_id: Vec<u32>,
+    pub(crate) cars: Vec<CarRoute>,
+    car_index: HashMap<String, u32>,
+    goal: VertexId,
+    now: f64,
+}
+
+impl Graph {
+    /// A graph holding only the goal vertex (at t = infinity).
+    pub fn new(goal: Vec2) -> Self {
+        let mut g = Self {
+            pos: Vec::new(),
+            time: Vec::new(),
+            last_time: Vec::new(),
+            car_of: Vec::new(),
+            wp_id: Vec::new(),
+            cars: Vec::new(),
+            car_index: HashMap::new(),
+            goal: VertexId(0),
+            now: 0.0,
+        };
+        g.goal = g.push(goal, f64::INFINITY, NO_CAR, 0);
+        g
+    }
+
+    fn push(&mut self, pos: Vec2, time: f64, car: u32, wp: u32) -> VertexId {
+        let id = VertexId(self.pos.len() as u32);
+        self.pos.push(pos);
+        self.time.push(time);
+        self.last_time.push(time);
+        self.car_of.push(car);
+        self.wp_id.push(wp);
+        id
+    }
+
+    /// Update vertex times and car ranges from an epoch (section 7.2); appends new cars.
+    pub fn update(&mut self, epoch: &Epoch) {
+        self.now = epoch.time;
+        let mut seen = vec![false; self.cars.len()];
+        for info in &epoch.cars {
+            let Some(route) = info.route.as_deref() else {
+                if let Some(&c) = self.car_index.get(&info.id) {
+                    self.cars[c as usize].active = false;
+                    self.cars[c as usize].pos = info.pos;
+                }
+                continue;
+            };
+            match self.car_index.get(&info.id).copied() {
+                Some(c) => {
+                    seen[c as usize] = true;
+                    self.update_car(c, info.pos, route);
+                }
+                None if !route.is_empty() => self.add_car(&info.id, info.pos, route),
+                None => {}
+            }
+        }
+        // A car that left the feed without a final epoch can no longer be boarded.
+        for (c, s) in seen.into_iter().enumerate() {
+            if !s {
+                self.cars[c].active = false;
+            }
+        }
+    }
+
+    fn add_car(&mut self, id: &str, pos: Vec2, route: &[crate::feed::Waypoint]) {
+        let c = self.cars.len() as u32;
+        let first = self.pos.len() as u32;
+        for w in route {
+            self.push(w.pos, w.eta, c, w.id);
+        }
+        let end = self.pos.len() as u32;
+        self.cars.push(CarRoute {
+            id: id.to_string(),
+            first,
+            end,
+            remaining: first,
+            active: true,
+            pos,
+        });
+        self.car_index.insert(id.to_string(), c);
+    }
+
+    fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint]) {
+        let car = &mut self.cars[c as usize];
+        car.pos = pos;
+        car.active = !route.is_empty();
+        let (first, end) = (car.first as usize, car.end as usize);
+        let mut v = car.remaining as usize;
+        let mut new_remaining = None;
+        for w in route {
+            // Route ids increase along the arena range, so one forward scan finds them all.
+            while v < end && self.wp_id[v] < w.id {
+                v += 1;
+            }
+            if v >= end || self.wp_id[v] != w.id {
+                tracing::debug!(car = %self.cars[c as usize].id, wp = w.id, "waypoint not in the route first seen");
+                continue;
+            }
+            new_remaining.get_or_insert(v);
+            self.last_time[v] = self.time[v];
+            self.time[v] = w.eta;
+        }
+        let car = &mut self.cars[c as usize];
+        car.remaining = new_remaining
+            .map_or(car.end, |v| v as u32)
+            .max(first as u32);
+        if car.remaining == car.end {
+            car.active = false;
+        }
+    }
+
+    /// Append a drone vertex (a search source) at `pos`, time `time`.
+    pub fn add_drone_vertex(&mut self, pos: Vec2, time: f64) -> VertexId {
+        self.push(pos, time, NO_CAR, 0)
+    }
+
+    /// Append a source vertex for a drone riding car `car`: at the car's position now, attached
+    /// to the car so its only successor is the car's next remaining waypoint.
+    pub fn add_ride_source(&mut self, car: CarIdx, pos: Vec2, time: f64) -> VertexId {
+        self.push(pos, time, car.0, 0)
+    }
+
+    /// The goal vertex.
+    pub fn goal(&self) -> VertexId {
+        self.goal
+    }
+
+    /// Time of the latest epoch.
+    pub fn now(&self) -> f64 {
+        self.now
+    }
+
+    /// Number of vertices.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when only the goal exists.
+    pub fn is_empty(&self) -> bool {
+        self.pos.len() <= 1
+    }
+
+    /// Number of remaining waypoint vertices of active cars (the searchable |V|).
+    pub fn num_remaining(&self) -> usize {
+        self.cars
+            .iter()
+            .filter(|c| c.active)
+            .map(|c| (c.end - c.remaining) as usize)
+            .sum()
+    }
+
+    /// Position of a vertex.
+    pub fn pos(&self, v: VertexId) -> Vec2 {
+        self.pos[v.0 as usize]
+    }
+
+    /// Current time stamp (ETA) of a vertex.
+    pub fn time(&self, v: VertexId) -> f64 {
+        self.time[v.0 as usize]
+    }
+
+    /// The car a vertex belongs to (`None` for drone vertices).
+    pub fn car(&self, v: VertexId) -> Option<CarIdx> {
+        let c = self.car_of[v.0 as usize];
+        (c != NO_CAR).then_some(CarIdx(c))
+    }
+
+    /// The waypoint id of a car vertex (0 for drone vertices).
+    pub fn waypoint_id(&self, v: VertexId) -> u32 {
+        self.wp_id[v.0 as usize]
+    }
+
+    /// True for a car's waypoint vertex (not a drone or ride-source vertex).
+    pub fn is_waypoint(&self, v: VertexId) -> bool {
+        let c = self.car_of[v.0 as usize];
+        c != NO_CAR && (self.cars[c as usize].first..self.cars[c as usize].end).contains(&v.0)
+    }
+
+    /// The route of a car.
+    pub fn car_route(&self, c: CarIdx) -> &CarRoute {
+        &self.cars[c.0 as usize]
+    }
+
+    /// The index of the car with feed id `id`.
+    pub fn car_by_id(&self, id: &str) -> Option<CarIdx> {
+        self.car_index.get(id).map(|&c| CarIdx(c))
+    }
+
+    /// The vertex of waypoint `wp` of car `car`.
+    pub fn waypoint_vertex(&self, car: CarIdx, wp: u32) -> Option<VertexId> {
+        let r = &self.cars[car.0 as usize];
+        let ids = &self.wp_id[r.first as usize..r.end as usize];
+        ids.binary_search(&wp)
+            .ok()
+            .map(|i| VertexId(r.first + i as u32))
+    }
+
+    /// True while vertex `v` (a waypoint) is not yet passed and its car is active.
+    pub fn is_remaining(&self, v: VertexId) -> bool {
+        match self.car(v) {
+            Some(c) => {
+                let r = &self.cars[c.0 as usize];
+                r.active && (r.remaining..r.end).contains(&v.0)
+            }
+            None => false,
+        }
+    }
+}

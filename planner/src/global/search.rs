@@ -1,0 +1,303 @@
+//! The successor function, the planner (implicit A* on the graph) and the path cut into
+//! macro-actions (hhp-reference.md sections 7.3-7.7).
+//!
+//! Successors of a popped vertex `v` reached from `u`:
+//! * a car waypoint gets its ride continuation (the same car's next waypoint); if it was reached
+//!   by flight, or is the source and not its car's last waypoint, that is all (after boarding at
+//!   least one ride edge is forced);
+//! * otherwise (a drone vertex, or a waypoint reached by riding): constrained-flight edges to every
+//!   remaining waypoint of every other active car that passes the temporal feasibility filter and
+//!   whose car was not already left on this path, and the unconstrained-flight edge to the goal.
+//!
+//! A ride source (see [`Graph::add_ride_source`]) has only its ride continuation, to the car's
+//! first remaining waypoint, which counts as reached by riding: the drone may alight there. This
+//! is v0.2's behaviour; HEAD planned from that waypoint itself and so could never alight at it
+//! (hhp-reference.md section 14, item 6).
+
+use super::astar::{AStar, ImplicitGraph};
+use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
+use super::weights::{EdgeWeights, SearchConfig};
+use crate::feed::Vec2;
+
+/// The kind of a macro-action (an edge, or a run of ride edges, of the planned path).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MacroKind {
+    /// Fly to a car waypoint and BOARD there before the car's ETA.
+    ConstrainedFlight,
+    /// Ride a car from one vertex to a later waypoint, then ALIGHT.
+    Ride,
+    /// Fly to the goal.
+    UnconstrainedFlight,
+}
+
+/// One macro-action of a plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MacroAction {
+    /// What to do.
+    pub kind: MacroKind,
+    /// Start vertex.
+    pub from: VertexId,
+    /// End vertex (a waypoint, or the goal).
+    pub to: VertexId,
+    /// The car boarded (constrained flight) or ridden (ride); `None` for the goal flight.
+    pub car: Option<CarIdx>,
+    /// The planned cost of this macro-action (the g difference between its endpoints).
+    pub value: f64,
+}
+
+/// A planned path as macro-actions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The macro-actions in execution order; the last is the flight to the goal.
+    pub macros: Vec<MacroAction>,
+    /// The vertex path from the source to the goal.
+    pub path: Vec<VertexId>,
+    /// Total planned cost.
+    pub cost: f64,
+    /// Vertices expanded by the search.
+    pub expansions: usize,
+}
+
+/// A reusable planner (keeps the search's scratch memory between calls).
+#[derive(Debug, Default)]
+pub struct Planner {
+    astar: AStar,
+    scratch: Scratch,
+}
+
+#[derive(Debug, Default)]
+struct Scratch {
+    excl_head: Vec<u32>,
+    excl_nodes: Vec<(u32, u32)>,
+    /// Active cars with remaining waypoints, and each one's box and latest ETA.
+    active: Vec<u32>,
+    lo: Vec<Vec2>,
+    hi: Vec<Vec2>,
+    last_eta: Vec<f64>,
+    excluded: Vec<u32>,
+}
+
+impl Planner {
+    /// Plan from `source` to the graph's goal; `None` when the goal is unreachable.
+    pub fn plan<W: EdgeWeights>(
+        &mut self,
+        graph: &Graph,
+        source: VertexId,
+        weights: &W,
+        cfg: &SearchConfig,
+    ) -> Option<Plan> {
+        self.scratch.prepare(graph);
+        let mut space = Space {
+            graph,
+            weights,
+            cfg,
+            s: &mut self.scratch,
+        };
+        let found = self
+            .astar
+            .search(graph.len(), source.0 as usize, &mut space)?;
+        let path: Vec<VertexId> = self
+            .astar
+            .path(found.goal)
+            .into_iter()
+            .map(|v| VertexId(v as u32))
+            .collect();
+        let macros = decompose(graph, &path, |v| self.astar.g(v.0 as usize));
+        Some(Plan {
+            macros,
+            path,
+            cost: found.cost,
+            expansions: found.expansions,
+        })
+    }
+}
+
+impl Scratch {
+    fn prepare(&mut self, graph: &Graph) {
+        let n = graph.len();
+        self.excl_head.clear();
+        self.excl_head.resize(n, u32::MAX);
+        self.excl_nodes.clear();
+        self.active.clear();
+        let nc = graph.cars.len();
+        self.lo.resize(nc, [0.0; 2]);
+        self.hi.resize(nc, [0.0; 2]);
+        self.last_eta.resize(nc, 0.0);
+        for (c, r) in graph.cars.iter().enumerate() {
+            if !r.active || r.remaining >= r.end {
+                continue;
+            }
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for v in r.remaining as usize..r.end as usize {
+                let p = graph.pos[v];
+                for i in 0..2 {
+                    lo[i] = lo[i].min(p[i]);
+                    hi[i] = hi[i].max(p[i]);
+                }
+            }
+            self.lo[c] = lo;
+            self.hi[c] = hi;
+            self.last_eta[c] = graph.time[r.end as usize - 1];
+            self.active.push(c as u32);
+        }
+    }
+}
+
+struct Space<'a, W> {
+    graph: &'a Graph,
+    weights: &'a W,
+    cfg: &'a SearchConfig,
+    s: &'a mut Scratch,
+}
+
+impl<W: EdgeWeights> Space<'_, W> {
+    /// Set `v`'s excluded-car list from its parent's, and collect it into `s.excluded`.
+    fn inherit_exclusions(&mut self, v: usize, u: usize) {
+        let g = self.graph;
+        let mut head = if u == v {
+            u32::MAX
+        } else {
+            self.s.excl_head[u]
+        };
+        let (cu, cv) = (g.car_of[u], g.car_of[v]);
+        if u != v && cu != NO_CAR && cu != cv {
+            self.s.excl_nodes.push((cu, head));
+            head = (self.s.excl_nodes.len() - 1) as u32;
+        }
+        self.s.excl_head[v] = head;
+        self.s.excluded.clear();
+        while head != u32::MAX {
+            let (car, next) = self.s.excl_nodes[head as usize];
+            self.s.excluded.push(car);
+            head = next;
+        }
+    }
+
+    /// The ride continuation of car vertex `v`, or `None` at the route's end.
+    fn ride_next(&self, v: usize) -> Option<usize> {
+        let g = self.graph;
+        let route = &g.cars[g.car_of[v] as usize];
+        let in_route = (route.first as usize..route.end as usize).contains(&v);
+        let next = if in_route {
+            v + 1
+        } else {
+            route.remaining as usize
+        };
+        (next < route.end as usize && route.active).then_some(next)
+    }
+
+    fn flight_edges(&mut self, v: usize, g_cost: &[f64], out: &mut Vec<(usize, f64)>) {
+        let g = self.graph;
+        let (pv, tv, own) = (g.pos[v], g.time[v], g.car_of[v]);
+        let gv = g_cost[v];
+        let goal = g.goal().0 as usize;
+        for &c in &self.s.active {
+            let ci = c as usize;
+            if c == own || self.s.excluded.contains(&c) {
+                continue;
+            }
+            if !self
+                .cfg
+                .box_feasible(pv, self.s.lo[ci], self.s.hi[ci], self.s.last_eta[ci] - tv)
+            {
+                continue;
+            }
+            let r = &g.cars[ci];
+            for w in r.remaining as usize..r.end as usize {
+                let dt = g.time[w] - tv;
+                if dt <= 0.0 || !self.cfg.feasible(pv, g.pos[w], dt) {
+                    continue;
+                }
+                let bound = g_cost[w].min(g_cost[goal]);
+                if gv + self.weights.flight_lower_bound(dt) >= bound {
+                    continue;
+                }
+                out.push((w, self.weights.flight(pv, g.pos[w], dt)));
+            }
+        }
+        out.push((goal, self.weights.to_goal(pv, g.pos[goal])));
+    }
+}
+
+impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
+    fn successors(&mut self, v: usize, u: usize, g_cost: &[f64], out: &mut Vec<(usize, f64)>) {
+        self.inherit_exclusions(v, u);
+        let g = self.graph;
+        let cv = g.car_of[v];
+        if cv != NO_CAR {
+            let next = self.ride_next(v);
+            if let Some(w) = next {
+                out.push((w, self.weights.ride(g.time[w] - g.time[v])));
+            }
+            let route = &g.cars[cv as usize];
+            let is_waypoint = (route.first as usize..route.end as usize).contains(&v);
+            let by_flight = u != v && g.car_of[u] != cv;
+            let source_mid_route = u == v && next.is_some();
+            if !is_waypoint || by_flight || source_mid_route {
+                return;
+            }
+        }
+        self.flight_edges(v, g_cost, out);
+    }
+
+    fn heuristic(&self, v: usize) -> f64 {
+        let (p, goal) = (
+            self.graph.pos[v],
+            self.graph.pos[self.graph.goal().0 as usize],
+        );
+        self.cfg.heuristic_per_metre * (p[0] - goal[0]).hypot(p[1] - goal[1])
+    }
+
+    fn is_goal(&self, v: usize) -> bool {
+        v == self.graph.goal().0 as usize
+    }
+}
+
+/// Cut a vertex path into macro-actions (section 7.7): a flight edge ends at every change
+/// between drone and car or between cars, a ride at the last vertex of a same-car run, and the
+/// final edge to the goal is always a flight.
+pub fn decompose(
+    graph: &Graph,
+    path: &[VertexId],
+    g: impl Fn(VertexId) -> f64,
+) -> Vec<MacroAction> {
+    let mut out: Vec<MacroAction> = Vec::new();
+    for pair in path.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        let (ca, cb) = (graph.car(a), graph.car(b));
+        let kind = if b == graph.goal() {
+            MacroKind::UnconstrainedFlight
+        } else if ca.is_some() && ca == cb {
+            MacroKind::Ride
+        } else {
+            MacroKind::ConstrainedFlight
+        };
+        let value = g(b) - g(a);
+        if let Some(last) = out.last_mut()
+            && kind == MacroKind::Ride
+            && last.kind == MacroKind::Ride
+            && last.car == ca
+        {
+            last.to = b;
+            last.value += value;
+            continue;
+        }
+        let car = if kind == MacroKind::UnconstrainedFlight {
+            None
+        } else {
+            cb
+        };
+        out.push(MacroAction {
+            kind,
+            from: a,
+            to: b,
+            car,
+            value,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests;
