@@ -307,6 +307,23 @@ impl Params {
         digest.iter().map(|b| format!("{b:02x}")).collect()
     }
 
+    /// SHA-256 (hex) of the parameters that change a solved policy set: the online-only ones
+    /// (`max_drone_speed`, `max_car_speed`, `valid_flight_edge_dist_ratio`, `time_samples`,
+    /// `car_time_std`, `betas`) are left out, so tuning them does not force a re-solve.
+    pub fn solver_hash_hex(&self) -> String {
+        let paper = Params::paper();
+        Params {
+            max_drone_speed: paper.max_drone_speed,
+            max_car_speed: paper.max_car_speed,
+            valid_flight_edge_dist_ratio: paper.valid_flight_edge_dist_ratio,
+            time_samples: paper.time_samples,
+            car_time_std: paper.car_time_std,
+            betas: Vec::new(),
+            ..self.clone()
+        }
+        .hash_hex()
+    }
+
     /// D_k histogram bin weights reversed, as the reference (section 4.5, bug 14.1).
     pub fn reversed_time_bins(&self) -> bool {
         self.fidelity == Fidelity::Reference
@@ -389,6 +406,18 @@ mod tests {
         assert_eq!(p.hash_hex(), q.hash_hex());
         assert_ne!(p.hash_hex(), Params::paper().hash_hex());
         assert_eq!(p.hash_hex().len(), 64);
+        let tuned = Params {
+            car_time_std: 4.0,
+            betas: vec![0.5],
+            ..p.clone()
+        };
+        assert_eq!(tuned.solver_hash_hex(), p.solver_hash_hex());
+        assert_ne!(tuned.hash_hex(), p.hash_hex());
+        let resampled = Params {
+            mc_samples: 10,
+            ..p.clone()
+        };
+        assert_ne!(resampled.solver_hash_hex(), p.solver_hash_hex());
     }
 
     #[test]

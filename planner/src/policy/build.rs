@@ -1,0 +1,303 @@
+//! Solving policy sets (all betas of one alpha together) and the on-disk cache.
+
+use super::{BuildStats, PolicyError, PolicySet, Progress, Stage, check_weight};
+use crate::dynamics::{DroneModel, controls};
+use crate::grid::drone_grid;
+use crate::mdp::cf::{self, CfSpec, MAX_BETAS};
+use crate::mdp::ride::RideValues;
+use crate::mdp::transitions::Transitions;
+use crate::mdp::uf::{self, UfSpec};
+use crate::params::Params;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Shares of the progress bar per stage.
+const SAMPLING: f64 = 0.1;
+const CF: f64 = 0.7;
+const UF: f64 = 0.15;
+
+impl PolicySet {
+    /// Solves the set for one (params, alpha, beta) without touching any file.
+    pub fn build(
+        params: &Params,
+        alpha: f64,
+        beta: f64,
+        progress: &dyn Fn(Progress),
+    ) -> Result<PolicySet, PolicyError> {
+        let mut sets = Self::build_many(params, alpha, &[beta], progress)?;
+        // build_many returns one set per requested beta.
+        Ok(sets.swap_remove(0))
+    }
+
+    /// Solves the sets of several betas for one alpha, sharing the transition table, the
+    /// pre-abort, out-of-horizon and UF solves. Returns one set per beta, in order.
+    pub fn build_many(
+        params: &Params,
+        alpha: f64,
+        betas: &[f64],
+        progress: &dyn Fn(Progress),
+    ) -> Result<Vec<PolicySet>, PolicyError> {
+        params.validate()?;
+        check_weight("alpha", alpha)?;
+        for &b in betas {
+            check_weight("beta", b)?;
+        }
+        let start = Instant::now();
+        let grid = drone_grid(params);
+        let model = DroneModel::new(params);
+        let ctrl = controls(params);
+        let report = |stage: Stage, done: usize, total: usize, base: f64, share: f64| {
+            let overall = base + share * done as f64 / total.max(1) as f64;
+            progress(Progress {
+                stage,
+                done,
+                total,
+                overall,
+            });
+        };
+        let table = Transitions::build(
+            &grid,
+            &model,
+            &ctrl,
+            params.mc_samples,
+            params.seed,
+            &|d, t| report(Stage::Sampling, d, t, 0.0, SAMPLING),
+        );
+        let time_cost = model.step_time_cost();
+        let phi = failure_penalty(params, &model, &table, alpha);
+        let phi_beta = if params.beta_resolve_phi_infinite() {
+            f64::INFINITY
+        } else {
+            phi
+        };
+        let chunks: Vec<&[f64]> = betas.chunks(MAX_BETAS).collect();
+        let passes = chunks.len().max(1);
+        let mut solutions = Vec::new();
+        for (pass, chunk) in chunks.iter().enumerate() {
+            let spec = CfSpec {
+                alpha,
+                time_cost,
+                horizon: params.horizon,
+                phi,
+                phi_beta,
+                betas: chunk.to_vec(),
+            };
+            let base = SAMPLING + CF * pass as f64 / passes as f64;
+            solutions.push(cf::solve(&table, &spec, &|d, t| {
+                report(Stage::ConstrainedFlight, d, t, base, CF / passes as f64)
+            }));
+        }
+        let uf_spec = UfSpec {
+            alpha,
+            time_cost,
+            reach_bonus: if params.fidelity == crate::params::Fidelity::Reference {
+                params.flight_reach_reward
+            } else {
+                0.0
+            },
+            tolerance: params.uf_tolerance,
+            max_sweeps: params.uf_max_sweeps,
+        };
+        let ufs = uf::solve(&grid, &model, &table, &uf_spec, &|d, t| {
+            report(Stage::UnconstrainedFlight, d, t, SAMPLING + CF, UF)
+        });
+        if ufs.residual >= params.uf_tolerance {
+            tracing::warn!(
+                sweeps = ufs.sweeps,
+                residual = ufs.residual,
+                "UF value iteration stopped at the sweep cap"
+            );
+        }
+        let ride = RideValues::solve(params.horizon, time_cost, params.no_hopoff_penalty);
+        let stats = BuildStats {
+            uf_sweeps: ufs.sweeps,
+            uf_residual: ufs.residual,
+            table_entries: table.num_entries(),
+            seconds: start.elapsed().as_secs_f64(),
+        };
+        let mut sets = Vec::with_capacity(betas.len());
+        for (chunk, sol) in chunks.iter().zip(solutions) {
+            for (j, &beta) in chunk.iter().enumerate() {
+                sets.push(PolicySet {
+                    params: params.clone(),
+                    alpha,
+                    beta,
+                    grid: grid.clone(),
+                    model,
+                    controls: ctrl.clone(),
+                    n: grid.num_vertices(),
+                    cf: sol.beta[j].clone(),
+                    pre: sol.pre.clone(),
+                    out_of_horizon: sol.out_of_horizon.clone(),
+                    uf: ufs.values.clone(),
+                    worst: sol.worst.clone(),
+                    phi,
+                    phi_beta,
+                    ride: ride.clone(),
+                    stats,
+                });
+            }
+        }
+        Ok(sets)
+    }
+
+    /// Assembles a set from stored values (the file reader).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn from_parts(
+        params: &Params,
+        alpha: f64,
+        beta: f64,
+        values: StoredValues,
+    ) -> PolicySet {
+        let grid = drone_grid(params);
+        let model = DroneModel::new(params);
+        PolicySet {
+            params: params.clone(),
+            alpha,
+            beta,
+            n: grid.num_vertices(),
+            grid,
+            model,
+            controls: controls(params),
+            cf: values.cf,
+            pre: values.pre,
+            out_of_horizon: values.out_of_horizon,
+            uf: values.uf,
+            worst: values.worst,
+            phi: values.phi,
+            phi_beta: values.phi_beta,
+            ride: RideValues::solve(
+                params.horizon,
+                model.step_time_cost(),
+                params.no_hopoff_penalty,
+            ),
+            stats: BuildStats {
+                uf_sweeps: values.uf_sweeps,
+                uf_residual: values.uf_residual,
+                ..BuildStats::default()
+            },
+        }
+    }
+}
+
+/// The solved arrays as stored in a file.
+#[derive(Debug)]
+pub(super) struct StoredValues {
+    pub cf: Vec<f32>,
+    pub pre: Vec<f32>,
+    pub out_of_horizon: Vec<f32>,
+    pub uf: Vec<f32>,
+    pub worst: Vec<f64>,
+    pub phi: f64,
+    pub phi_beta: f64,
+    pub uf_sweeps: usize,
+    pub uf_residual: f64,
+}
+
+/// The failure penalty phi (paper eq. 8).
+///
+/// Reference: K x the largest mean sampled step cost over all (vertex, control), the
+/// reference's one-pass procedure (section 4.3). Corrected: K x a deterministic upper bound of
+/// any step cost, alpha E_max + (1 - alpha) T, which bounds the difference of any two K-step
+/// control costs as the paper asks, is positive even at alpha = 0 and does not depend on the
+/// seed.
+fn failure_penalty(params: &Params, model: &DroneModel, table: &Transitions, alpha: f64) -> f64 {
+    let k = params.horizon as f64;
+    let time = (1.0 - alpha) * model.step_time_cost();
+    if params.fidelity == crate::params::Fidelity::Reference {
+        let max_energy = table.energies().iter().fold(0.0f32, |m, &e| m.max(e));
+        k * (alpha * f64::from(max_energy) + time)
+    } else {
+        k * (alpha * model.max_step_energy() + time)
+    }
+}
+
+/// A directory of policy files, one per (parameter hash, alpha, beta).
+#[derive(Debug, Clone)]
+pub struct PolicyCache {
+    dir: PathBuf,
+}
+
+impl PolicyCache {
+    /// A cache in `dir` (created on first write).
+    pub fn new(dir: impl Into<PathBuf>) -> Self {
+        PolicyCache { dir: dir.into() }
+    }
+
+    /// The cache directory.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// The file of one (params, alpha, beta).
+    pub fn path(&self, params: &Params, alpha: f64, beta: f64) -> PathBuf {
+        let hash = params.solver_hash_hex();
+        self.dir.join(format!(
+            "policy-{}-alpha{alpha:.4}-beta{beta:.4}.dpol",
+            &hash[..16]
+        ))
+    }
+
+    /// Whether the set of (params, alpha, beta) is cached.
+    pub fn contains(&self, params: &Params, alpha: f64, beta: f64) -> bool {
+        self.path(params, alpha, beta).is_file()
+    }
+
+    /// Loads the set, or solves it (with all of `params.betas` that are missing) and stores it.
+    /// A cached file that cannot be read is solved again and replaced.
+    pub fn get(
+        &self,
+        params: &Params,
+        alpha: f64,
+        beta: f64,
+        progress: &dyn Fn(Progress),
+    ) -> Result<PolicySet, PolicyError> {
+        check_weight("alpha", alpha)?;
+        check_weight("beta", beta)?;
+        let path = self.path(params, alpha, beta);
+        if path.is_file() {
+            match PolicySet::load(&path, params, alpha, beta) {
+                Ok(set) => return Ok(set),
+                Err(e) => tracing::warn!("{e}; solving again"),
+            }
+        }
+        let mut betas = vec![beta];
+        betas.extend(
+            params
+                .betas
+                .iter()
+                .filter(|&&b| b != beta && !self.contains(params, alpha, b)),
+        );
+        let sets = self.build_and_store(params, alpha, &betas, progress)?;
+        Ok(sets.into_iter().next().expect("one set per beta"))
+    }
+
+    /// Solves the given betas for one alpha and stores them all; returns the sets in order.
+    pub fn build_and_store(
+        &self,
+        params: &Params,
+        alpha: f64,
+        betas: &[f64],
+        progress: &dyn Fn(Progress),
+    ) -> Result<Vec<PolicySet>, PolicyError> {
+        let sets = PolicySet::build_many(params, alpha, betas, progress)?;
+        std::fs::create_dir_all(&self.dir).map_err(|source| PolicyError::Io {
+            path: self.dir.clone(),
+            source,
+        })?;
+        for (i, set) in sets.iter().enumerate() {
+            set.save(&self.path(params, alpha, set.beta()))?;
+            let overall = SAMPLING
+                + CF
+                + UF
+                + (1.0 - SAMPLING - CF - UF) * (i + 1) as f64 / sets.len() as f64;
+            progress(Progress {
+                stage: Stage::Saving,
+                done: i + 1,
+                total: sets.len(),
+                overall,
+            });
+        }
+        Ok(sets)
+    }
+}

@@ -1,0 +1,187 @@
+//! Edge weights, feasibility and heuristic for the global layer (hhp-reference.md 7.3 to 7.5).
+//!
+//! Flight edges weigh the negative value of the state they encode; ride edges and the
+//! heuristic are time only. Each function applies the fidelity differences itself.
+
+use super::{PolicySet, TimeDist};
+use crate::dynamics::{DroneState, distance};
+use crate::feed::Vec2;
+use crate::params::Fidelity;
+
+impl PolicySet {
+    fn reference(&self) -> bool {
+        self.params.fidelity == Fidelity::Reference
+    }
+
+    /// The state an edge from `from` encodes, relative to `target`: the reference always uses
+    /// the state at rest (divergence 13.19), corrected keeps the velocity.
+    fn edge_state(&self, from: &DroneState, target: Vec2) -> DroneState {
+        let s = if self.reference() {
+            DroneState::at_rest(from.pos)
+        } else {
+            *from
+        };
+        s.relative_to(target)
+    }
+
+    /// V^beta_h at a relative state (h clamped to K).
+    pub fn cf_value(&self, rel: &DroneState, h: usize) -> f64 {
+        let h = h.min(self.params.horizon);
+        self.grid
+            .corners(&rel.to_point())
+            .dot_f32(self.layer(&self.cf, h))
+    }
+
+    /// V^pre_h (the pre-abort solve) at a relative state (h clamped to K).
+    pub fn cf_pre_abort_value(&self, rel: &DroneState, h: usize) -> f64 {
+        let h = h.min(self.params.horizon);
+        self.grid
+            .corners(&rel.to_point())
+            .dot_f32(self.layer(&self.pre, h))
+    }
+
+    /// V_UF at a state relative to the goal.
+    pub fn uf_value(&self, rel: &DroneState) -> f64 {
+        self.grid.corners(&rel.to_point()).dot_f32(&self.uf)
+    }
+
+    /// V of the riding MDP h steps before the alight ETA (h clamped to K): -T h.
+    pub fn ride_value(&self, h: usize) -> f64 {
+        self.ride.value[h.min(self.params.horizon)]
+    }
+
+    /// Cost of a CF edge from `from` (absolute) to the waypoint at `target` with ETA `tau`
+    /// seconds after the edge's start; `eta_std` as for [`PolicySet::cf_action`].
+    ///
+    /// Reference: h = round(tau / dt); -V^beta_h, and beyond K, -V^beta_K + T (h - K)
+    /// unweighted. Corrected: the expectation over the exact D of tau: -V^beta_h per bin, the
+    /// failure penalty phi in bin 0 unless the state is already boardable, and beyond the
+    /// horizon -V^beta_K + (1 - alpha) T for the time past K.
+    pub fn cf_edge_cost(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta_std: Option<f64>,
+    ) -> f64 {
+        let rel = self.edge_state(from, target);
+        let p = &self.params;
+        let k = p.horizon;
+        if self.reference() {
+            let h = (tau / p.timestep).round().max(0.0) as usize;
+            return if h <= k {
+                -self.cf_value(&rel, h)
+            } else {
+                -self.cf_value(&rel, k) + self.model.step_time_cost() * (h - k) as f64
+            };
+        }
+        let sigma = eta_std
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(p.car_time_std);
+        let dist = TimeDist::exact(k, tau / p.timestep, sigma / p.timestep);
+        let corners = self.grid.corners(&rel.to_point());
+        let mut cost = 0.0;
+        for &(h, prob) in dist.bins() {
+            cost += prob
+                * if h == 0 {
+                    if self.model.in_success_set(&rel) {
+                        0.0
+                    } else {
+                        self.phi
+                    }
+                } else {
+                    -corners.dot_f32(self.layer(&self.cf, h))
+                };
+        }
+        if dist.beyond() > 0.0 {
+            let extra =
+                (1.0 - self.alpha) * self.model.time_cost((tau - k as f64 * p.timestep).max(0.0));
+            cost += dist.beyond() * (-corners.dot_f32(self.layer(&self.cf, k)) + extra);
+        }
+        cost
+    }
+
+    /// The paper's successor-function test (eq. 9): reject a CF edge whose pre-abort value is
+    /// below beta x worst(h), h = round(tau / dt) clamped to 1..=K. Always false in the
+    /// reference fidelity, which has no such test (divergence 13.7).
+    pub fn cf_edge_rejected(&self, from: &DroneState, target: Vec2, tau: f64) -> bool {
+        if self.reference() {
+            return false;
+        }
+        let p = &self.params;
+        let h = ((tau / p.timestep).round().max(1.0) as usize).min(p.horizon);
+        let rel = self.edge_state(from, target);
+        self.cf_pre_abort_value(&rel, h) < self.beta * self.worst[h]
+    }
+
+    /// Cost of the UF edge from `from` (absolute) to the goal: -V_UF (reference: plus the
+    /// terminal bonus, which the reference adds back).
+    pub fn uf_edge_cost(&self, from: &DroneState, goal: Vec2) -> f64 {
+        let rel = self.edge_state(from, goal);
+        let bonus = if self.reference() {
+            self.params.flight_reach_reward
+        } else {
+            0.0
+        };
+        -self.uf_value(&rel) + bonus
+    }
+
+    /// Cost of riding for `duration` seconds: T duration, weighted by (1 - alpha) when
+    /// corrected (paper eq. 5), unweighted in the reference.
+    pub fn ride_edge_cost(&self, duration: f64) -> f64 {
+        self.time_term(self.model.time_cost(duration.max(0.0)))
+    }
+
+    /// The A* heuristic of a vertex `dist` metres from the goal: the riding time at the top car
+    /// speed, weighted by (1 - alpha) when corrected (paper eq. 4).
+    pub fn heuristic(&self, dist: f64) -> f64 {
+        self.time_term(self.model.time_cost(dist / self.params.max_car_speed))
+    }
+
+    fn time_term(&self, t: f64) -> f64 {
+        if self.params.alpha_scaled_time_terms() {
+            (1.0 - self.alpha) * t
+        } else {
+            t
+        }
+    }
+
+    /// Whether a CF edge from (`from`, time `from_t`) to a waypoint (`to`, ETA `to_t`) can be
+    /// flown in time.
+    ///
+    /// Reference (HEAD): `max_drone_speed` x dt > ratio x Euclidean distance. Corrected: dt >
+    /// ratio x the rest-to-rest minimum time of the per-axis double integrator over the larger
+    /// axis offset (accelerate at the limit, cruise at the speed limit, brake).
+    pub fn flight_edge_feasible(&self, from: Vec2, from_t: f64, to: Vec2, to_t: f64) -> bool {
+        let p = &self.params;
+        let dt = to_t - from_t;
+        if self.reference() {
+            return p.max_drone_speed * dt > p.valid_flight_edge_dist_ratio * distance(from, to);
+        }
+        let d = (to[0] - from[0]).abs().max((to[1] - from[1]).abs());
+        dt > p.valid_flight_edge_dist_ratio * min_axis_time(d, p.speed_limit, p.accel_limit)
+    }
+}
+
+/// Minimum time to move `d` metres from rest to rest with speed limit `v` and acceleration
+/// limit `a` (bang-bang, with a cruise phase when long enough).
+pub fn min_axis_time(d: f64, v: f64, a: f64) -> f64 {
+    if d <= v * v / a {
+        2.0 * (d / a).sqrt()
+    } else {
+        d / v + v / a
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::min_axis_time;
+
+    #[test]
+    fn min_time_phases() {
+        // 100 m at 10 m/s and 1 m/s^2: accelerate 10 s, brake 10 s, exactly no cruise.
+        assert!((min_axis_time(100.0, 10.0, 1.0) - 20.0).abs() < 1e-12);
+        assert!((min_axis_time(1100.0, 10.0, 1.0) - 120.0).abs() < 1e-12);
+        assert!((min_axis_time(25.0, 10.0, 1.0) - 10.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,159 @@
+//! Policy-set tests on the small parameter sets: files, cache, fidelity switches, actions.
+
+use super::*;
+use crate::dynamics::DroneState;
+use crate::params::Fidelity;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn small() -> Params {
+    Params {
+        xy_points: 5,
+        vel_points: 5,
+        horizon: 6,
+        mc_samples: 4,
+        ..Params::small_test()
+    }
+}
+
+#[test]
+fn file_round_trip_is_exact() {
+    let p = small();
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.dpol");
+    set.save(&path).unwrap();
+    let back = PolicySet::load(&path, &p, 0.5, 0.75).unwrap();
+    assert_eq!(set.raw_values(), back.raw_values());
+    assert_eq!(set.worst(), back.worst());
+    assert_eq!(set.phi(), back.phi());
+    assert_eq!(back.to_bytes(), set.to_bytes());
+}
+
+#[test]
+fn files_of_other_parameters_are_refused() {
+    let p = small();
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.dpol");
+    set.save(&path).unwrap();
+    let other = Params {
+        mc_samples: 3,
+        ..p.clone()
+    };
+    let err = PolicySet::load(&path, &other, 0.5, 0.75).unwrap_err();
+    assert!(matches!(err, PolicyError::Mismatch { .. }), "{err}");
+    assert!(err.to_string().contains("rebuild"), "{err}");
+    let err = PolicySet::load(&path, &p, 0.25, 0.75).unwrap_err();
+    assert!(err.to_string().contains("alpha 0.5"), "{err}");
+    // Online-only parameters may differ.
+    let tuned = Params {
+        car_time_std: 1.0,
+        ..p.clone()
+    };
+    PolicySet::load(&path, &tuned, 0.5, 0.75).unwrap();
+}
+
+#[test]
+fn corrupted_and_foreign_files_are_refused() {
+    let p = small();
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("a.dpol");
+    let mut bytes = set.to_bytes();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 1;
+    std::fs::write(&path, &bytes).unwrap();
+    let err = PolicySet::load(&path, &p, 0.5, 0.75).unwrap_err();
+    assert!(err.to_string().contains("checksum"), "{err}");
+    std::fs::write(&path, &bytes[..100]).unwrap();
+    assert!(PolicySet::load(&path, &p, 0.5, 0.75).is_err());
+    std::fs::write(&path, b"hello").unwrap();
+    let err = PolicySet::load(&path, &p, 0.5, 0.75).unwrap_err();
+    assert!(
+        err.to_string().contains("not a dreamr policy file"),
+        "{err}"
+    );
+}
+
+#[test]
+fn cache_solves_once_and_stores_every_beta() {
+    let p = Params {
+        betas: vec![0.35, 0.95],
+        ..small()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let cache = PolicyCache::new(dir.path());
+    let calls = std::cell::Cell::new(0usize);
+    let a = cache
+        .get(&p, 0.5, 0.75, &|_| calls.set(calls.get() + 1))
+        .unwrap();
+    assert!(calls.get() > 0);
+    for b in [0.35, 0.75, 0.95] {
+        assert!(cache.contains(&p, 0.5, b), "beta {b} not cached");
+    }
+    calls.set(0);
+    let again = cache
+        .get(&p, 0.5, 0.95, &|_| calls.set(calls.get() + 1))
+        .unwrap();
+    assert_eq!(calls.get(), 0, "a cached set must not be solved again");
+    assert_eq!(again.beta(), 0.95);
+    assert_eq!(
+        a.raw_values().1,
+        again.raw_values().1,
+        "the pre-abort solve is shared"
+    );
+}
+
+#[test]
+fn invalid_weights_are_refused() {
+    let err = PolicySet::build(&small(), 1.5, 0.5, &|_| {}).unwrap_err();
+    assert!(err.to_string().contains("alpha"), "{err}");
+}
+
+#[test]
+fn board_missed_and_ride_rules() {
+    let p = small();
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let on = DroneState::at_rest([100.0, 100.0]);
+    assert_eq!(
+        set.cf_action(&on, [110.0, 100.0], 3.0, None, &mut rng),
+        CfAction::Board
+    );
+    assert_eq!(
+        set.cf_action(&on, [500.0, 100.0], 3.0, None, &mut rng),
+        CfAction::Missed
+    );
+    assert_eq!(set.ride_action(4.0, None, &mut rng), RideAction::Alight);
+    assert_eq!(set.ride_action(40.0, None, &mut rng), RideAction::Stay);
+    assert_eq!(set.ride_action(1e4, None, &mut rng), RideAction::Stay);
+}
+
+#[test]
+fn fidelity_changes_the_time_terms_and_feasibility() {
+    let c = PolicySet::build(&small(), 0.75, 0.75, &|_| {}).unwrap();
+    let r = PolicySet::build(
+        &Params {
+            fidelity: Fidelity::Reference,
+            ..small()
+        },
+        0.75,
+        0.75,
+        &|_| {},
+    )
+    .unwrap();
+    assert!((c.ride_edge_cost(100.0) - 25.0).abs() < 1e-9);
+    assert!((r.ride_edge_cost(100.0) - 100.0).abs() < 1e-9);
+    assert!((c.heuristic(3500.0) - 25.0).abs() < 1e-9);
+    assert!((r.heuristic(3500.0) - 100.0).abs() < 1e-9);
+    // 1 km along one axis in 105 s: Euclidean 14.25 m/s passes, the per-axis rest-to-rest time
+    // (110 s) x 1.1 does not.
+    assert!(r.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 105.0));
+    assert!(!c.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 105.0));
+    assert!(c.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 125.0));
+    assert!(r.phi_beta().is_infinite());
+    assert!(c.phi_beta().is_finite());
+    assert!(!r.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
+    assert!(c.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
+}
