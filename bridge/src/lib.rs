@@ -4,9 +4,12 @@
 //! Pure parts (no SUMO): [`net`] (the `.net.xml` model), [`frames`] (SUMO x/y, planner frame,
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
+pub mod cosim;
 pub mod eta_quality;
 pub mod fleet;
 pub mod frames;
 pub mod net;
+pub mod sumo_feed;
 pub mod svg;
+pub mod trace;
 pub mod waypoints;

@@ -3,6 +3,7 @@
 //! A missing SUMO is a visible skip locally and a failure with `REQUIRE_SUMO=1` (CI); see
 //! [`support::sumo`].
 
+mod bridge;
 mod cli;
 mod support;
 mod tidy;

@@ -1,0 +1,434 @@
+//! The SUMO-backed [`TransitFeed`]: the only place in the bridge that talks to SUMO.
+//!
+//! Each epoch SUMO advances at its own step length (default 1 s) to the next epoch boundary;
+//! every step's vehicle states arrive with the step reply (one all-vehicles context subscription
+//! plus a simulation subscription for arrivals and teleports), so a step is one round trip. New or
+//! rerouted vehicles cost one batched round trip for their routes, and the epoch one more for the
+//! travel times of every edge ahead; requests (cooperative pickup stops, the drone POI) go in one
+//! batch before the next step. Everything else is the pure [`Fleet`].
+
+use crate::fleet::{Fleet, FleetEvent, StepEvents, StepObs};
+use crate::frames::Frames;
+use crate::net::Network;
+use crate::waypoints::{TravelTimes, WaypointConfig};
+use dreamr_planner::feed::{Epoch, FeedError, FeedRequest, TransitFeed, Vec2};
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use traci_client::proto::constants as c;
+use traci_client::proto::{Color, ObjectView, Pos2D, VarError};
+use traci_client::vars::{edge, simulation, vehicle};
+use traci_client::{
+    Batch, ClientError, Domain, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
+};
+
+/// Vehicle variables subscribed for every vehicle at every step.
+pub const OBS_VARS: [u8; 7] = [
+    c::VAR_POSITION,
+    c::VAR_ANGLE,
+    c::VAR_SPEED,
+    c::VAR_ROAD_ID,
+    c::VAR_LANEPOSITION,
+    c::VAR_ROUTE_INDEX,
+    c::VAR_ROUTE_ID,
+];
+
+/// How the SUMO feed runs.
+#[derive(Debug, Clone)]
+pub struct FeedConfig {
+    /// Seconds between planner epochs.
+    pub epoch_duration: f64,
+    /// SUMO seconds simulated before epoch 0, so the network has traffic when the drone starts.
+    pub warmup: f64,
+    /// The feed ends this many seconds after epoch 0 (or earlier when SUMO runs out of demand).
+    pub horizon: f64,
+    /// Waypoint placement.
+    pub waypoints: WaypointConfig,
+    /// Cooperative pickups: a car asked to pick the drone up stops this long at the waypoint.
+    pub pickup_stop: Option<f64>,
+    /// Run `sumo-gui` and show the drone as a POI.
+    pub gui: bool,
+    /// Extra SUMO arguments (its own outputs on request, `--seed`, ...).
+    pub sumo_args: Vec<OsString>,
+    /// Where SUMO's log goes (default: a temp file).
+    pub log_path: Option<PathBuf>,
+}
+
+impl Default for FeedConfig {
+    fn default() -> Self {
+        FeedConfig {
+            epoch_duration: 5.0,
+            warmup: 120.0,
+            horizon: 1800.0,
+            waypoints: WaypointConfig::default(),
+            pickup_stop: None,
+            gui: false,
+            sumo_args: Vec::new(),
+            log_path: None,
+        }
+    }
+}
+
+/// A failure of the SUMO feed.
+#[derive(Debug, thiserror::Error)]
+pub enum BridgeError {
+    /// SUMO could not be started.
+    #[error("cannot start sumo: {0}")]
+    Launch(#[from] traci_client::LaunchError),
+    /// SUMO died or stopped answering during the run.
+    #[error("sumo died at simulation time {time:.0} s ({cause}); last lines of its log {}: {}", log.display(), last_lines.join(" | "))]
+    SumoDied {
+        /// SUMO time of the last completed step.
+        time: f64,
+        /// What the client saw.
+        cause: ClientError,
+        /// SUMO's `Error:` lines, or its last lines.
+        last_lines: Vec<String>,
+        /// The log file.
+        log: PathBuf,
+    },
+    /// SUMO rejected a command the bridge needs.
+    #[error("sumo: {0}")]
+    Sumo(String),
+}
+
+impl From<BridgeError> for FeedError {
+    fn from(e: BridgeError) -> Self {
+        FeedError(e.to_string())
+    }
+}
+
+/// The SUMO-backed transit feed.
+#[derive(Debug)]
+pub struct SumoFeed {
+    sim: Simulation,
+    fleet: Fleet,
+    cfg: FeedConfig,
+    step_length: f64,
+    /// SUMO time now, and at epoch 0.
+    sumo_time: f64,
+    t0: f64,
+    all: SubscriptionKey,
+    simsub: SubscriptionKey,
+    times: TravelTimes,
+    requests: Vec<FeedRequest>,
+    poi: bool,
+    started: bool,
+    ended: bool,
+    events: Vec<(f64, FleetEvent)>,
+    /// Events already scanned for renames.
+    renames_seen: usize,
+}
+
+fn client_err(e: ClientError) -> BridgeError {
+    BridgeError::Sumo(e.to_string())
+}
+
+impl SumoFeed {
+    /// Starts SUMO on `sumocfg` (whose network is `net`), subscribes, and warms up.
+    pub fn start(
+        sumo: &traci_client::sumo::Sumo,
+        sumocfg: &Path,
+        net: Arc<Network>,
+        cfg: FeedConfig,
+    ) -> Result<Self, BridgeError> {
+        let frames = Frames::new(&net.location).map_err(|e| BridgeError::Sumo(e.to_string()))?;
+        let mut opts = LaunchOptions::config(sumocfg);
+        opts.gui = cfg.gui;
+        opts.log_path = cfg.log_path.clone();
+        opts.args
+            .extend(["--no-step-log".into(), "--duration-log.disable".into()]);
+        opts.args.extend(cfg.sumo_args.iter().cloned());
+        let mut sim = traci_client::launch(sumo, &opts)?;
+        let client = sim.client();
+        let step_length = client.get(simulation::DELTA_T, "").map_err(client_err)?;
+        let all = client
+            .subscribe_all_vehicles(&OBS_VARS)
+            .map_err(client_err)?;
+        let sim_vars = [
+            c::VAR_TIME,
+            c::VAR_ARRIVED_VEHICLES_IDS,
+            c::VAR_TELEPORT_STARTING_VEHICLES_IDS,
+        ];
+        let simsub = client
+            .subscribe(Domain::SIMULATION, "", &sim_vars)
+            .map_err(client_err)?;
+        let times = TravelTimes::free_flow(&net);
+        let fleet = Fleet::new(net, frames, cfg.waypoints);
+        let mut feed = SumoFeed {
+            sim,
+            fleet,
+            cfg,
+            step_length,
+            sumo_time: 0.0,
+            t0: 0.0,
+            all,
+            simsub,
+            times,
+            requests: Vec::new(),
+            poi: false,
+            started: false,
+            ended: false,
+            events: Vec::new(),
+            renames_seen: 0,
+        };
+        let warm = feed.cfg.warmup.max(feed.step_length);
+        feed.step_to(warm)?;
+        feed.t0 = feed.sumo_time;
+        Ok(feed)
+    }
+
+    /// The fleet (ETA tracker, positions, network, frames).
+    pub fn fleet(&self) -> &Fleet {
+        &self.fleet
+    }
+
+    /// SUMO's step length (s).
+    pub fn step_length(&self) -> f64 {
+        self.step_length
+    }
+
+    /// Events so far with their episode times.
+    pub fn events(&self) -> &[(f64, FleetEvent)] {
+        &self.events
+    }
+
+    /// The TraCI client, to script a scenario (reroute, remove a vehicle) between epochs.
+    pub fn sumo_client(&mut self) -> &mut traci_client::Client {
+        self.sim.client()
+    }
+
+    /// The SUMO process id (tests kill it to check the error path).
+    pub fn sumo_pid(&self) -> u32 {
+        self.sim.process.pid()
+    }
+
+    /// SUMO's log file.
+    pub fn log_path(&self) -> &Path {
+        self.sim.process.log_path()
+    }
+
+    /// Closes the connection and waits for SUMO to exit (so its outputs are complete).
+    pub fn close(self) -> Result<(), BridgeError> {
+        self.sim.close().map_err(client_err)
+    }
+
+    fn died(&mut self, cause: ClientError) -> BridgeError {
+        // Give a dying SUMO a moment to finish writing its log.
+        let _ = self
+            .sim
+            .process
+            .wait_or_kill(std::time::Duration::from_millis(500));
+        let log = self.sim.process.log_path().to_path_buf();
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        let last_lines = traci_client::launcher::error_lines(&text);
+        BridgeError::SumoDied {
+            time: self.sumo_time,
+            cause,
+            last_lines,
+            log,
+        }
+    }
+
+    /// One SUMO step to `target` (0 = one step), with the observations fed to the fleet.
+    fn step_to(&mut self, target: f64) -> Result<(), BridgeError> {
+        let res = match self.sim.client().simulation_step(target) {
+            Ok(r) => r,
+            Err(e) => return Err(self.died(e)),
+        };
+        let mut obs = Vec::new();
+        if let Some(sub) = self.all.find(res) {
+            for v in sub.objects() {
+                match decode_obs(&v) {
+                    Ok(o) => obs.push(o),
+                    Err(e) => tracing::warn!("vehicle {}: {e}", v.id()),
+                }
+            }
+        }
+        let mut ev = StepEvents::default();
+        if let Some(s) = self.simsub.find(res).and_then(|s| s.object()) {
+            self.sumo_time = s
+                .get(simulation::TIME)
+                .unwrap_or(self.sumo_time + self.step_length);
+            ev.arrived = s
+                .get(simulation::ARRIVED_IDS)
+                .map(|l| l.to_vec())
+                .unwrap_or_default();
+            ev.teleport_start = s
+                .get(simulation::TELEPORT_STARTING_IDS)
+                .map(|l| l.to_vec())
+                .unwrap_or_default();
+        }
+        let t = self.sumo_time - self.t0;
+        let needed = self.fleet.observe_step(t, &obs, &ev);
+        if !needed.is_empty() {
+            self.fetch_routes(&needed.iter().map(|n| n.id.clone()).collect::<Vec<_>>(), t)?;
+        }
+        for e in self.fleet.take_events() {
+            self.events.push((t, e));
+        }
+        Ok(())
+    }
+
+    /// Routes and lengths of `ids` in one round trip.
+    fn fetch_routes(&mut self, ids: &[String], t: f64) -> Result<(), BridgeError> {
+        let mut b = Batch::new();
+        let handles: Vec<_> = ids
+            .iter()
+            .map(|id| (b.get(vehicle::ROUTE, id), b.get(vehicle::LENGTH, id)))
+            .collect();
+        let reply = match self.sim.client().execute(&mut b) {
+            Ok(r) => r,
+            Err(e) => return Err(self.died(e)),
+        };
+        let mut routes = Vec::with_capacity(ids.len());
+        for (id, (r, l)) in ids.iter().zip(&handles) {
+            match (reply.owned(*r), reply.get(*l)) {
+                (Ok(edges), Ok(len)) => routes.push((id, edges, len)),
+                (Err(e), _) | (_, Err(e)) => tracing::warn!("vehicle {id}: no route: {e}"),
+            }
+        }
+        for (id, edges, len) in routes {
+            if let Err(e) = self.fleet.set_route(id, &edges, len, t) {
+                tracing::warn!("{e}");
+            }
+        }
+        Ok(())
+    }
+
+    /// Current travel times of every edge ahead, and whether demand remains, in one round trip.
+    fn fetch_times(&mut self) -> Result<bool, BridgeError> {
+        let ahead = self.fleet.edges_ahead();
+        let mut b = Batch::new();
+        let net = self.fleet.net();
+        let handles: Vec<_> = ahead
+            .iter()
+            .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
+            .collect();
+        let more = b.get(simulation::MIN_EXPECTED, "");
+        let reply = match self.sim.client().execute(&mut b) {
+            Ok(r) => r,
+            Err(e) => return Err(self.died(e)),
+        };
+        for (e, h) in handles {
+            if let Ok(t) = reply.get(h) {
+                self.times.0[e.0 as usize] = t;
+            }
+        }
+        Ok(reply.get(more).unwrap_or(1) > 0)
+    }
+
+    /// Sends the queued requests in one batch; SUMO's refusals (a stop too close to brake for)
+    /// are logged, not fatal.
+    fn apply_requests(&mut self) -> Result<(), BridgeError> {
+        if self.requests.is_empty() {
+            return Ok(());
+        }
+        let mut b = Batch::new();
+        let mut what = Vec::new();
+        for r in std::mem::take(&mut self.requests) {
+            match r {
+                FeedRequest::Pickup { car, waypoint } => {
+                    let (Some(dur), Some((veh, edge, pos, lane))) =
+                        (self.cfg.pickup_stop, self.fleet.pickup_stop(&car, waypoint))
+                    else {
+                        continue;
+                    };
+                    what.push((
+                        b.vehicle_set_stop(&veh, &StopRequest::new(edge, pos, lane, dur)),
+                        car,
+                    ));
+                }
+                FeedRequest::DronePosition(p) if self.cfg.gui => self.drone_poi(&mut b, p),
+                FeedRequest::DronePosition(_) => {}
+            }
+        }
+        if b.is_empty() {
+            return Ok(());
+        }
+        let reply = match self.sim.client().execute(&mut b) {
+            Ok(r) => r,
+            Err(e) => return Err(self.died(e)),
+        };
+        for (h, car) in what {
+            if let Err(e) = reply.status(h) {
+                tracing::warn!("pickup stop for {car} refused: {e}");
+            }
+        }
+        Ok(())
+    }
+
+    fn drone_poi(&mut self, b: &mut Batch, p: Vec2) {
+        let xy = self.fleet.frames().planner_to_sumo(p);
+        let pos = Pos2D { x: xy[0], y: xy[1] };
+        if self.poi {
+            b.poi_set_position("drone", pos);
+        } else {
+            let red = Color {
+                r: 230,
+                g: 30,
+                b: 30,
+                a: 255,
+            };
+            b.poi_add("drone", pos, red, "drone", 100);
+            self.poi = true;
+        }
+    }
+}
+
+fn decode_obs(v: &ObjectView<'_>) -> Result<StepObs, VarError> {
+    let p = v.get(vehicle::POSITION)?;
+    Ok(StepObs {
+        id: v.id().to_owned(),
+        front: [p.x, p.y],
+        angle: v.get(vehicle::ANGLE)?,
+        speed: v.get(vehicle::SPEED)?,
+        road: v.get(vehicle::ROAD_ID)?.to_owned(),
+        lane_pos: v.get(vehicle::LANE_POSITION)?,
+        route_index: v.get(vehicle::ROUTE_INDEX)?,
+        route_id: v.get(vehicle::ROUTE_ID)?.to_owned(),
+    })
+}
+
+impl TransitFeed for SumoFeed {
+    fn epoch_duration(&self) -> f64 {
+        self.cfg.epoch_duration
+    }
+
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError> {
+        if self.ended {
+            return Ok(None);
+        }
+        if self.started {
+            self.apply_requests()?;
+            let target = self.sumo_time + self.cfg.epoch_duration;
+            while self.sumo_time + 1e-6 < target {
+                self.step_to(0.0)?;
+            }
+        }
+        self.started = true;
+        let more = self.fetch_times()?;
+        let t = self.sumo_time - self.t0;
+        if !more || t + 1e-6 >= self.cfg.horizon {
+            self.ended = true;
+        }
+        Ok(Some(self.fleet.epoch(t, &self.times)))
+    }
+
+    fn request(&mut self, request: FeedRequest) {
+        self.requests.push(request);
+    }
+}
+
+impl crate::cosim::CosimFeed for SumoFeed {
+    fn take_renames(&mut self) -> Vec<(String, String)> {
+        let new = &self.events[self.renames_seen..];
+        self.renames_seen = self.events.len();
+        new.iter()
+            .filter_map(|(_, e)| match e {
+                FleetEvent::Rerouted { old, new } => Some((old.clone(), new.clone())),
+                _ => None,
+            })
+            .collect()
+    }
+}
