@@ -20,7 +20,8 @@ pub struct LaunchOptions {
     pub gui: bool,
     /// SUMO arguments, e.g. `["-c", "scenario.sumocfg"]` (the port options are added).
     pub args: Vec<OsString>,
-    /// Number of TraCI clients to connect (`--num-clients`).
+    /// Number of TraCI clients to connect (`--num-clients`); with more than one, client `k`
+    /// (0-based) gets `setOrder(k + 1)`.
     pub num_clients: u32,
     /// Where to write SUMO's stdout and stderr (default: a fresh file in the temp dir).
     pub log_path: Option<PathBuf>,
@@ -213,10 +214,7 @@ pub fn launch_with(
         let mut process = spawn(make(), port, &log, opts)?;
         match connect_all(&mut process, opts) {
             Ok(streams) => {
-                let clients = streams
-                    .into_iter()
-                    .map(|s| Client::from_stream(s, &opts.client))
-                    .collect::<Result<Vec<_>, _>>()?;
+                let clients = handshake(streams, opts)?;
                 return Ok(Simulation { clients, process });
             }
             Err(e @ LaunchError::Exited { .. }) if port_taken(&e) => last = Some(e),
@@ -261,6 +259,21 @@ fn spawn(
         port,
         log: log.to_owned(),
     })
+}
+
+/// Checks each client's version and, with several clients, gives them orders `1..=n` in
+/// connection order: SUMO answers the next client only once the previous one set its order.
+fn handshake(streams: Vec<TcpStream>, opts: &LaunchOptions) -> Result<Vec<Client>, LaunchError> {
+    let several = streams.len() > 1;
+    let mut clients = Vec::with_capacity(streams.len());
+    for (k, s) in streams.into_iter().enumerate() {
+        let mut c = Client::from_stream(s, &opts.client)?;
+        if several {
+            c.set_order(k as i32 + 1)?;
+        }
+        clients.push(c);
+    }
+    Ok(clients)
 }
 
 fn connect_all(p: &mut SumoProcess, opts: &LaunchOptions) -> Result<Vec<TcpStream>, LaunchError> {
