@@ -7,3 +7,4 @@ mod bridge;
 mod cli;
 mod support;
 mod tidy;
+mod traci;
