@@ -45,15 +45,20 @@ pub(crate) fn run(
     })
 }
 
-/// The lines that explain a failure: SUMO's `Error:` lines, else the tail of stderr (a python
-/// traceback ends with the exception), else the tail of stdout.
+/// The lines that explain a failure: SUMO's `Error:` lines with their indented continuation
+/// lines, else the tail of stderr (a python traceback ends with the exception), else of stdout.
 pub(crate) fn error_lines(stderr: &str, stdout: &str) -> Vec<String> {
-    let errors: Vec<String> = stderr
-        .lines()
-        .chain(stdout.lines())
-        .filter(|l| l.trim_start().starts_with("Error"))
-        .map(|l| l.trim_end().to_string())
-        .collect();
+    let mut errors = Vec::new();
+    let mut in_error = false;
+    for line in stderr.lines().chain(stdout.lines()) {
+        if line.starts_with("Error") {
+            in_error = true;
+        } else if !(in_error && line.starts_with(' ') && !line.trim().is_empty()) {
+            in_error = false;
+            continue;
+        }
+        errors.push(line.trim_end().to_string());
+    }
     if !errors.is_empty() {
         return tail(errors);
     }
@@ -144,6 +149,12 @@ mod tests {
     fn error_lines_prefer_sumo_errors_then_the_tail() {
         let stderr = "Warning: a\nError: Could not open 'x'\nQuitting (on error).\n";
         assert_eq!(error_lines(stderr, ""), vec!["Error: Could not open 'x'"]);
+        let stderr =
+            "Error: invalid document structure\n In file 'a.xml'\n\nWarning: w\n  indented\n";
+        assert_eq!(
+            error_lines(stderr, ""),
+            vec!["Error: invalid document structure", " In file 'a.xml'"]
+        );
         let tb = "Traceback (most recent call last):\n  File \"a.py\"\nValueError: bad\n";
         assert_eq!(
             error_lines(tb, "").last().map(String::as_str),

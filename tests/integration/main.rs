@@ -5,6 +5,7 @@
 
 mod bridge;
 mod cli;
+mod networks;
 mod support;
 mod tidy;
 mod traci;

@@ -18,7 +18,9 @@ impl Builder<'_> {
             .map(|b| b.to_osm_get())
             .unwrap_or_default();
         let mut cmd = self.sumo.tool_command("osmGet.py");
-        cmd.args(["--bbox", &bbox, "--prefix", name, "--gzip", "--output-dir"])
+        // `--bbox=` form: argparse would take a value starting with '-' (west) for an option.
+        cmd.arg(format!("--bbox={bbox}"))
+            .args(["--prefix", name, "--gzip", "--output-dir"])
             .arg(&self.work);
         if let Some(url) = &d.overpass_url {
             cmd.args(["--url", url]);
