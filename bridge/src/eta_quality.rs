@@ -72,7 +72,8 @@ struct Prediction {
 /// Collects predictions and passes during a run.
 #[derive(Debug, Default)]
 pub struct EtaTracker {
-    pending: HashMap<(String, u32), Vec<Prediction>>,
+    /// Per car (feed id), per waypoint id, the predictions not yet resolved.
+    pending: HashMap<String, HashMap<u32, Vec<Prediction>>>,
     errors: [Vec<f64>; 3],
     changes: Vec<f64>,
     dropped: usize,
@@ -86,7 +87,11 @@ impl EtaTracker {
 
     /// Records the ETA of waypoint `wp` of car `car` predicted at time `now`.
     pub fn predict(&mut self, car: &str, wp: u32, now: f64, eta: f64) {
-        let list = self.pending.entry((car.to_owned(), wp)).or_default();
+        let per_car = match self.pending.get_mut(car) {
+            Some(m) => m,
+            None => self.pending.entry(car.to_owned()).or_default(),
+        };
+        let list = per_car.entry(wp).or_default();
         if let Some(prev) = list.last() {
             self.changes.push(eta - prev.eta);
         }
@@ -95,7 +100,7 @@ impl EtaTracker {
 
     /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
     pub fn passed(&mut self, car: &str, wp: u32, actual: f64) {
-        let Some(list) = self.pending.remove(&(car.to_owned(), wp)) else {
+        let Some(list) = self.pending.get_mut(car).and_then(|m| m.remove(&wp)) else {
             return;
         };
         for p in list {
@@ -110,20 +115,19 @@ impl EtaTracker {
 
     /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
     pub fn forget_car(&mut self, car: &str) {
-        let mut dropped = 0;
-        self.pending.retain(|(c, _), list| {
-            let keep = c != car;
-            if !keep {
-                dropped += list.len();
-            }
-            keep
-        });
-        self.dropped += dropped;
+        if let Some(m) = self.pending.remove(car) {
+            self.dropped += m.values().map(Vec::len).sum::<usize>();
+        }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.pending.values().map(Vec::len).sum();
+        let pending: usize = self
+            .pending
+            .values()
+            .flat_map(|m| m.values())
+            .map(Vec::len)
+            .sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()

@@ -87,6 +87,9 @@ struct Car {
     centre: XY,
     /// Centre route distance and time of the last observation (for pass detection).
     last_centre_dist: Option<(f64, f64)>,
+    /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
+    /// seen (not the departure edge), for learning span times.
+    entered: Option<(usize, f64, bool)>,
     /// Sub-step centre positions since the last epoch.
     track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
@@ -112,6 +115,7 @@ pub struct Fleet {
     cars: Vec<Car>,
     by_sumo: HashMap<String, usize>,
     eta: EtaTracker,
+    times: TravelTimes,
     events: Vec<FleetEvent>,
     epoch_index: u32,
 }
@@ -136,6 +140,7 @@ impl Fleet {
     /// An empty fleet on `net`.
     pub fn new(net: std::sync::Arc<Network>, frames: Frames, cfg: WaypointConfig) -> Self {
         Fleet {
+            times: TravelTimes::free_flow(&net),
             net,
             frames,
             cfg,
@@ -160,6 +165,16 @@ impl Fleet {
     /// The ETA-quality tracker.
     pub fn eta(&self) -> &EtaTracker {
         &self.eta
+    }
+
+    /// The travel times (SUMO's current ones are set by the shell; learned ones by the fleet).
+    pub fn times_mut(&mut self) -> &mut TravelTimes {
+        &mut self.times
+    }
+
+    /// The travel times.
+    pub fn times(&self) -> &TravelTimes {
+        &self.times
     }
 
     /// Events since the last call.
@@ -289,6 +304,7 @@ impl Fleet {
         car.length = length;
         car.active = true;
         car.last_centre_dist = None;
+        car.entered = None;
         self.advance(k, time);
         Ok(())
     }
@@ -326,6 +342,7 @@ impl Fleet {
             last: None,
             centre: [0.0, 0.0],
             last_centre_dist: None,
+            entered: None,
             track: Vec::new(),
             active: false,
             finished: Vec::new(),
@@ -356,6 +373,18 @@ impl Fleet {
             }
         }
         car.last_centre_dist = Some((c, time));
+        let ri = o.route_index.max(0) as usize;
+        match car.entered {
+            Some((ei, et, seen)) if ri > ei => {
+                if seen && ri == ei + 1 {
+                    self.times
+                        .observe(&self.net, plan.edges[ei], plan.edges[ri], time - et);
+                }
+                car.entered = Some((ri, time, true));
+            }
+            None => car.entered = Some((ri, time, false)),
+            Some(_) => {}
+        }
     }
 
     /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
@@ -376,7 +405,7 @@ impl Fleet {
     /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
-    pub fn epoch(&mut self, time: f64, times: &TravelTimes) -> Epoch {
+    pub fn epoch(&mut self, time: f64) -> Epoch {
         let mut cars = Vec::with_capacity(self.cars.len());
         for car in &mut self.cars {
             cars.append(&mut car.finished);
@@ -386,7 +415,7 @@ impl Fleet {
             let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
                 continue;
             };
-            let etas = plan.etas(&self.net, &vehicle_state(o), times, time);
+            let etas = plan.etas(&self.net, &vehicle_state(o), &self.times, time);
             let mut route = Vec::with_capacity(etas.len());
             for (w, eta) in etas {
                 self.eta.predict(&car.feed_id, w.id, time, eta);

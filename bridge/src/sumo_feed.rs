@@ -10,11 +10,12 @@
 use crate::fleet::{Fleet, FleetEvent, StepEvents, StepObs};
 use crate::frames::Frames;
 use crate::net::Network;
-use crate::waypoints::{TravelTimes, WaypointConfig};
+use crate::waypoints::WaypointConfig;
 use dreamr_planner::feed::{Epoch, FeedError, FeedRequest, TransitFeed, Vec2};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 use traci_client::proto::constants as c;
 use traci_client::proto::{Color, ObjectView, Pos2D, VarError};
 use traci_client::vars::{edge, simulation, vehicle};
@@ -98,6 +99,21 @@ impl From<BridgeError> for FeedError {
     }
 }
 
+/// Where the feed's wall time went (for the benchmark).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct FeedTimings {
+    /// In `simulationStep` round trips (SUMO stepping, plus the subscription results' bytes).
+    pub sumo_step: Duration,
+    /// Decoding the step replies and updating the fleet (pure bridge CPU).
+    pub bridge: Duration,
+    /// The other round trips: routes of new vehicles, travel times, requests.
+    pub queries: Duration,
+    /// Epochs produced.
+    pub epochs: u32,
+    /// Sum over epochs of the number of active vehicles.
+    pub vehicle_epochs: u64,
+}
+
 /// The SUMO-backed transit feed.
 #[derive(Debug)]
 pub struct SumoFeed {
@@ -110,7 +126,6 @@ pub struct SumoFeed {
     t0: f64,
     all: SubscriptionKey,
     simsub: SubscriptionKey,
-    times: TravelTimes,
     requests: Vec<FeedRequest>,
     poi: bool,
     started: bool,
@@ -118,6 +133,7 @@ pub struct SumoFeed {
     events: Vec<(f64, FleetEvent)>,
     /// Events already scanned for renames.
     renames_seen: usize,
+    timings: FeedTimings,
 }
 
 fn client_err(e: ClientError) -> BridgeError {
@@ -153,7 +169,6 @@ impl SumoFeed {
         let simsub = client
             .subscribe(Domain::SIMULATION, "", &sim_vars)
             .map_err(client_err)?;
-        let times = TravelTimes::free_flow(&net);
         let fleet = Fleet::new(net, frames, cfg.waypoints);
         let mut feed = SumoFeed {
             sim,
@@ -164,13 +179,13 @@ impl SumoFeed {
             t0: 0.0,
             all,
             simsub,
-            times,
             requests: Vec::new(),
             poi: false,
             started: false,
             ended: false,
             events: Vec::new(),
             renames_seen: 0,
+            timings: FeedTimings::default(),
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
         feed.step_to(warm)?;
@@ -181,6 +196,11 @@ impl SumoFeed {
     /// The fleet (ETA tracker, positions, network, frames).
     pub fn fleet(&self) -> &Fleet {
         &self.fleet
+    }
+
+    /// Where the wall time went so far.
+    pub fn timings(&self) -> FeedTimings {
+        self.timings
     }
 
     /// SUMO's step length (s).
@@ -232,10 +252,13 @@ impl SumoFeed {
 
     /// One SUMO step to `target` (0 = one step), with the observations fed to the fleet.
     fn step_to(&mut self, target: f64) -> Result<(), BridgeError> {
+        let clock = Instant::now();
         let res = match self.sim.client().simulation_step(target) {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
         };
+        let stepped = Instant::now();
+        self.timings.sumo_step += stepped - clock;
         let mut obs = Vec::new();
         if let Some(sub) = self.all.find(res) {
             for v in sub.objects() {
@@ -261,8 +284,11 @@ impl SumoFeed {
         }
         let t = self.sumo_time - self.t0;
         let needed = self.fleet.observe_step(t, &obs, &ev);
+        self.timings.bridge += stepped.elapsed();
         if !needed.is_empty() {
+            let clock = Instant::now();
             self.fetch_routes(&needed.iter().map(|n| n.id.clone()).collect::<Vec<_>>(), t)?;
+            self.timings.queries += clock.elapsed();
         }
         for e in self.fleet.take_events() {
             self.events.push((t, e));
@@ -312,7 +338,7 @@ impl SumoFeed {
         };
         for (e, h) in handles {
             if let Ok(t) = reply.get(h) {
-                self.times.0[e.0 as usize] = t;
+                self.fleet.times_mut().current[e.0 as usize] = t;
             }
         }
         Ok(reply.get(more).unwrap_or(1) > 0)
@@ -400,19 +426,28 @@ impl TransitFeed for SumoFeed {
             return Ok(None);
         }
         if self.started {
+            let clock = Instant::now();
             self.apply_requests()?;
+            self.timings.queries += clock.elapsed();
             let target = self.sumo_time + self.cfg.epoch_duration;
             while self.sumo_time + 1e-6 < target {
                 self.step_to(0.0)?;
             }
         }
         self.started = true;
+        let clock = Instant::now();
         let more = self.fetch_times()?;
+        let built = Instant::now();
+        self.timings.queries += built - clock;
         let t = self.sumo_time - self.t0;
         if !more || t + 1e-6 >= self.cfg.horizon {
             self.ended = true;
         }
-        Ok(Some(self.fleet.epoch(t, &self.times)))
+        let epoch = self.fleet.epoch(t);
+        self.timings.bridge += built.elapsed();
+        self.timings.epochs += 1;
+        self.timings.vehicle_epochs += epoch.cars.len() as u64;
+        Ok(Some(epoch))
     }
 
     fn request(&mut self, request: FeedRequest) {

@@ -59,25 +59,86 @@ pub struct VehicleState {
     pub speed: f64,
 }
 
-/// Per-edge current travel times (s), indexed by [`EdgeIdx`]; `NaN` = unknown (free flow).
+/// Per-edge travel times (s), indexed by [`EdgeIdx`]: SUMO's current ones and the ones the
+/// bridge learned from watching vehicles traverse each edge.
+///
+/// SUMO's current travel time is the last step's mean speed over the edge (free flow when the
+/// edge is empty), which knows nothing of the red light at its end. So the bridge measures every
+/// vehicle's entry-to-entry time over each edge (junction and waiting included) and keeps an
+/// exponential average per edge; edges nobody has crossed yet use SUMO's value, scaled by the
+/// mean observed-to-free-flow ratio over all edges.
 #[derive(Debug, Clone, PartialEq)]
-pub struct TravelTimes(pub Vec<f64>);
+pub struct TravelTimes {
+    /// SUMO's current travel time per edge; `NaN` = unknown (free flow).
+    pub current: Vec<f64>,
+    learned: Vec<f64>,
+    samples: Vec<u32>,
+    ratio_sum: f64,
+    ratio_n: u64,
+}
+
+/// Weight of a new observation in the per-edge average.
+const LEARN_RATE: f64 = 0.3;
 
 impl TravelTimes {
-    /// All unknown: every edge at free flow.
+    /// Nothing known: every edge at free flow.
     pub fn free_flow(net: &Network) -> Self {
-        TravelTimes(vec![f64::NAN; net.edges.len()])
+        let n = net.edges.len();
+        TravelTimes {
+            current: vec![f64::NAN; n],
+            learned: vec![0.0; n],
+            samples: vec![0; n],
+            ratio_sum: 0.0,
+            ratio_n: 0,
+        }
     }
 
-    /// The time to traverse `edge`, floored at free flow and capped where SUMO's one-step mean
-    /// speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
+    /// SUMO's current travel time of `edge`, floored at free flow and capped where the one-step
+    /// mean speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
     pub fn edge_time(&self, net: &Network, edge: EdgeIdx) -> f64 {
         const MAX_SLOWDOWN: f64 = 6.0;
         let ff = net.edge(edge).free_flow_time();
-        match self.0.get(edge.0 as usize) {
+        match self.current.get(edge.0 as usize) {
             Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
             _ => ff,
         }
+    }
+
+    /// Time from entering `edge` to entering `next` (the junction between them included).
+    pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
+        let k = edge.0 as usize;
+        if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
+            return self.learned[k];
+        }
+        let crossing = next.map_or(0.0, |n| net.junction_crossing(edge, n).1);
+        let ff = net.edge(edge).free_flow_time() + crossing;
+        (self.edge_time(net, edge) + crossing).max(ff * self.ratio())
+    }
+
+    /// Mean ratio of observed to free-flow span times (1 before any observation).
+    pub fn ratio(&self) -> f64 {
+        if self.ratio_n == 0 {
+            1.0
+        } else {
+            self.ratio_sum / self.ratio_n as f64
+        }
+    }
+
+    /// A vehicle took `seconds` from entering `edge` to entering `next`.
+    pub fn observe(&mut self, net: &Network, edge: EdgeIdx, next: EdgeIdx, seconds: f64) {
+        let k = edge.0 as usize;
+        let ff = net.edge(edge).free_flow_time() + net.junction_crossing(edge, next).1;
+        if k >= self.learned.len() || seconds <= 0.0 || ff <= 0.0 {
+            return;
+        }
+        self.learned[k] = if self.samples[k] == 0 {
+            seconds
+        } else {
+            (1.0 - LEARN_RATE) * self.learned[k] + LEARN_RATE * seconds
+        };
+        self.samples[k] += 1;
+        self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
+        self.ratio_n += 1;
     }
 }
 
@@ -216,9 +277,9 @@ impl RoutePlan {
 
     /// Remaining waypoints with their ETAs (seconds, same clock as `now`).
     ///
-    /// The vehicle covers the rest of its current edge at its own speed (floored by the edge's
-    /// current mean speed, so a car waiting at a light is not "never"), then each edge ahead in
-    /// its current travel time (free-flow floor) plus the junction crossings at free flow.
+    /// The vehicle covers the rest of its current span and each span ahead in the span's
+    /// travel time (see [`TravelTimes::span_time`]): learned where vehicles were seen crossing
+    /// it, else SUMO's current time with a free-flow floor.
     pub fn etas(
         &self,
         net: &Network,
@@ -272,17 +333,18 @@ fn route_starts(net: &Network, edges: &[EdgeIdx]) -> Vec<f64> {
     starts
 }
 
-/// Accumulates travel time along a route from the vehicle's position, edge by edge.
+/// Accumulates travel time along a route from the vehicle's position, edge by edge: each span
+/// (an edge and the junction after it) is covered at the speed its span time implies.
 struct TimeAlong<'a> {
     plan: &'a RoutePlan,
     net: &'a Network,
     times: &'a TravelTimes,
-    /// The next route edge whose time has not been added yet.
+    /// The next route edge whose span has not been entered yet.
     next: usize,
     /// Route distance up to which `elapsed` is accounted.
     at: f64,
     elapsed: f64,
-    /// Speed on the current stretch (before `next`'s start).
+    /// Speed on the current span (route distance per second).
     speed: f64,
 }
 
@@ -295,24 +357,35 @@ impl<'a> TimeAlong<'a> {
         front: f64,
     ) -> Self {
         let i = state.route_index.min(plan.edges.len().saturating_sub(1));
-        let edge = plan.edges.get(i).copied();
-        let mean = edge.map_or(1.0, |e| {
-            let t = times.edge_time(net, e);
-            if t > 0.0 {
-                net.edge(e).length() / t
-            } else {
-                net.edge(e).speed()
-            }
-        });
-        let speed = state.speed.max(mean).max(0.5);
-        TimeAlong {
+        let mut t = TimeAlong {
             plan,
             net,
             times,
-            next: i + 1,
+            next: i,
             at: front,
             elapsed: 0.0,
-            speed,
+            speed: 1.0,
+        };
+        t.speed = t.span_speed(i);
+        t.next = i + 1;
+        t
+    }
+
+    fn span_speed(&self, i: usize) -> f64 {
+        let (Some(&e), Some(&a), Some(&b)) = (
+            self.plan.edges.get(i),
+            self.plan.starts.get(i),
+            self.plan.starts.get(i + 1),
+        ) else {
+            return 1.0;
+        };
+        let t = self
+            .times
+            .span_time(self.net, e, self.plan.edges.get(i + 1).copied());
+        if t > 0.0 {
+            (b - a) / t
+        } else {
+            self.net.edge(e).speed().max(0.5)
         }
     }
 
@@ -322,29 +395,10 @@ impl<'a> TimeAlong<'a> {
             let boundary = self.plan.starts[self.next];
             self.elapsed += (boundary - self.at).max(0.0) / self.speed;
             self.at = boundary;
-            self.enter_edge();
+            self.speed = self.span_speed(self.next);
+            self.next += 1;
         }
         self.elapsed + (target - self.at).max(0.0) / self.speed
-    }
-
-    /// Moves onto route edge `next`: its travel time sets the speed on it; the junction after it
-    /// is crossed at that same effective speed scaled to the crossing's free flow.
-    fn enter_edge(&mut self) {
-        let e = self.plan.edges[self.next];
-        let edge = self.net.edge(e);
-        let t = self.times.edge_time(self.net, e);
-        let span = self.plan.starts[self.next + 1] - self.plan.starts[self.next];
-        let crossing_time = match self.plan.edges.get(self.next + 1) {
-            Some(&n) => self.net.junction_crossing(e, n).1,
-            None => 0.0,
-        };
-        let total_t = t + crossing_time;
-        self.speed = if total_t > 0.0 {
-            span / total_t
-        } else {
-            edge.speed().max(0.5)
-        };
-        self.next += 1;
     }
 }
 

@@ -53,7 +53,7 @@ fn departure_gives_a_car_with_centre_position_track_and_waypoints() {
     let mut f = fleet();
     drive(&mut f, "v", 0, 5, "r0");
     assert_eq!(f.take_events(), vec![FleetEvent::Departed("v".into())]);
-    let e = f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    let e = f.epoch(5.0);
     assert_eq!(e.cars.len(), 1);
     let car = &e.cars[0];
     // Front at 55 m heading east, 4 m long: centre at 53 m; planner origin at x = 510.
@@ -63,19 +63,14 @@ fn departure_gives_a_car_with_centre_position_track_and_waypoints() {
     assert!(route.len() >= 5 && route[0].eta > 5.0);
     // The next epoch's track holds only the new sub-steps.
     drive(&mut f, "v", 6, 10, "r0");
-    assert_eq!(
-        f.epoch(10.0, &TravelTimes::free_flow(f.net())).cars[0]
-            .track
-            .len(),
-        5
-    );
+    assert_eq!(f.epoch(10.0).cars[0].track.len(), 5);
 }
 
 #[test]
 fn passes_resolve_eta_predictions() {
     let mut f = fleet();
     drive(&mut f, "v", 0, 0, "r0");
-    f.epoch(0.0, &TravelTimes::free_flow(f.net()));
+    f.epoch(0.0);
     drive(&mut f, "v", 1, 40, "r0");
     let r = f.eta().report();
     let resolved: usize = r.error_by_lookahead.iter().map(|(_, s)| s.count).sum();
@@ -88,7 +83,7 @@ fn passes_resolve_eta_predictions() {
 fn reroute_finishes_the_old_id_and_continues_under_a_new_one() {
     let mut f = fleet();
     drive(&mut f, "v", 0, 5, "r0");
-    f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    f.epoch(5.0);
     f.take_events();
     drive(&mut f, "v", 6, 10, "r1");
     let evs = f.take_events();
@@ -99,7 +94,7 @@ fn reroute_finishes_the_old_id_and_continues_under_a_new_one() {
             new: "v~1".into()
         }]
     );
-    let e = f.epoch(10.0, &TravelTimes::free_flow(f.net()));
+    let e = f.epoch(10.0);
     let ids: Vec<(&str, bool)> = e
         .cars
         .iter()
@@ -109,7 +104,7 @@ fn reroute_finishes_the_old_id_and_continues_under_a_new_one() {
     // New waypoint ids continue after the old ones, so no id is ever reused.
     let old_max = 6;
     assert!(e.cars[1].route.as_ref().unwrap()[0].id > old_max);
-    let next = f.epoch(15.0, &TravelTimes::free_flow(f.net()));
+    let next = f.epoch(15.0);
     assert_eq!(next.cars.len(), 1, "the finished id is reported once");
 }
 
@@ -117,20 +112,16 @@ fn reroute_finishes_the_old_id_and_continues_under_a_new_one() {
 fn arrival_is_reported_once_with_no_route() {
     let mut f = fleet();
     drive(&mut f, "v", 0, 3, "r0");
-    f.epoch(3.0, &TravelTimes::free_flow(f.net()));
+    f.epoch(3.0);
     let ev = StepEvents {
         arrived: vec!["v".into()],
         ..Default::default()
     };
     assert!(f.observe_step(4.0, &[], &ev).is_empty());
-    let e = f.epoch(5.0, &TravelTimes::free_flow(f.net()));
+    let e = f.epoch(5.0);
     assert_eq!(e.cars.len(), 1);
     assert!(e.cars[0].route.is_none());
-    assert!(
-        f.epoch(10.0, &TravelTimes::free_flow(f.net()))
-            .cars
-            .is_empty()
-    );
+    assert!(f.epoch(10.0).cars.is_empty());
     assert!(f.take_events().contains(&FleetEvent::Arrived("v".into())));
 }
 
@@ -169,7 +160,7 @@ fn a_vehicle_missing_from_a_step_vanishes() {
 fn pickup_stop_puts_the_centre_on_the_waypoint() {
     let mut f = fleet();
     drive(&mut f, "v", 0, 1, "r0");
-    let e = f.epoch(1.0, &TravelTimes::free_flow(f.net()));
+    let e = f.epoch(1.0);
     let w = e.cars[0].route.as_ref().unwrap()[1];
     let (veh, edge, pos, lane) = f.pickup_stop("v", w.id).unwrap();
     let edge_start = if edge == "b" { 310.0 } else { 0.0 };

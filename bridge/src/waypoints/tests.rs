@@ -123,7 +123,7 @@ fn parse_times(net: &Network, s: &str) -> TravelTimes {
     let mut t = TravelTimes::free_flow(net);
     for kv in s.split_whitespace().filter(|&kv| kv != "-") {
         let (k, v) = kv.split_once('=').unwrap();
-        t.0[net.edge_idx(k).unwrap().0 as usize] = v.parse().unwrap();
+        t.current[net.edge_idx(k).unwrap().0 as usize] = v.parse().unwrap();
     }
     t
 }
@@ -181,4 +181,24 @@ fn etas_are_non_decreasing_and_in_the_future() {
             assert!(etas.iter().all(|(_, t)| *t >= 100.0));
         }
     }
+}
+
+#[test]
+fn learned_span_times_replace_sumo_times_and_calibrate_unseen_edges() {
+    let net = line_net();
+    let (a, b, c) = (
+        net.edge_idx("a").unwrap(),
+        net.edge_idx("b").unwrap(),
+        net.edge_idx("c").unwrap(),
+    );
+    let mut t = TravelTimes::free_flow(&net);
+    // Free flow of a + its junction: 30 s + 1 s; a vehicle took 62 s (a red light).
+    assert_eq!(t.span_time(&net, a, Some(b)), 31.0);
+    t.observe(&net, a, b, 62.0);
+    assert_eq!(t.span_time(&net, a, Some(b)), 62.0);
+    t.observe(&net, a, b, 31.0);
+    assert!((t.span_time(&net, a, Some(b)) - (0.7 * 62.0 + 0.3 * 31.0)).abs() < 1e-9);
+    // b was never observed: free flow (15 s + 2 s) times the mean observed ratio (1.5).
+    assert!((t.ratio() - 1.5).abs() < 1e-9);
+    assert!((t.span_time(&net, b, Some(c)) - 17.0 * 1.5).abs() < 1e-9);
 }
