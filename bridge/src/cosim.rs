@@ -79,6 +79,7 @@ pub struct CosimOutcome {
 }
 
 struct Loop<'a, A: ?Sized, F: ?Sized, W: Write> {
+    progress: &'a mut dyn FnMut(f64),
     agent: &'a mut A,
     feed: &'a mut F,
     setup: CosimSetup,
@@ -87,7 +88,9 @@ struct Loop<'a, A: ?Sized, F: ?Sized, W: Write> {
     asked: HashSet<(String, u32)>,
 }
 
-/// Runs one episode; IO errors of the trace are the only `Err`.
+/// Runs one episode, calling `progress` with the episode time after every epoch; IO errors of
+/// the trace are the only `Err`.
+#[allow(clippy::too_many_arguments)]
 pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
     agent: &mut A,
     feed: &mut F,
@@ -96,6 +99,7 @@ pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
     rules: &SimRules,
     rng: &mut impl Rng,
     trace: Option<&mut TraceWriter<W>>,
+    progress: &mut dyn FnMut(f64),
 ) -> std::io::Result<CosimOutcome> {
     let straight = dreamr_planner::dynamics::distance(setup.start, setup.goal);
     let out = CosimOutcome {
@@ -106,6 +110,7 @@ pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
         ..Default::default()
     };
     let mut lp = Loop {
+        progress,
         agent,
         feed,
         setup: *setup,
@@ -190,6 +195,7 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
         self.out
             .path
             .push((e.time - t0, drone.state.pos, drone.riding.is_some()));
+        (self.progress)(e.time - t0);
         match self.trace.as_deref_mut() {
             Some(t) => t.epoch(e, drone.state.pos, drone.riding.as_deref()),
             None => Ok(()),

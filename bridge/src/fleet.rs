@@ -28,8 +28,9 @@ pub struct StepObs {
     pub angle: f64,
     /// Speed (m/s).
     pub speed: f64,
-    /// Current edge or internal lane's edge (`:` prefix).
-    pub road: String,
+    /// Whether the vehicle is on an internal lane (inside a junction; SUMO's road id starts
+    /// with `:`).
+    pub on_internal: bool,
     /// Front position on the current lane (m).
     pub lane_pos: f64,
     /// Index of the current edge in the route.
@@ -90,6 +91,8 @@ struct Car {
     /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
     /// seen (not the departure edge), for learning span times.
     entered: Option<(usize, f64, bool)>,
+    /// The step at which the vehicle was last observed.
+    seen_step: u64,
     /// Sub-step centre positions since the last epoch.
     track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
@@ -118,6 +121,8 @@ pub struct Fleet {
     times: TravelTimes,
     events: Vec<FleetEvent>,
     epoch_index: u32,
+    /// Steps observed so far.
+    step: u64,
 }
 
 /// SUMO's angle (degrees clockwise from north) as a unit heading vector.
@@ -131,7 +136,7 @@ fn vehicle_state(o: &StepObs) -> VehicleState {
     VehicleState {
         route_index: o.route_index.max(0) as usize,
         lane_pos: o.lane_pos,
-        on_internal: o.road.starts_with(':'),
+        on_internal: o.on_internal,
         speed: o.speed,
     }
 }
@@ -149,6 +154,7 @@ impl Fleet {
             eta: EtaTracker::new(),
             events: Vec::new(),
             epoch_index: 0,
+            step: 0,
         }
     }
 
@@ -193,16 +199,16 @@ impl Fleet {
     pub fn observe_step(
         &mut self,
         time: f64,
-        obs: &[StepObs],
+        obs: Vec<StepObs>,
         ev: &StepEvents,
     ) -> Vec<RouteNeeded> {
+        self.step += 1;
         for id in &ev.arrived {
             self.finish_id(id, time, FleetEvent::Arrived);
         }
         for id in &ev.teleport_start {
             self.finish_id(id, time, FleetEvent::Teleported);
         }
-        self.vanish_missing(obs, time);
         let mut needed = Vec::new();
         for o in obs {
             let k = match self.by_sumo.get(&o.id).copied() {
@@ -210,25 +216,28 @@ impl Fleet {
                 None => self.add_car(&o.id),
             };
             let car = &mut self.cars[k];
-            car.last = Some(o.clone());
-            if !car.active || car.route_id != o.route_id {
+            car.seen_step = self.step;
+            let same_route = car.route_id == o.route_id;
+            if !car.active || !same_route {
                 needed.push(RouteNeeded { id: o.id.clone() });
-            } else {
+            }
+            car.last = Some(o);
+            if car.active && same_route {
                 self.advance(k, time);
             }
         }
+        self.vanish_unseen(time);
         needed
     }
 
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
     /// another client): they finish as vanished.
-    fn vanish_missing(&mut self, present: &[StepObs], time: f64) {
-        let seen: std::collections::HashSet<&str> = present.iter().map(|o| o.id.as_str()).collect();
-        let gone: Vec<usize> = (0..self.cars.len())
-            .filter(|&k| self.cars[k].active && !seen.contains(self.cars[k].sumo_id.as_str()))
-            .collect();
-        for k in gone {
-            self.finish(k, time, FleetEvent::Vanished);
+    fn vanish_unseen(&mut self, time: f64) {
+        for k in 0..self.cars.len() {
+            let c = &self.cars[k];
+            if c.active && c.seen_step != self.step {
+                self.finish(k, time, FleetEvent::Vanished);
+            }
         }
     }
 
@@ -343,6 +352,7 @@ impl Fleet {
             centre: [0.0, 0.0],
             last_centre_dist: None,
             entered: None,
+            seen_step: 0,
             track: Vec::new(),
             active: false,
             finished: Vec::new(),

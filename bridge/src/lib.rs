@@ -9,6 +9,7 @@ pub mod eta_quality;
 pub mod fleet;
 pub mod frames;
 pub mod net;
+pub mod session;
 pub mod sumo_feed;
 pub mod svg;
 pub mod trace;

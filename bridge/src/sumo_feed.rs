@@ -283,7 +283,7 @@ impl SumoFeed {
                 .unwrap_or_default();
         }
         let t = self.sumo_time - self.t0;
-        let needed = self.fleet.observe_step(t, &obs, &ev);
+        let needed = self.fleet.observe_step(t, obs, &ev);
         self.timings.bridge += stepped.elapsed();
         if !needed.is_empty() {
             let clock = Instant::now();
@@ -409,7 +409,7 @@ fn decode_obs(v: &ObjectView<'_>) -> Result<StepObs, VarError> {
         front: [p.x, p.y],
         angle: v.get(vehicle::ANGLE)?,
         speed: v.get(vehicle::SPEED)?,
-        road: v.get(vehicle::ROAD_ID)?.to_owned(),
+        on_internal: v.get(vehicle::ROAD_ID)?.starts_with(':'),
         lane_pos: v.get(vehicle::LANE_POSITION)?,
         route_index: v.get(vehicle::ROUTE_INDEX)?,
         route_id: v.get(vehicle::ROUTE_ID)?.to_owned(),

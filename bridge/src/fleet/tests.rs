@@ -13,21 +13,21 @@ fn fleet() -> Fleet {
 
 /// A vehicle driving east along a b c at 10 m/s: its observation at front route distance `d`.
 fn obs(id: &str, d: f64, route_id: &str) -> StepObs {
-    let (road, route_index, lane_pos) = if d < 300.0 {
-        ("a", 0, d)
+    let (on_internal, route_index, lane_pos) = if d < 300.0 {
+        (false, 0, d)
     } else if d < 310.0 {
-        (":J1_0", 0, d - 300.0)
+        (true, 0, d - 300.0)
     } else if d < 610.0 {
-        ("b", 1, d - 310.0)
+        (false, 1, d - 310.0)
     } else {
-        ("c", 2, d - 620.0)
+        (false, 2, d - 620.0)
     };
     StepObs {
         id: id.into(),
         front: [d, 0.0],
         angle: 90.0,
         speed: 10.0,
-        road: road.into(),
+        on_internal,
         lane_pos,
         route_index,
         route_id: route_id.into(),
@@ -42,7 +42,7 @@ fn route() -> Vec<String> {
 fn drive(f: &mut Fleet, id: &str, from: u32, to: u32, route_id: &str) {
     for t in from..=to {
         let o = obs(id, 5.0 + 10.0 * t as f64, route_id);
-        for need in f.observe_step(t as f64, &[o], &StepEvents::default()) {
+        for need in f.observe_step(t as f64, vec![o], &StepEvents::default()) {
             f.set_route(&need.id, &route(), 4.0, t as f64).unwrap();
         }
     }
@@ -117,7 +117,7 @@ fn arrival_is_reported_once_with_no_route() {
         arrived: vec!["v".into()],
         ..Default::default()
     };
-    assert!(f.observe_step(4.0, &[], &ev).is_empty());
+    assert!(f.observe_step(4.0, vec![], &ev).is_empty());
     let e = f.epoch(5.0);
     assert_eq!(e.cars.len(), 1);
     assert!(e.cars[0].route.is_none());
@@ -133,7 +133,7 @@ fn teleport_finishes_and_the_return_is_a_new_id() {
         teleport_start: vec!["v".into()],
         ..Default::default()
     };
-    f.observe_step(4.0, &[], &ev);
+    f.observe_step(4.0, vec![], &ev);
     assert!(f.position("v").is_none());
     drive(&mut f, "v", 30, 31, "r0");
     let evs = f.take_events();
@@ -151,7 +151,7 @@ fn a_vehicle_missing_from_a_step_vanishes() {
     drive(&mut f, "v", 0, 2, "r0");
     drive(&mut f, "w", 0, 2, "r0");
     let keep = obs("w", 40.0, "r0");
-    f.observe_step(3.0, &[keep], &StepEvents::default());
+    f.observe_step(3.0, vec![keep], &StepEvents::default());
     assert!(f.take_events().contains(&FleetEvent::Vanished("v".into())));
     assert_eq!(f.active_count(), 1);
 }
@@ -174,7 +174,7 @@ fn pickup_stop_puts_the_centre_on_the_waypoint() {
 #[test]
 fn unknown_route_edges_are_an_error() {
     let mut f = fleet();
-    f.observe_step(0.0, &[obs("v", 5.0, "r0")], &StepEvents::default());
+    f.observe_step(0.0, vec![obs("v", 5.0, "r0")], &StepEvents::default());
     let err = f
         .set_route("v", &["a".into(), "zz".into()], 4.0, 0.0)
         .unwrap_err();

@@ -1,0 +1,309 @@
+//! One co-simulated run on a SUMO network, start to finish: the SUMO feed, the loop, and the
+//! outputs (trace, metrics JSON, SVG map, SUMO's log) in an output directory.
+//!
+//! The CLI (`dreamr run`) finds SUMO, builds the network, loads the policies and makes the
+//! agent; everything after that is here, so tests drive the same code path.
+
+use crate::cosim::{CosimOutcome, CosimSetup, Ride, run_cosim};
+use crate::eta_quality::EtaReport;
+use crate::fleet::FleetEvent;
+use crate::frames::Frames;
+use crate::net::Network;
+use crate::sumo_feed::{BridgeError, FeedConfig, SumoFeed};
+use crate::svg::{MapContent, PathPoint, render};
+use crate::trace::TraceWriter;
+use dreamr_planner::dynamics::DroneModel;
+use dreamr_planner::feed::Vec2;
+use dreamr_planner::sim::{Agent, Metrics, SimRules};
+use rand::{Rng, SeedableRng};
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// A failure of a run (a SUMO that dies mid-run is not one: see [`SessionReport::error`]).
+#[derive(Debug, thiserror::Error)]
+pub enum SessionError {
+    /// An output could not be written.
+    #[error("cannot write {path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// SUMO could not be started.
+    #[error(transparent)]
+    Bridge(#[from] BridgeError),
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct SessionConfig {
+    /// Network name, for the report and the map title.
+    pub network: String,
+    /// Output directory (created).
+    pub out_dir: PathBuf,
+    /// The feed (SUMO) settings.
+    pub feed: FeedConfig,
+    /// Drone start and goal (planner frame); `None`: drawn with the seed (see [`default_start_goal`]).
+    pub start: Option<Vec2>,
+    /// Drone goal.
+    pub goal: Option<Vec2>,
+    /// Seed of the drone's noise and of the drawn start and goal.
+    pub seed: u64,
+    /// Ask cars to stop for the drone.
+    pub pickup: bool,
+    /// Map-data attribution to print on the map (ODbL for OSM networks).
+    pub attribution: Option<String>,
+}
+
+/// Counts of the feed's events.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct EventCounts {
+    /// Departures.
+    pub departed: usize,
+    /// Arrivals.
+    pub arrived: usize,
+    /// Teleports.
+    pub teleported: usize,
+    /// Reroutes.
+    pub rerouted: usize,
+    /// Vehicles that left without arriving.
+    pub vanished: usize,
+}
+
+/// Where the wall time of the run went (seconds).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct RunTimings {
+    /// The whole run, SUMO start to outputs written.
+    pub wall: f64,
+    /// SUMO's stepping round trips.
+    pub sumo_steps: f64,
+    /// The bridge's own CPU (decoding, fleet, epochs).
+    pub bridge: f64,
+    /// Other round trips (routes, travel times, requests).
+    pub queries: f64,
+    /// Epochs run.
+    pub epochs: u32,
+}
+
+/// The run's report, written as `metrics.json`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SessionReport {
+    /// Network name.
+    pub network: String,
+    /// The seed.
+    pub seed: u64,
+    /// Drone start and goal (planner frame, metres).
+    pub start: Vec2,
+    /// Goal.
+    pub goal: Vec2,
+    /// Start and goal as lon/lat, when the network has a projection.
+    pub start_goal_lonlat: Option<[[f64; 2]; 2]>,
+    /// The episode metrics.
+    pub metrics: Metrics,
+    /// The drone's rides.
+    pub rides: Vec<Ride>,
+    /// Ridden cars that vanished under the drone.
+    pub cars_lost: u32,
+    /// Cooperative pickup stops requested.
+    pub pickups_requested: u32,
+    /// ETA quality over the whole run.
+    pub eta: EtaReport,
+    /// The feed's events.
+    pub events: EventCounts,
+    /// Wall-time split.
+    pub timings: RunTimings,
+    /// Set when the run ended early (SUMO died): what happened, with SUMO's last log lines.
+    pub error: Option<String>,
+    /// The files written.
+    pub outputs: Vec<PathBuf>,
+}
+
+/// The paper's set-up on a network: start near the centre, goal near a corner drawn with the
+/// seed (planner frame, where the network's centre is the origin).
+///
+/// ```
+/// use dreamr_bridge::session::default_start_goal;
+/// let (s, g) = default_start_goal([0.0, 0.0, 5000.0, 5000.0], 7);
+/// assert!(s[0].abs() < 250.0 && s[1].abs() < 250.0);
+/// assert!(g[0].abs() > 1700.0 && g[1].abs() > 1700.0);
+/// assert_eq!((s, g), default_start_goal([0.0, 0.0, 5000.0, 5000.0], 7));
+/// ```
+pub fn default_start_goal(conv_boundary: [f64; 4], seed: u64) -> (Vec2, Vec2) {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let half = [
+        (conv_boundary[2] - conv_boundary[0]) / 2.0,
+        (conv_boundary[3] - conv_boundary[1]) / 2.0,
+    ];
+    let start = [
+        half[0] * rng.random_range(-0.1..0.1),
+        half[1] * rng.random_range(-0.1..0.1),
+    ];
+    let corner: u8 = rng.random_range(0..4);
+    let (sx, sy) = (
+        if corner & 1 == 0 { -1.0 } else { 1.0 },
+        if corner & 2 == 0 { -1.0 } else { 1.0 },
+    );
+    let goal = [
+        sx * half[0] * rng.random_range(0.7..0.9),
+        sy * half[1] * rng.random_range(0.7..0.9),
+    ];
+    (start, goal)
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SessionError + '_ {
+    move |source| SessionError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Runs one episode on `sumocfg` (network `net`) with `agent`, writing the outputs; `progress`
+/// gets the episode time after every epoch.
+#[allow(clippy::too_many_arguments)]
+pub fn run_session(
+    sumo: &traci_client::sumo::Sumo,
+    sumocfg: &Path,
+    net: Arc<Network>,
+    cfg: &SessionConfig,
+    agent: &mut dyn Agent,
+    model: &DroneModel,
+    rules: &SimRules,
+    progress: &mut dyn FnMut(f64),
+) -> Result<SessionReport, SessionError> {
+    let wall = Instant::now();
+    std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
+    let frames = Frames::new(&net.location).map_err(|e| BridgeError::Sumo(e.to_string()))?;
+    let (s0, g0) = default_start_goal(net.location.conv_boundary, cfg.seed);
+    let (start, goal) = (cfg.start.unwrap_or(s0), cfg.goal.unwrap_or(g0));
+    let mut feed_cfg = cfg.feed.clone();
+    feed_cfg
+        .log_path
+        .get_or_insert_with(|| cfg.out_dir.join("sumo.log"));
+    if cfg.pickup && feed_cfg.pickup_stop.is_none() {
+        feed_cfg.pickup_stop = Some(10.0);
+    }
+    let mut feed = SumoFeed::start(sumo, sumocfg, net.clone(), feed_cfg.clone())?;
+    let trace_path = cfg.out_dir.join("trace.json");
+    let file = std::fs::File::create(&trace_path).map_err(io(&trace_path))?;
+    let mut trace = TraceWriter::new(BufWriter::new(file), start, goal, feed_cfg.epoch_duration)
+        .map_err(io(&trace_path))?;
+    let setup = CosimSetup {
+        start,
+        goal,
+        max_steps: (feed_cfg.horizon / feed_cfg.epoch_duration).round() as u32,
+        pickup: cfg.pickup,
+        show_drone: feed_cfg.gui,
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
+    let outcome = run_cosim(
+        agent,
+        &mut feed,
+        &setup,
+        model,
+        rules,
+        &mut rng,
+        Some(&mut trace),
+        progress,
+    )
+    .map_err(io(&trace_path))?;
+    trace
+        .finish(outcome.metrics.success, outcome.error.as_deref())
+        .map_err(io(&trace_path))?;
+    let timings = feed.timings();
+    let eta = feed.fleet().eta().report();
+    let events = count_events(feed.events());
+    let log = feed.log_path().to_path_buf();
+    if outcome.error.is_none() {
+        // Closing lets SUMO finish its own outputs; a failure here does not void the run.
+        if let Err(e) = feed.close() {
+            tracing::warn!("closing sumo: {e}");
+        }
+    }
+    let map_path = cfg.out_dir.join("map.svg");
+    write_map(&net, &frames, cfg, &outcome, start, goal, &map_path)?;
+    let lonlat = |p: Vec2| frames.sumo_to_lonlat(frames.planner_to_sumo(p)).ok();
+    let report = SessionReport {
+        network: cfg.network.clone(),
+        seed: cfg.seed,
+        start,
+        goal,
+        start_goal_lonlat: lonlat(start).zip(lonlat(goal)).map(|(a, b)| [a, b]),
+        metrics: outcome.metrics.clone(),
+        rides: outcome.rides.clone(),
+        cars_lost: outcome.cars_lost,
+        pickups_requested: outcome.pickups_requested,
+        eta,
+        events,
+        timings: RunTimings {
+            wall: wall.elapsed().as_secs_f64(),
+            sumo_steps: timings.sumo_step.as_secs_f64(),
+            bridge: timings.bridge.as_secs_f64(),
+            queries: timings.queries.as_secs_f64(),
+            epochs: timings.epochs,
+        },
+        error: outcome.error.clone(),
+        outputs: vec![trace_path, cfg.out_dir.join("metrics.json"), map_path, log],
+    };
+    let metrics_path = cfg.out_dir.join("metrics.json");
+    let text = serde_json::to_string_pretty(&report).unwrap_or_default();
+    std::fs::write(&metrics_path, text + "\n").map_err(io(&metrics_path))?;
+    Ok(report)
+}
+
+fn count_events(events: &[(f64, FleetEvent)]) -> EventCounts {
+    let mut c = EventCounts::default();
+    for (_, e) in events {
+        match e {
+            FleetEvent::Departed(_) => c.departed += 1,
+            FleetEvent::Arrived(_) => c.arrived += 1,
+            FleetEvent::Teleported(_) => c.teleported += 1,
+            FleetEvent::Rerouted { .. } => c.rerouted += 1,
+            FleetEvent::Vanished(_) => c.vanished += 1,
+            FleetEvent::Reappeared { .. } => {}
+        }
+    }
+    c
+}
+
+fn write_map(
+    net: &Network,
+    frames: &Frames,
+    cfg: &SessionConfig,
+    outcome: &CosimOutcome,
+    start: Vec2,
+    goal: Vec2,
+    path: &Path,
+) -> Result<(), SessionError> {
+    let points: Vec<PathPoint> = outcome
+        .path
+        .iter()
+        .map(|&(_, p, riding)| PathPoint {
+            pos: frames.planner_to_sumo(p),
+            riding,
+        })
+        .collect();
+    let m = &outcome.metrics;
+    let title = format!(
+        "dreamr run on {}: {} in {:.0} s, {} ride(s), {:.0} m flown",
+        cfg.network,
+        if m.success {
+            "goal reached"
+        } else {
+            "goal not reached"
+        },
+        m.time,
+        m.hops_successful,
+        m.distance_flown
+    );
+    let content = MapContent {
+        path: &points,
+        start: Some(frames.planner_to_sumo(start)),
+        goal: Some(frames.planner_to_sumo(goal)),
+        title,
+        attribution: cfg.attribution.as_deref(),
+    };
+    std::fs::write(path, render(net, &content)).map_err(io(path))
+}
