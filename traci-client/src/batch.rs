@@ -24,6 +24,21 @@ pub(crate) enum Kind {
         var: u8,
         id: Range<u32>,
     },
+    /// Status, then (if OK and `on`) the immediate subscription result with id `response`.
+    Subscribe {
+        cmd: u8,
+        response: u8,
+        on: bool,
+        id: Range<u32>,
+    },
+}
+
+impl Kind {
+    pub(crate) fn cmd(&self) -> u8 {
+        match self {
+            Kind::Status { cmd } | Kind::Get { cmd, .. } | Kind::Subscribe { cmd, .. } => *cmd,
+        }
+    }
 }
 
 /// A queue of commands sent as one message.
@@ -153,6 +168,35 @@ impl Batch {
             var: var.var,
             id: id_at..id_at + id.len() as u32,
         })
+    }
+
+    /// Queues a variable subscription to `vars` of `id` (empty `vars` unsubscribes). Sent with
+    /// [`crate::Client::step_with`], new vehicles are subscribed in the same round trip as the step.
+    pub fn subscribe(&mut self, domain: Domain, id: &str, vars: &[u8]) -> Handle<()> {
+        let start = self.buf.len();
+        let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
+        request::subscribe(&mut self.buf, domain, id, vars, b, e);
+        let header = if self.buf[start] == 0 { 6 } else { 2 };
+        let id_at = (start + header + 16 + 4) as u32;
+        self.push(Kind::Subscribe {
+            cmd: domain.subscribe,
+            response: domain.subscribe_response,
+            on: !vars.is_empty(),
+            id: id_at..id_at + id.len() as u32,
+        })
+    }
+
+    /// The object id of queued command `i`, for GETs and subscriptions.
+    pub(crate) fn object_of(&self, kind: &Kind) -> &str {
+        let r = match kind {
+            Kind::Get { id, .. } | Kind::Subscribe { id, .. } => id.clone(),
+            Kind::Status { .. } => 0..0,
+        };
+        let bytes = self
+            .buf
+            .get(r.start as usize..r.end as usize)
+            .unwrap_or(&[]);
+        std::str::from_utf8(bytes).unwrap_or("")
     }
 
     /// Queues a SET of `var` of `id`; `value` appends the typed value.
@@ -380,38 +424,53 @@ pub(crate) fn decode_reply(
     reply: &[u8],
     entries: &mut Vec<Entry>,
 ) -> Result<(), ProtoError> {
+    let r = decode_commands(batch, reply, entries)?;
+    expect_end(&r, 0)
+}
+
+/// Decodes the answers to the batch's commands and returns the reader after them (a step
+/// queued behind the batch answers there).
+pub(crate) fn decode_commands<'a>(
+    batch: &Batch,
+    reply: &'a [u8],
+    entries: &mut Vec<Entry>,
+) -> Result<Reader<'a>, ProtoError> {
     entries.clear();
     let mut r = Reader::new(reply);
     for kind in &batch.kinds {
-        let cmd = match kind {
-            Kind::Status { cmd } | Kind::Get { cmd, .. } => *cmd,
-        };
-        let status = read_status(&mut r, cmd)?;
+        let status = read_status(&mut r, kind.cmd())?;
         if !status.is_ok() {
             let end = r.position() as u32;
             entries.push(Entry::Sumo(end - status.description.len() as u32, end));
             continue;
         }
-        let Kind::Get {
-            response, var, id, ..
-        } = kind
-        else {
-            entries.push(Entry::Done);
-            continue;
-        };
-        let c = read_command(&mut r)?;
-        let end = r.position();
-        let mut cr = Reader::at(&reply[..end], end - c.content.len());
-        let id = batch
-            .buf
-            .get(id.start as usize..id.end as usize)
-            .unwrap_or(&[]);
-        entries.push(match check_get(c.id, *response, *var, id, &mut cr) {
-            Ok(at) => Entry::Value(at),
-            Err(e) => Entry::Proto(e),
+        entries.push(match kind {
+            Kind::Status { .. } | Kind::Subscribe { on: false, .. } => Entry::Done,
+            Kind::Subscribe { response, .. } => {
+                // The immediate result is framed by its length; values come with the step.
+                let c = read_command(&mut r)?;
+                if c.id == *response {
+                    Entry::Done
+                } else {
+                    Entry::Proto(ProtoError::UnexpectedCommand {
+                        expected: *response,
+                        found: c.id,
+                    })
+                }
+            }
+            Kind::Get { response, var, .. } => {
+                let c = read_command(&mut r)?;
+                let end = r.position();
+                let mut cr = Reader::at(&reply[..end], end - c.content.len());
+                let id = batch.object_of(kind).as_bytes();
+                match check_get(c.id, *response, *var, id, &mut cr) {
+                    Ok(at) => Entry::Value(at),
+                    Err(e) => Entry::Proto(e),
+                }
+            }
         });
     }
-    expect_end(&r, 0)
+    Ok(r)
 }
 
 fn check_get(

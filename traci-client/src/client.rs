@@ -2,7 +2,7 @@
 //! reads replies with timeouts and hands them to the `proto` decoders. After an IO failure or a
 //! timeout the client refuses further use instead of reading a half-received message.
 
-use crate::batch::{Batch, BatchReply, Entry, Handle, decode_reply};
+use crate::batch::{Batch, BatchReply, Entry, Handle, Kind, decode_commands, decode_reply};
 use crate::proto::constants as c;
 use crate::proto::frame::{self, DEFAULT_MAX_MESSAGE, payload_len};
 use crate::proto::response::{read_status, read_version};
@@ -87,6 +87,15 @@ impl SubscriptionKey {
     ) -> Option<crate::proto::SubscriptionView<'r>> {
         results.find(self.response, &self.object)
     }
+}
+
+/// The answer to [`Client::step_with`]: the batch's results and the step's subscription results.
+#[derive(Debug, Clone, Copy)]
+pub struct StepReply<'c> {
+    /// Answers to the commands queued before the step.
+    pub batch: BatchReply<'c>,
+    /// Subscription results of the step.
+    pub results: &'c SubscriptionResults,
 }
 
 /// A blocking TraCI connection to one SUMO.
@@ -251,6 +260,58 @@ impl Client {
         })
     }
 
+    /// Sends `batch` and `simulationStep(target)` as one message: the batch's answers and the
+    /// step's subscription results arrive in one round trip. Subscriptions queued in the batch
+    /// (e.g. for vehicles that departed in the previous step) report from this step on.
+    pub fn step_with(
+        &mut self,
+        batch: &mut Batch,
+        target: f64,
+    ) -> Result<StepReply<'_>, ClientError> {
+        batch.message();
+        let at = batch.buf.len();
+        request::simulation_step(&mut batch.buf, target);
+        crate::proto::frame::finish_message(&mut batch.buf);
+        let sent = self.round_trip(&batch.buf);
+        batch.buf.truncate(at);
+        sent?;
+        let after = {
+            let mut r = decode_commands(batch, &self.rbuf, &mut self.entries)?;
+            let st = read_status(&mut r, c::CMD_SIMSTEP)?;
+            if !st.is_ok() {
+                return Err(ClientError::Sumo {
+                    cmd: c::CMD_SIMSTEP,
+                    message: st.description.to_owned(),
+                });
+            }
+            r.position()
+        };
+        for (kind, entry) in batch.kinds.iter().zip(&self.entries) {
+            if let (Kind::Subscribe { response, on, .. }, Entry::Done) = (kind, entry) {
+                let id = batch.object_of(kind);
+                if *on {
+                    self.results.register(*response, id);
+                } else {
+                    self.results.unregister(*response, id);
+                }
+            }
+        }
+        self.results.decode_step(&mut self.rbuf, after)?;
+        Ok(StepReply {
+            batch: BatchReply {
+                buf: self.results.raw(),
+                entries: &self.entries,
+            },
+            results: &self.results,
+        })
+    }
+
+    /// Forgets one of our subscriptions (e.g. of a vehicle that arrived, which SUMO drops
+    /// itself), so its key no longer counts as ours.
+    pub fn forget(&mut self, key: &SubscriptionKey) {
+        self.results.unregister(key.response, &key.object);
+    }
+
     /// Runs a one-command batch built by `build` and returns its owned result.
     pub fn one<T: VarType>(
         &mut self,
@@ -364,9 +425,7 @@ impl Client {
 pub const ALL_RANGE: f64 = 1e9;
 
 fn command_error(b: &Batch, e: VarError) -> ClientError {
-    let cmd = b.kinds.first().map_or(0, |k| match k {
-        crate::batch::Kind::Status { cmd } | crate::batch::Kind::Get { cmd, .. } => *cmd,
-    });
+    let cmd = b.kinds.first().map_or(0, |k| k.cmd());
     match e {
         VarError::Sumo(message) => ClientError::Sumo { cmd, message },
         VarError::Proto(p) => ClientError::Proto(p),

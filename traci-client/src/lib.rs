@@ -23,7 +23,7 @@ pub mod sumo;
 pub mod vars;
 
 pub use batch::{Batch, BatchReply, Handle, StopRequest};
-pub use client::{Client, ClientError, ClientOptions, SubscriptionKey};
+pub use client::{Client, ClientError, ClientOptions, StepReply, SubscriptionKey};
 pub use launcher::{LaunchError, LaunchOptions, Simulation, launch};
 pub use proto::{Domain, Var};
 pub use snapshot::{VEHICLE_STATE_VARS, VehicleState};

@@ -228,6 +228,11 @@ impl SubscriptionResults {
         (0..self.subs.len()).map(move |idx| SubscriptionView { res: self, idx })
     }
 
+    /// The reply bytes the results index into (the step reply payload).
+    pub fn raw(&self) -> &[u8] {
+        &self.buf
+    }
+
     /// Number of results in the reply (all clients').
     pub fn len(&self) -> usize {
         self.subs.len()
