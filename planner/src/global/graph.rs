@@ -9,6 +9,7 @@
 use std::collections::HashMap;
 
 use crate::feed::{Epoch, Vec2};
+use crate::policy::EtaStats;
 
 /// Index of a vertex in the arena.
 #[derive(
@@ -48,6 +49,8 @@ pub struct Graph {
     pub(crate) last_time: Vec<f64>,
     pub(crate) car_of: Vec<u32>,
     pub(crate) wp_id: Vec<u32>,
+    /// Running statistics of every ETA observed per vertex (the paper's sigma for D).
+    pub(crate) eta_stats: Vec<EtaStats>,
     pub(crate) cars: Vec<CarRoute>,
     car_index: HashMap<String, u32>,
     goal: VertexId,
@@ -63,6 +66,7 @@ impl Graph {
             last_time: Vec::new(),
             car_of: Vec::new(),
             wp_id: Vec::new(),
+            eta_stats: Vec::new(),
             cars: Vec::new(),
             car_index: HashMap::new(),
             goal: VertexId(0),
@@ -79,6 +83,11 @@ impl Graph {
         self.last_time.push(time);
         self.car_of.push(car);
         self.wp_id.push(wp);
+        let mut stats = EtaStats::default();
+        if car != NO_CAR {
+            stats.push(time);
+        }
+        self.eta_stats.push(stats);
         id
     }
 
@@ -148,6 +157,7 @@ impl Graph {
             new_remaining.get_or_insert(v);
             self.last_time[v] = self.time[v];
             self.time[v] = w.eta;
+            self.eta_stats[v].push(w.eta);
         }
         let car = &mut self.cars[c as usize];
         car.remaining = new_remaining
@@ -206,6 +216,16 @@ impl Graph {
     /// Current time stamp (ETA) of a vertex.
     pub fn time(&self, v: VertexId) -> f64 {
         self.time[v.0 as usize]
+    }
+
+    /// Standard deviation of the ETAs observed so far for a waypoint vertex (two or more seen).
+    pub fn eta_std(&self, v: VertexId) -> Option<f64> {
+        self.eta_stats[v.0 as usize].std()
+    }
+
+    /// The ETA of a vertex at the previous update.
+    pub fn last_time(&self, v: VertexId) -> f64 {
+        self.last_time[v.0 as usize]
     }
 
     /// The car a vertex belongs to (`None` for drone vertices).

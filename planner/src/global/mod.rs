@@ -19,19 +19,21 @@
 //! let p = Params::paper();
 //! let mut planner = Planner::default();
 //! // Energy only: ride.
-//! let plan = planner.plan(&graph, source, &NominalWeights::new(&p, 1.0), &SearchConfig::new(&p, 1.0)).unwrap();
+//! let plan = planner.plan(&graph, source, [0.0, 0.0], &NominalWeights::new(&p, 1.0), &SearchConfig::new(&p, 1.0)).unwrap();
 //! let kinds: Vec<_> = plan.macros.iter().map(|m| m.kind).collect();
 //! assert_eq!(kinds, [MacroKind::ConstrainedFlight, MacroKind::Ride, MacroKind::UnconstrainedFlight]);
 //! // Time only: fly straight to the goal.
-//! let plan = planner.plan(&graph, source, &NominalWeights::new(&p, 0.0), &SearchConfig::new(&p, 0.0)).unwrap();
+//! let plan = planner.plan(&graph, source, [0.0, 0.0], &NominalWeights::new(&p, 0.0), &SearchConfig::new(&p, 0.0)).unwrap();
 //! assert_eq!(plan.macros.len(), 1);
 //! ```
 
 pub mod astar;
 pub mod graph;
+pub mod hhp;
 pub mod search;
 pub mod weights;
 
 pub use graph::{CarIdx, CarRoute, Graph, VertexId};
+pub use hhp::{HhpBounds, HhpWeights};
 pub use search::{MacroAction, MacroKind, Plan, Planner, decompose};
 pub use weights::{EdgeWeights, Feasibility, NominalWeights, SearchConfig};

@@ -17,6 +17,7 @@
 use super::astar::{AStar, ImplicitGraph};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
 use super::weights::{EdgeWeights, SearchConfig};
+use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 
 /// The kind of a macro-action (an edge, or a run of ride edges, of the planned path).
@@ -76,23 +77,34 @@ struct Scratch {
     hi: Vec<Vec2>,
     last_eta: Vec<f64>,
     excluded: Vec<u32>,
+    /// Heuristic of every vertex, and the least over each car's remaining waypoints.
+    h: Vec<f64>,
+    hmin: Vec<f64>,
 }
 
 impl Planner {
-    /// Plan from `source` to the graph's goal; `None` when the goal is unreachable.
+    /// Plan from `source`, where the drone flies with velocity `source_vel`, to the graph's goal;
+    /// `None` when the goal is unreachable.
     pub fn plan<W: EdgeWeights>(
         &mut self,
         graph: &Graph,
         source: VertexId,
+        source_vel: Vec2,
         weights: &W,
         cfg: &SearchConfig,
     ) -> Option<Plan> {
-        self.scratch.prepare(graph);
+        self.scratch.prepare(graph, cfg);
+        let source_state = DroneState {
+            pos: graph.pos(source),
+            vel: source_vel,
+        };
         let mut space = Space {
             graph,
             weights,
             cfg,
             s: &mut self.scratch,
+            source: source.0 as usize,
+            source_state,
         };
         let found = self
             .astar
@@ -114,8 +126,16 @@ impl Planner {
 }
 
 impl Scratch {
-    fn prepare(&mut self, graph: &Graph) {
+    fn prepare(&mut self, graph: &Graph, cfg: &SearchConfig) {
         let n = graph.len();
+        let goal = graph.pos(graph.goal());
+        self.h.clear();
+        self.h.extend(
+            graph
+                .pos
+                .iter()
+                .map(|p| cfg.heuristic_per_metre * (p[0] - goal[0]).hypot(p[1] - goal[1])),
+        );
         self.excl_head.clear();
         self.excl_head.resize(n, u32::MAX);
         self.excl_nodes.clear();
@@ -124,6 +144,7 @@ impl Scratch {
         self.lo.resize(nc, [0.0; 2]);
         self.hi.resize(nc, [0.0; 2]);
         self.last_eta.resize(nc, 0.0);
+        self.hmin.resize(nc, 0.0);
         for (c, r) in graph.cars.iter().enumerate() {
             if !r.active || r.remaining >= r.end {
                 continue;
@@ -137,6 +158,10 @@ impl Scratch {
                 }
             }
             self.lo[c] = lo;
+            self.hmin[c] = self.h[r.remaining as usize..r.end as usize]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
             self.hi[c] = hi;
             self.last_eta[c] = graph.time[r.end as usize - 1];
             self.active.push(c as u32);
@@ -149,6 +174,8 @@ struct Space<'a, W> {
     weights: &'a W,
     cfg: &'a SearchConfig,
     s: &'a mut Scratch,
+    source: usize,
+    source_state: DroneState,
 }
 
 impl<W: EdgeWeights> Space<'_, W> {
@@ -190,33 +217,60 @@ impl<W: EdgeWeights> Space<'_, W> {
     fn flight_edges(&mut self, v: usize, g_cost: &[f64], out: &mut Vec<(usize, f64)>) {
         let g = self.graph;
         let (pv, tv, own) = (g.pos[v], g.time[v], g.car_of[v]);
+        let from = if v == self.source {
+            self.source_state
+        } else {
+            DroneState::at_rest(pv)
+        };
         let gv = g_cost[v];
         let goal = g.goal().0 as usize;
+        let to_goal = self.weights.to_goal(&from, g.pos[goal]);
+        out.push((goal, to_goal));
+        // Nothing reached through an edge whose f exceeds the goal's best g is ever popped
+        // before the goal, so such edges need no pricing (the result is unchanged).
+        let bound = g_cost[goal].min(gv + to_goal);
         for &c in &self.s.active {
             let ci = c as usize;
             if c == own || self.s.excluded.contains(&c) {
                 continue;
             }
-            if !self
-                .cfg
-                .box_feasible(pv, self.s.lo[ci], self.s.hi[ci], self.s.last_eta[ci] - tv)
+            let (lo, hi) = (self.s.lo[ci], self.s.hi[ci]);
+            let gap = SearchConfig::axis_gap(pv, lo, hi);
+            if gv + self.weights.flight_lower_bound_any(gap) + self.s.hmin[ci] >= bound
+                || !self.cfg.box_feasible(pv, lo, hi, self.s.last_eta[ci] - tv)
             {
                 continue;
             }
             let r = &g.cars[ci];
+            // Several arrays are indexed by the vertex, so a range loop is the clear form.
+            #[allow(clippy::needless_range_loop)]
             for w in r.remaining as usize..r.end as usize {
-                let dt = g.time[w] - tv;
-                if dt <= 0.0 || !self.cfg.feasible(pv, g.pos[w], dt) {
+                let (pw, dt) = (g.pos[w], g.time[w] - tv);
+                if dt <= 0.0 {
                     continue;
                 }
-                let bound = g_cost[w].min(g_cost[goal]);
-                if gv + self.weights.flight_lower_bound(dt) >= bound {
+                let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());
+                if gv + self.weights.flight_lower_bound_any(axis) + self.s.h[w] >= bound
+                    || !self.cfg.feasible(pv, pw, dt)
+                {
                     continue;
                 }
-                out.push((w, self.weights.flight(pv, g.pos[w], dt)));
+                let std = g.eta_stats[w].std();
+                let lb = gv + self.weights.flight_lower_bound(axis, dt, std);
+                if lb >= g_cost[w] || lb + self.s.h[w] >= bound {
+                    continue;
+                }
+                let cost = self.weights.flight(&from, pw, dt, std);
+                let reach = gv + cost;
+                if reach >= g_cost[w]
+                    || reach + self.s.h[w] >= bound
+                    || self.weights.rejected(&from, pw, dt)
+                {
+                    continue;
+                }
+                out.push((w, cost));
             }
         }
-        out.push((goal, self.weights.to_goal(pv, g.pos[goal])));
     }
 }
 

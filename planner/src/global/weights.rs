@@ -4,40 +4,63 @@
 //! Costs use the paper's alpha (the energy weight, eq. 3). HHP's value-function weights live in
 //! [`super::hhp`].
 
+use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 use crate::params::Params;
 
 /// How the search prices its three edge kinds.
+///
+/// `from` is the drone state the edge encodes: the drone's real state for the search source, at
+/// rest at the vertex otherwise (alighting leaves the drone at rest).
 pub trait EdgeWeights {
-    /// A constrained-flight edge: from rest at `from` to the waypoint `to`, due in `dt` s (finite).
-    fn flight(&self, from: Vec2, to: Vec2, dt: f64) -> f64;
-    /// The unconstrained-flight edge from rest at `from` to the goal.
-    fn to_goal(&self, from: Vec2, goal: Vec2) -> f64;
+    /// A constrained-flight edge from `from` to the waypoint `to`, due in `dt` s (finite), whose
+    /// observed ETAs have standard deviation `eta_std` (if known).
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64;
+    /// The unconstrained-flight edge from `from` to the goal.
+    fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64;
     /// A ride edge of `dt` seconds.
     fn ride(&self, dt: f64) -> f64;
-    /// A cheap lower bound on `flight(from, to, dt)` for any `from`, `to` with `dt` s available,
-    /// used to skip edges that cannot improve a vertex. Zero is always valid.
-    fn flight_lower_bound(&self, _dt: f64) -> f64 {
+    /// A cheap lower bound on `flight` over all states whose larger axis offset to the target
+    /// is at least `axis_dist`, with `dt` s and `eta_std` as for `flight`. It lets the search
+    /// skip edges that cannot improve anything; zero is always valid.
+    fn flight_lower_bound(&self, _axis_dist: f64, _dt: f64, _eta_std: Option<f64>) -> f64 {
         0.0
+    }
+    /// A lower bound on `flight` for any `dt` and `eta_std` (see `flight_lower_bound`); lets the
+    /// search skip a whole car. Zero is always valid.
+    fn flight_lower_bound_any(&self, _axis_dist: f64) -> f64 {
+        0.0
+    }
+    /// Whether the successor function drops this constrained-flight edge outright (the paper's
+    /// beta test); never by default.
+    fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64) -> bool {
+        false
     }
 }
 
 impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
-    fn flight(&self, from: Vec2, to: Vec2, dt: f64) -> f64 {
-        (**self).flight(from, to, dt)
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64 {
+        (**self).flight(from, to, dt, eta_std)
     }
-    fn to_goal(&self, from: Vec2, goal: Vec2) -> f64 {
+    fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64 {
         (**self).to_goal(from, goal)
     }
     fn ride(&self, dt: f64) -> f64 {
         (**self).ride(dt)
     }
-    fn flight_lower_bound(&self, dt: f64) -> f64 {
-        (**self).flight_lower_bound(dt)
+    fn flight_lower_bound(&self, axis_dist: f64, dt: f64, eta_std: Option<f64>) -> f64 {
+        (**self).flight_lower_bound(axis_dist, dt, eta_std)
+    }
+    fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
+        (**self).flight_lower_bound_any(axis_dist)
+    }
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
+        (**self).rejected(from, to, dt)
     }
 }
 
-/// The temporal feasibility test of a constrained-flight edge (section 7.3, step 5).
+/// The temporal feasibility test of a constrained-flight edge (section 7.3, step 5); the same
+/// formulas as [`crate::policy::PolicySet::flight_edge_feasible`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Feasibility {
     /// v0.2: `speed * dt > ratio * max(|dx|, |dy|)`, which suits the per-axis velocity box.
@@ -45,11 +68,29 @@ pub enum Feasibility {
         /// Per-axis speed limit, m/s.
         speed: f64,
     },
-    /// HEAD: `speed * dt > ratio * |d|` (admits some axis-aligned edges the box cannot fly).
+    /// HEAD (reference fidelity): `speed * dt > ratio * |d|`; admits some axis-aligned edges
+    /// the velocity box cannot fly.
     Euclidean {
         /// Top drone speed, m/s.
         speed: f64,
     },
+    /// Corrected: `dt > ratio * T(max(|dx|, |dy|))`, T the rest-to-rest minimum time of one
+    /// axis (accelerate, cruise, brake).
+    MinTime {
+        /// Per-axis speed limit, m/s.
+        speed: f64,
+        /// Per-axis acceleration limit, m/s^2.
+        accel: f64,
+    },
+}
+
+/// Rest-to-rest minimum time over `d` metres with speed limit `v` and acceleration limit `a`.
+pub fn min_axis_time(d: f64, v: f64, a: f64) -> f64 {
+    if d <= v * v / a {
+        2.0 * (d / a).sqrt()
+    } else {
+        d / v + v / a
+    }
 }
 
 /// Settings of the successor function and heuristic.
@@ -72,8 +113,9 @@ impl SearchConfig {
                 speed: p.max_drone_speed,
             }
         } else {
-            Feasibility::PerAxis {
+            Feasibility::MinTime {
                 speed: p.speed_limit,
+                accel: p.accel_limit,
             }
         };
         Self {
@@ -86,21 +128,45 @@ impl SearchConfig {
     /// Whether a flight from `from` can reach `to` within `dt` seconds.
     #[inline]
     pub fn feasible(&self, from: Vec2, to: Vec2, dt: f64) -> bool {
-        let (dx, dy) = ((to[0] - from[0]).abs(), (to[1] - from[1]).abs());
+        self.feasible_offsets((to[0] - from[0]).abs(), (to[1] - from[1]).abs(), dt)
+    }
+
+    /// The filter on axis offsets, written without square roots (it runs for every candidate).
+    #[inline]
+    fn feasible_offsets(&self, dx: f64, dy: f64, dt: f64) -> bool {
+        if dt <= 0.0 {
+            return false;
+        }
+        let r = self.ratio;
         match self.feasibility {
-            Feasibility::PerAxis { speed } => speed * dt > self.ratio * dx.max(dy),
-            Feasibility::Euclidean { speed } => speed * dt > self.ratio * dx.hypot(dy),
+            Feasibility::PerAxis { speed } => speed * dt > r * dx.max(dy),
+            Feasibility::Euclidean { speed } => (speed * dt).powi(2) > r * r * (dx * dx + dy * dy),
+            Feasibility::MinTime { speed, accel } => {
+                let (d, t) = (dx.max(dy), dt / r);
+                if d <= speed * speed / accel {
+                    // t > 2 sqrt(d / a)
+                    t * t * accel > 4.0 * d
+                } else {
+                    t > d / speed + speed / accel
+                }
+            }
         }
     }
 
-    /// The distance measure of the filter between a point and a box (for pruning whole cars).
+    /// Whether any point of the box `lo..hi` might be reachable from `from` in `dt` seconds
+    /// (the filter is monotone in the offsets, so the box's nearest point decides).
+    #[inline]
     pub(crate) fn box_feasible(&self, from: Vec2, lo: Vec2, hi: Vec2, dt: f64) -> bool {
         let gap = |i: usize| (lo[i] - from[i]).max(from[i] - hi[i]).max(0.0);
-        let (gx, gy) = (gap(0), gap(1));
-        match self.feasibility {
-            Feasibility::PerAxis { speed } => speed * dt > self.ratio * gx.max(gy),
-            Feasibility::Euclidean { speed } => speed * dt > self.ratio * gx.hypot(gy),
-        }
+        // Shrink the gaps a hair so rounding can never prune a feasible waypoint.
+        self.feasible_offsets(gap(0) * (1.0 - 1e-9), gap(1) * (1.0 - 1e-9), dt)
+    }
+
+    /// The larger axis gap between a point and a box (0 inside).
+    #[inline]
+    pub(crate) fn axis_gap(from: Vec2, lo: Vec2, hi: Vec2) -> f64 {
+        let gap = |i: usize| (lo[i] - from[i]).max(from[i] - hi[i]).max(0.0);
+        gap(0).max(gap(1))
     }
 }
 
@@ -143,13 +209,13 @@ impl NominalWeights {
 }
 
 impl EdgeWeights for NominalWeights {
-    fn flight(&self, from: Vec2, to: Vec2, dt: f64) -> f64 {
-        let d = (to[0] - from[0]).hypot(to[1] - from[1]);
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, _eta_std: Option<f64>) -> f64 {
+        let d = (to[0] - from.pos[0]).hypot(to[1] - from.pos[1]);
         self.alpha * self.flight_coefficient * d + (1.0 - self.alpha) * self.time_coefficient * dt
     }
 
-    fn to_goal(&self, from: Vec2, goal: Vec2) -> f64 {
-        let d = (goal[0] - from[0]).hypot(goal[1] - from[1]);
+    fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64 {
+        let d = (goal[0] - from.pos[0]).hypot(goal[1] - from.pos[1]);
         let t = 1.25 * d / self.max_drone_speed;
         self.alpha * self.flight_coefficient * d + (1.0 - self.alpha) * self.time_coefficient * t
     }
@@ -158,7 +224,13 @@ impl EdgeWeights for NominalWeights {
         self.ride_scale * self.time_coefficient * dt.max(0.0)
     }
 
-    fn flight_lower_bound(&self, dt: f64) -> f64 {
-        (1.0 - self.alpha) * self.time_coefficient * dt
+    fn flight_lower_bound(&self, axis_dist: f64, dt: f64, _eta_std: Option<f64>) -> f64 {
+        // The Euclidean distance is at least the larger axis offset.
+        self.alpha * self.flight_coefficient * axis_dist
+            + (1.0 - self.alpha) * self.time_coefficient * dt
+    }
+
+    fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
+        self.alpha * self.flight_coefficient * axis_dist
     }
 }

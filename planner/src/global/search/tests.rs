@@ -1,6 +1,7 @@
 //! Plans on hand-made and synthetic graphs: known best plans and structural properties.
 
 use super::*;
+use crate::dynamics::DroneState;
 use crate::feed::{CarInfo, Epoch, TransitFeed, Waypoint};
 use crate::global::NominalWeights;
 use crate::params::Params;
@@ -36,6 +37,7 @@ fn plan_with(p: &Params, epoch: &Epoch, goal: Vec2, alpha: f64) -> Option<Plan> 
     Planner::default().plan(
         &g,
         s,
+        [0.0, 0.0],
         &NominalWeights::new(&p, alpha),
         &SearchConfig::new(&p, alpha),
     )
@@ -43,14 +45,14 @@ fn plan_with(p: &Params, epoch: &Epoch, goal: Vec2, alpha: f64) -> Option<Plan> 
 
 #[test]
 fn boards_the_first_feasible_useful_waypoint_and_rides_to_the_end() {
-    // Waypoint 1 (500 m, due in 20 s) is out of reach; waypoint 2 (1 km, 120 s) is reachable.
+    // Waypoint 1 (500 m, due in 20 s) is out of reach; waypoint 2 (1 km, 150 s) is reachable.
     let c = car(
         "a",
         &[
             (500.0, 0.0, 20.0),
-            (1000.0, 0.0, 120.0),
-            (2000.0, 0.0, 220.0),
-            (3000.0, 0.0, 320.0),
+            (1000.0, 0.0, 150.0),
+            (2000.0, 0.0, 250.0),
+            (3000.0, 0.0, 350.0),
         ],
     );
     let epoch = Epoch {
@@ -209,9 +211,9 @@ fn plans_on_synthetic_episodes_are_feasible_and_consistent() {
                 continue;
             }
             let s = g.add_drone_vertex([0.0, 0.0], e.time);
-            let plan = planner.plan(&g, s, &w, &sc).unwrap();
+            let plan = planner.plan(&g, s, [0.0, 0.0], &w, &sc).unwrap();
             check_plan(&g, &plan, &sc);
-            let direct = w.to_goal([0.0, 0.0], goal);
+            let direct = w.to_goal(&DroneState::at_rest([0.0, 0.0]), goal);
             assert!(
                 plan.cost <= direct + 1e-9,
                 "never worse than the direct flight"
@@ -225,10 +227,10 @@ fn pruning_does_not_change_the_optimum() {
     // The same search with a zero lower bound (no pruning) finds the same cost.
     struct NoBound(NominalWeights);
     impl EdgeWeights for NoBound {
-        fn flight(&self, a: Vec2, b: Vec2, dt: f64) -> f64 {
-            self.0.flight(a, b, dt)
+        fn flight(&self, a: &DroneState, b: Vec2, dt: f64, s: Option<f64>) -> f64 {
+            self.0.flight(a, b, dt, s)
         }
-        fn to_goal(&self, a: Vec2, b: Vec2) -> f64 {
+        fn to_goal(&self, a: &DroneState, b: Vec2) -> f64 {
             self.0.to_goal(a, b)
         }
         fn ride(&self, dt: f64) -> f64 {
@@ -246,7 +248,9 @@ fn pruning_does_not_change_the_optimum() {
     g.update(&feed.next_epoch().unwrap().unwrap());
     let s = g.add_drone_vertex([0.0, 0.0], 0.0);
     let (w, sc) = (NominalWeights::new(&p, 0.6), SearchConfig::new(&p, 0.6));
-    let a = Planner::default().plan(&g, s, &w, &sc).unwrap();
-    let b = Planner::default().plan(&g, s, &NoBound(w), &sc).unwrap();
+    let a = Planner::default().plan(&g, s, [0.0, 0.0], &w, &sc).unwrap();
+    let b = Planner::default()
+        .plan(&g, s, [0.0, 0.0], &NoBound(w), &sc)
+        .unwrap();
     assert!((a.cost - b.cost).abs() < 1e-6);
 }
