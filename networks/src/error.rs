@@ -72,6 +72,12 @@ pub enum NetworkError {
         /// What is wrong with it.
         problem: String,
     },
+    /// Another build of the same network held its lock for too long.
+    #[error("another build of this network is still running (lock {}); wait, or remove the lock if no build runs", .path.display())]
+    LockTimeout {
+        /// The lock file.
+        path: PathBuf,
+    },
     /// Reading or writing a file of the build failed.
     #[error("{}: {source}", .path.display())]
     Io {

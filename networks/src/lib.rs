@@ -27,6 +27,7 @@
 
 mod build;
 mod error;
+mod lock;
 pub mod paths;
 mod recipe;
 pub mod stats;

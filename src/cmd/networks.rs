@@ -104,18 +104,23 @@ fn show(bar: &ProgressBar, recipe: &Recipe, p: Progress) {
         Progress::UpToDate => line(format!("{}: up to date", recipe.name)),
         Progress::Started {
             stage,
+            tool,
             index,
             total,
         } => {
             bar.set_length(total as u64);
             bar.set_position(index as u64);
-            bar.set_message(format!("{}: {stage}", recipe.name));
+            bar.set_message(format!("{}: {stage} ({tool})", recipe.name));
             if bar.is_hidden() {
-                eprintln!("{}: [{index}/{total}] {stage} ...", recipe.name);
+                eprintln!("{}: [{index}/{total}] {stage} ({tool}) ...", recipe.name);
             }
         }
-        Progress::Finished { stage, elapsed } => line(format!(
-            "{}: {stage} done in {:.1} s",
+        Progress::Finished {
+            stage,
+            tool,
+            elapsed,
+        } => line(format!(
+            "{}: {stage} ({tool}) done in {:.1} s",
             recipe.name,
             elapsed.as_secs_f64()
         )),

@@ -12,6 +12,7 @@ use sha2::{Digest, Sha256};
 use traci_client::sumo::Sumo;
 
 use crate::error::NetworkError;
+use crate::lock::BuildLock;
 use crate::recipe::{Recipe, Source};
 use crate::stats::NetStats;
 use crate::{paths, stats};
@@ -60,11 +61,11 @@ pub enum Stage {
 impl std::fmt::Display for Stage {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(match self {
-            Stage::Download => "download (osmGet.py)",
-            Stage::Network => "network (netconvert)",
-            Stage::Trips => "trips (randomTrips.py)",
-            Stage::Routing => "routing (duarouter)",
-            Stage::Config => "config (.sumocfg)",
+            Stage::Download => "download",
+            Stage::Network => "network",
+            Stage::Trips => "trips",
+            Stage::Routing => "routing",
+            Stage::Config => "config",
         })
     }
 }
@@ -78,6 +79,8 @@ pub enum Progress {
     Started {
         /// The stage.
         stage: Stage,
+        /// The SUMO tool it runs (`netconvert`, `randomTrips.py`, ...; `dreamr` for the config).
+        tool: &'static str,
         /// Its position, from 1.
         index: usize,
         /// Number of stages of this build.
@@ -87,6 +90,8 @@ pub enum Progress {
     Finished {
         /// The stage.
         stage: Stage,
+        /// The tool it ran.
+        tool: &'static str,
         /// How long it took.
         elapsed: Duration,
     },
@@ -155,6 +160,8 @@ pub fn build(
         key,
         rebuilt: false,
     };
+    // Checked under the lock: a concurrent build of the same network may just have finished it.
+    let _lock = BuildLock::acquire(&built.dir.with_extension("lock"))?;
     if !opts.force && is_up_to_date(&built) {
         progress(Progress::UpToDate);
     } else {
@@ -281,14 +288,18 @@ impl<'a> Builder<'a> {
             Input::Net(n) => n,
             Input::Download(d) => NetInput::Convert {
                 flag: "--osm-files",
-                file: self.stage(Stage::Download, |b| b.download(&d))?,
+                file: self.stage(Stage::Download, "osmGet.py", |b| b.download(&d))?,
                 options: self.out.recipe.download_options().to_vec(),
             },
         };
-        self.stage(Stage::Network, |b| b.network(&net_input))?;
-        self.stage(Stage::Trips, Builder::trips)?;
-        self.stage(Stage::Routing, Builder::routing)?;
-        self.stage(Stage::Config, Builder::config)?;
+        let net_tool = match net_input {
+            NetInput::Generate { .. } => "netgenerate",
+            NetInput::Convert { .. } => "netconvert",
+        };
+        self.stage(Stage::Network, net_tool, |b| b.network(&net_input))?;
+        self.stage(Stage::Trips, "randomTrips.py", Builder::trips)?;
+        self.stage(Stage::Routing, "duarouter", Builder::routing)?;
+        self.stage(Stage::Config, "dreamr", Builder::config)?;
         let key_file = self.out.dir.join(KEY_FILE);
         std::fs::write(&key_file, format!("{}\n", self.out.key))
             .map_err(NetworkError::io(&key_file))?;
@@ -299,11 +310,13 @@ impl<'a> Builder<'a> {
     fn stage<T>(
         &mut self,
         stage: Stage,
+        tool: &'static str,
         f: impl FnOnce(&mut Self) -> Result<T, NetworkError>,
     ) -> Result<T, NetworkError> {
         self.index += 1;
         (self.progress)(Progress::Started {
             stage,
+            tool,
             index: self.index,
             total: self.total,
         });
@@ -311,6 +324,7 @@ impl<'a> Builder<'a> {
         let value = f(self)?;
         (self.progress)(Progress::Finished {
             stage,
+            tool,
             elapsed: t0.elapsed(),
         });
         Ok(value)
