@@ -432,3 +432,60 @@ fn setters_take_effect() {
     assert_eq!(stage.edges.last(), Some(&last));
     sim.close().expect("close");
 }
+
+#[test]
+fn step_with_subscribes_departures_in_the_same_round_trip() {
+    let Some(sumo) = support::sumo() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let files = scenario(&sumo, dir.path(), 20);
+    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let cl = sim.client();
+    let sim_vars = [c::VAR_DEPARTED_VEHICLES_IDS];
+    cl.subscribe(Domain::SIMULATION, "", &sim_vars)
+        .expect("subscribe departures");
+    let vars = [c::VAR_SPEED, c::VAR_EDGES];
+    let mut b = Batch::new();
+    let mut checked = 0;
+    for _ in 0..60 {
+        let reply = cl.step_with(&mut b, 0.0).expect("step");
+        for i in 0..reply.batch.len() {
+            reply.batch.value(i).expect("subscribe accepted");
+        }
+        let res = reply.results;
+        let mut seen: BTreeMap<String, (f64, Vec<String>)> = BTreeMap::new();
+        for s in res
+            .iter()
+            .filter(|s| s.response() == Domain::VEHICLE.subscribe_response)
+        {
+            let o = s.object().expect("object");
+            let v = (
+                o.get(vehicle::SPEED).expect("speed"),
+                o.get(vehicle::ROUTE).expect("route").to_vec(),
+            );
+            seen.insert(o.id().to_owned(), v);
+        }
+        let departed = res
+            .find(Domain::SIMULATION.subscribe_response, "")
+            .and_then(|s| s.object())
+            .map(|o| o.get(simulation::DEPARTED_IDS).expect("departed").to_vec())
+            .expect("simulation result");
+        let ids = cl.get(vehicle::ID_LIST, "").expect("ids");
+        let expected: BTreeSet<&String> = ids.iter().filter(|i| !departed.contains(i)).collect();
+        assert_eq!(
+            seen.keys().collect::<BTreeSet<_>>(),
+            expected,
+            "subscribed vehicles"
+        );
+        for (id, (speed, route)) in &seen {
+            assert_eq!(*speed, cl.get(vehicle::SPEED, id).expect("speed"));
+            assert_eq!(route, &cl.get(vehicle::ROUTE, id).expect("route"));
+            checked += 1;
+        }
+        b.clear();
+        for id in &departed {
+            b.subscribe(Domain::VEHICLE, id, &vars);
+        }
+    }
+    assert!(checked > 300, "only {checked} values checked");
+    sim.close().expect("close");
+}

@@ -2,7 +2,8 @@
 //! every vehicle with Python traci, libsumo and this crate, plus SUMO alone, on seeded grids with
 //! about 100, 500 and 2000 running vehicles. Prints a table with medians, ratios and peak memory.
 //!
-//! Run: `cargo bench -p traci-client --bench compare` (options: `--sizes 100,500 --steps 40`).
+//! Run: `cargo bench -p traci-client --bench compare` (options: `--sizes 100,500 --steps 40
+//! --repeat 2`).
 //! Every mode runs in its own process (this binary re-executed with `--child`, or Python) so peak
 //! memory is per mode; all modes start from the same warmed-up state of the same scenario.
 
@@ -59,6 +60,7 @@ fn main() -> Result<(), BoxErr> {
     }
     let mut sizes = vec![100usize, 500, 2000];
     let mut steps = 40usize;
+    let mut repeat = 2usize;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -71,13 +73,14 @@ fn main() -> Result<(), BoxErr> {
                     .collect::<Result<_, _>>()?
             }
             "--steps" => steps = it.next().ok_or("--steps needs a number")?.parse()?,
+            "--repeat" => repeat = it.next().ok_or("--repeat needs a number")?.parse()?,
             other => return Err(format!("unknown argument {other}").into()),
         }
     }
     let sumo = locate(&LocateOptions::default())?;
     let dir = tempfile::tempdir()?;
     for &target in &sizes {
-        bench_size(&sumo, dir.path(), target, steps)?;
+        bench_size(&sumo, dir.path(), target, steps, repeat)?;
     }
     Ok(())
 }
@@ -116,6 +119,7 @@ fn bench_size(
     root: &std::path::Path,
     target: usize,
     steps: usize,
+    repeat: usize,
 ) -> Result<(), BoxErr> {
     let dir = root.join(format!("grid-{target}"));
     std::fs::create_dir_all(&dir)?;
@@ -123,31 +127,43 @@ fn bench_size(
     let warm = warmup_time(sumo, &files.config, target)?;
     eprintln!("== ~{target} vehicles: warm-up to t={warm} s, then {steps} measured steps");
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/benches/bench_py.py");
-    let mut rows = Vec::new();
-    for (name, backend, mode) in PY_MODES {
-        let mut cmd = Command::new(sumo.python());
-        cmd.arg(script)
-            .arg(backend)
-            .arg(mode)
-            .arg(sumo.binary("sumo"))
-            .arg(&files.config);
-        cmd.arg(warm.to_string())
-            .arg(steps.to_string())
-            .env("SUMO_HOME", &sumo.home);
-        cmd.env("PYTHONPATH", sumo.home.join("tools"));
-        rows.push((name, run_child(cmd, true)?));
-    }
-    for (name, mode) in OUR_MODES {
-        let mut cmd = Command::new(std::env::current_exe()?);
-        cmd.arg("--child")
-            .arg(mode)
-            .arg(&files.config)
-            .arg(warm.to_string())
-            .arg(steps.to_string());
-        rows.push((name, run_child(cmd, false)?));
+    // The machine may be shared: every mode runs `repeat` times, interleaved, and the run with
+    // the lowest median counts (the least disturbed one).
+    let mut rows: Vec<(&str, Figures)> = Vec::new();
+    for _ in 0..repeat.max(1) {
+        for (name, backend, mode) in PY_MODES {
+            let mut cmd = Command::new(sumo.python());
+            cmd.arg(script)
+                .arg(backend)
+                .arg(mode)
+                .arg(sumo.binary("sumo"))
+                .arg(&files.config);
+            cmd.arg(warm.to_string())
+                .arg(steps.to_string())
+                .env("SUMO_HOME", &sumo.home);
+            cmd.env("PYTHONPATH", sumo.home.join("tools"));
+            keep_best(&mut rows, name, run_child(cmd, true)?);
+        }
+        for (name, mode) in OUR_MODES {
+            let mut cmd = Command::new(std::env::current_exe()?);
+            cmd.arg("--child")
+                .arg(mode)
+                .arg(&files.config)
+                .arg(warm.to_string())
+                .arg(steps.to_string());
+            keep_best(&mut rows, name, run_child(cmd, false)?);
+        }
     }
     print_table(target, &rows);
     Ok(())
+}
+
+fn keep_best<'a>(rows: &mut Vec<(&'a str, Figures)>, name: &'a str, f: Figures) {
+    match rows.iter_mut().find(|r| r.0 == name) {
+        Some(r) if f.median_s < r.1.median_s => r.1 = f,
+        Some(_) => {}
+        None => rows.push((name, f)),
+    }
 }
 
 fn run_child(mut cmd: Command, python: bool) -> Result<Figures, BoxErr> {
