@@ -41,7 +41,7 @@ pub struct FeedConfig {
     pub epoch_duration: f64,
     /// SUMO seconds simulated before epoch 0, so the network has traffic when the drone starts.
     pub warmup: f64,
-    /// The feed ends this many seconds after epoch 0 (or earlier when SUMO runs out of demand).
+    /// The feed ends this many seconds after epoch 0 (traffic or not).
     pub horizon: f64,
     /// Waypoint placement.
     pub waypoints: WaypointConfig,
@@ -322,8 +322,8 @@ impl SumoFeed {
         Ok(())
     }
 
-    /// Current travel times of every edge ahead, and whether demand remains, in one round trip.
-    fn fetch_times(&mut self) -> Result<bool, BridgeError> {
+    /// Current travel times of every edge ahead, in one round trip.
+    fn fetch_times(&mut self) -> Result<(), BridgeError> {
         let ahead = self.fleet.edges_ahead();
         let mut b = Batch::new();
         let net = self.fleet.net();
@@ -331,7 +331,6 @@ impl SumoFeed {
             .iter()
             .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
             .collect();
-        let more = b.get(simulation::MIN_EXPECTED, "");
         let reply = match self.sim.client().execute(&mut b) {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
@@ -341,7 +340,7 @@ impl SumoFeed {
                 self.fleet.times_mut().current[e.0 as usize] = t;
             }
         }
-        Ok(reply.get(more).unwrap_or(1) > 0)
+        Ok(())
     }
 
     /// Sends the queued requests in one batch; SUMO's refusals (a stop too close to brake for)
@@ -436,11 +435,12 @@ impl TransitFeed for SumoFeed {
         }
         self.started = true;
         let clock = Instant::now();
-        let more = self.fetch_times()?;
+        self.fetch_times()?;
         let built = Instant::now();
         self.timings.queries += built - clock;
         let t = self.sumo_time - self.t0;
-        if !more || t + 1e-6 >= self.cfg.horizon {
+        // The drone's episode runs to the horizon even after SUMO's demand is done.
+        if t + 1e-6 >= self.cfg.horizon {
             self.ended = true;
         }
         let epoch = self.fleet.epoch(t);

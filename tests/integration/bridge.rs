@@ -21,12 +21,26 @@ fn scripted(sumo: &Sumo, routes: &str, extra_cfg: &str) -> Scripted {
     let net = dir.path().join("s.net.xml");
     let out = sumo
         .command("netgenerate")
-        .args(["--grid", "--grid.number=3", "--grid.length=200", "--default.lanenumber=1", "-o"])
+        .args([
+            "--grid",
+            "--grid.number=3",
+            "--grid.length=200",
+            "--default.lanenumber=1",
+            "-o",
+        ])
         .arg(&net)
         .output()
         .expect("run netgenerate");
-    assert!(out.status.success(), "netgenerate: {}", String::from_utf8_lossy(&out.stderr));
-    std::fs::write(dir.path().join("s.rou.xml"), format!("<routes>\n{routes}\n</routes>\n")).unwrap();
+    assert!(
+        out.status.success(),
+        "netgenerate: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    std::fs::write(
+        dir.path().join("s.rou.xml"),
+        format!("<routes>\n{routes}\n</routes>\n"),
+    )
+    .unwrap();
     let cfg = dir.path().join("s.sumocfg");
     let text = format!(
         "<configuration><input><net-file value=\"s.net.xml\"/><route-files value=\"s.rou.xml\"/></input>\
@@ -34,25 +48,37 @@ fn scripted(sumo: &Sumo, routes: &str, extra_cfg: &str) -> Scripted {
     );
     std::fs::write(&cfg, text).unwrap();
     let net = Arc::new(read_net(&net).expect("net parses"));
-    Scripted { _dir: dir, cfg, net }
+    Scripted {
+        _dir: dir,
+        cfg,
+        net,
+    }
 }
 
 fn start(sumo: &Sumo, s: &Scripted, warmup: f64) -> SumoFeed {
-    let cfg = FeedConfig { warmup, horizon: 600.0, ..FeedConfig::default() };
+    let cfg = FeedConfig {
+        warmup,
+        horizon: 600.0,
+        ..FeedConfig::default()
+    };
     let mut cfg = cfg;
     cfg.waypoints.min_spacing = 60.0;
     SumoFeed::start(sumo, &s.cfg, s.net.clone(), cfg).expect("sumo starts")
 }
 
 fn epochs(feed: &mut SumoFeed, n: usize) -> Vec<Epoch> {
-    (0..n).map_while(|_| feed.next_epoch().expect("epoch")).collect()
+    (0..n)
+        .map_while(|_| feed.next_epoch().expect("epoch"))
+        .collect()
 }
 
 const VTYPE: &str = r#"<vType id="car" length="5" maxSpeed="13.9" sigma="0"/>"#;
 
 #[test]
 fn departure_and_arrival_on_a_scripted_route() {
-    let Some(sumo) = crate::support::sumo() else { return };
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
     let routes = format!(
         "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"3\"><route edges=\"A0A1 A1A2 A2B2 B2C2\"/></vehicle>"
     );
@@ -62,10 +88,17 @@ fn departure_and_arrival_on_a_scripted_route() {
     let first = eps.iter().find_map(|e| e.car("v")).expect("v appears");
     let route = first.route.as_ref().expect("v has waypoints");
     assert!(route.len() >= 5, "{} waypoints", route.len());
-    assert!(route.windows(2).all(|w| w[0].eta <= w[1].eta && w[0].id < w[1].id));
+    assert!(
+        route
+            .windows(2)
+            .all(|w| w[0].eta <= w[1].eta && w[0].id < w[1].id)
+    );
     assert!(!first.track.is_empty());
     let last = eps.iter().rev().find_map(|e| e.car("v")).unwrap();
-    assert!(last.route.is_none(), "the arrival is reported with no route");
+    assert!(
+        last.route.is_none(),
+        "the arrival is reported with no route"
+    );
     let evs: Vec<&FleetEvent> = feed.events().iter().map(|(_, e)| e).collect();
     assert!(evs.contains(&&FleetEvent::Departed("v".into())));
     assert!(evs.contains(&&FleetEvent::Arrived("v".into())), "{evs:?}");
@@ -81,25 +114,52 @@ fn has_event(feed: &SumoFeed, want: &FleetEvent) -> bool {
 
 #[test]
 fn reroute_replaces_the_waypoints_under_a_new_id() {
-    let Some(sumo) = crate::support::sumo() else { return };
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
     let routes = format!(
         "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2 A2B2 B2C2\"/></vehicle>"
     );
     let s = scripted(&sumo, &routes, "");
     let mut feed = start(&sumo, &s, 1.0);
     let before = epochs(&mut feed, 2).pop().unwrap();
-    let old: Vec<u32> = before.car("v").unwrap().waypoints().iter().map(|w| w.id).collect();
+    let old: Vec<u32> = before
+        .car("v")
+        .unwrap()
+        .waypoints()
+        .iter()
+        .map(|w| w.id)
+        .collect();
     // Send v east instead of north: a new route from its current edge.
     let mut b = traci_client::Batch::new();
-    let h = b.set_raw(traci_client::Domain::VEHICLE, traci_client::proto::constants::CMD_CHANGETARGET, "v", |o| {
-        traci_client::proto::writer::put_typed_string(o, "C0C1")
-    });
-    feed.sumo_client().execute(&mut b).unwrap().status(h).expect("changeTarget accepted");
+    let h = b.set_raw(
+        traci_client::Domain::VEHICLE,
+        traci_client::proto::constants::CMD_CHANGETARGET,
+        "v",
+        |o| traci_client::proto::writer::put_typed_string(o, "C0C1"),
+    );
+    feed.sumo_client()
+        .execute(&mut b)
+        .unwrap()
+        .status(h)
+        .expect("changeTarget accepted");
     let after = epochs(&mut feed, 1).pop().unwrap();
-    assert!(has_event(&feed, &FleetEvent::Rerouted { old: "v".into(), new: "v~1".into() }));
-    assert!(after.car("v").unwrap().route.is_none(), "the old id finishes");
+    assert!(has_event(
+        &feed,
+        &FleetEvent::Rerouted {
+            old: "v".into(),
+            new: "v~1".into()
+        }
+    ));
+    assert!(
+        after.car("v").unwrap().route.is_none(),
+        "the old id finishes"
+    );
     let new = after.car("v~1").expect("v continues as v~1");
-    assert!(new.waypoints().iter().all(|w| !old.contains(&w.id)), "fresh waypoint ids");
+    assert!(
+        new.waypoints().iter().all(|w| !old.contains(&w.id)),
+        "fresh waypoint ids"
+    );
     let last = new.waypoints().last().unwrap();
     // The new route ends on C0C1, at x = 400 in SUMO (the planner frame is centred).
     let end = s.net.edge(s.net.edge_idx("C0C1").unwrap()).lanes[0].shape.0[1];
@@ -111,7 +171,9 @@ fn reroute_replaces_the_waypoints_under_a_new_id() {
 
 #[test]
 fn teleport_finishes_the_car_and_its_return_is_a_new_id() {
-    let Some(sumo) = crate::support::sumo() else { return };
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
     // b is stuck behind a stopping on one lane and is teleported past it after 10 s.
     let routes = format!(
         "{VTYPE}<vehicle id=\"a\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2\"/>\
@@ -121,14 +183,26 @@ fn teleport_finishes_the_car_and_its_return_is_a_new_id() {
     let s = scripted(&sumo, &routes, "<time-to-teleport value=\"10\"/>");
     let mut feed = start(&sumo, &s, 1.0);
     epochs(&mut feed, 12);
-    assert!(has_event(&feed, &FleetEvent::Teleported("b".into())), "{:?}", feed.events());
-    assert!(has_event(&feed, &FleetEvent::Reappeared { old: "b".into(), new: "b~1".into() }));
+    assert!(
+        has_event(&feed, &FleetEvent::Teleported("b".into())),
+        "{:?}",
+        feed.events()
+    );
+    assert!(has_event(
+        &feed,
+        &FleetEvent::Reappeared {
+            old: "b".into(),
+            new: "b~1".into()
+        }
+    ));
     feed.close().unwrap();
 }
 
 #[test]
 fn a_removed_vehicle_vanishes() {
-    let Some(sumo) = crate::support::sumo() else { return };
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
     let routes = format!(
         "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2 A2B2 B2C2\"/></vehicle>"
     );
@@ -137,16 +211,26 @@ fn a_removed_vehicle_vanishes() {
     epochs(&mut feed, 2);
     let mut b = traci_client::Batch::new();
     let h = b.vehicle_remove("v", traci_client::proto::constants::REMOVE_VAPORIZED);
-    feed.sumo_client().execute(&mut b).unwrap().status(h).expect("remove accepted");
+    feed.sumo_client()
+        .execute(&mut b)
+        .unwrap()
+        .status(h)
+        .expect("remove accepted");
     let e = epochs(&mut feed, 1).pop().unwrap();
-    assert!(has_event(&feed, &FleetEvent::Vanished("v".into())), "{:?}", feed.events());
+    assert!(
+        has_event(&feed, &FleetEvent::Vanished("v".into())),
+        "{:?}",
+        feed.events()
+    );
     assert!(e.car("v").unwrap().route.is_none());
     feed.close().unwrap();
 }
 
 #[test]
 fn a_killed_sumo_is_a_clear_error_with_its_log() {
-    let Some(sumo) = crate::support::sumo() else { return };
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
     let routes = format!(
         "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2 A2B2 B2C2\"/></vehicle>"
     );
@@ -154,10 +238,273 @@ fn a_killed_sumo_is_a_clear_error_with_its_log() {
     let mut feed = start(&sumo, &s, 1.0);
     epochs(&mut feed, 1);
     let pid = feed.sumo_pid();
-    let killed = std::process::Command::new("kill").arg("-9").arg(pid.to_string()).status();
+    let killed = std::process::Command::new("kill")
+        .arg("-9")
+        .arg(pid.to_string())
+        .status();
     assert!(killed.is_ok_and(|s| s.success()));
-    let err = (0..5).find_map(|_| feed.next_epoch().err()).expect("the feed fails");
+    let err = (0..5)
+        .find_map(|_| feed.next_epoch().err())
+        .expect("the feed fails");
     let text = err.to_string();
     assert!(text.contains("sumo died"), "{text}");
     assert!(text.contains("log"), "{text}");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Whole co-simulated episodes with a scripted agent (hover on the car's path, board, ride,
+// alight near the goal, fly the rest), so the loop is tested on real SUMO whatever the planner.
+
+use dreamr_bridge::session::{SessionConfig, SessionReport, run_session};
+use dreamr_planner::dynamics::{DroneModel, DroneState};
+use dreamr_planner::params::Params;
+use dreamr_planner::sim::{Action, Agent, SimRules};
+
+/// The scripted agent: boards `car` when it passes, rides until the car is within `alight_at`
+/// of the goal (or its route ends), then flies to the goal. `ride: false` flies all the way.
+#[derive(Debug)]
+struct Hitchhiker {
+    car: &'static str,
+    goal: [f64; 2],
+    alight_at: f64,
+    accel: f64,
+    speed: f64,
+    last: Option<Epoch>,
+    done_riding: bool,
+    acts: u32,
+    /// Kill our SUMO child at this act (the dying-SUMO test).
+    kill_at: Option<u32>,
+}
+
+impl Hitchhiker {
+    fn new(car: &'static str, ride: bool, goal: [f64; 2], p: &Params) -> Self {
+        let model = DroneModel::new(p);
+        Hitchhiker {
+            car,
+            goal,
+            alight_at: 200.0,
+            accel: p.accel_limit,
+            speed: model.speed_limit * 0.8,
+            last: None,
+            done_riding: !ride,
+            acts: 0,
+            kill_at: None,
+        }
+    }
+
+    fn fly_to_goal(&self, d: &DroneState) -> Action {
+        let dt = 5.0;
+        let mut u = [0.0; 2];
+        for k in 0..2 {
+            let want = ((self.goal[k] - d.pos[k]) / 15.0).clamp(-self.speed, self.speed);
+            u[k] = ((want - d.vel[k]) / dt).clamp(-self.accel, self.accel);
+        }
+        Action::Accel(u)
+    }
+}
+
+impl Agent for Hitchhiker {
+    fn observe(&mut self, epoch: &Epoch) {
+        self.last = Some(epoch.clone());
+    }
+
+    fn act(&mut self, drone: &DroneState, riding: Option<&str>) -> Action {
+        self.acts += 1;
+        if self.kill_at == Some(self.acts) {
+            kill_our_sumo();
+        }
+        if let Some(id) = riding {
+            let car = self.last.as_ref().and_then(|e| e.car(id));
+            let near = car.is_some_and(|c| dist(c.pos, self.goal) < self.alight_at);
+            if near || car.is_none_or(|c| c.route.is_none()) {
+                self.done_riding = true;
+                return Action::Alight;
+            }
+            return Action::Stay;
+        }
+        if !self.done_riding {
+            return Action::Board(self.car.into());
+        }
+        self.fly_to_goal(drone)
+    }
+}
+
+fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - b[0]).hypot(a[1] - b[1])
+}
+
+/// Kills the `sumo` child of this test process that runs from a dreamr-bridge-kill directory.
+fn kill_our_sumo() {
+    let me = std::process::id();
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{me}/task")) else {
+        return;
+    };
+    for t in tasks.flatten() {
+        let children = std::fs::read_to_string(t.path().join("children")).unwrap_or_default();
+        for pid in children.split_whitespace() {
+            let cmd = std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+            if cmd.contains("dreamr-bridge-kill") {
+                let _ = std::process::Command::new("kill")
+                    .args(["-9", pid])
+                    .status();
+            }
+        }
+    }
+}
+
+/// A 2 x 8 grid of 400 m edges: a 2.8 km north-south road, and one car driving all of it.
+fn highway(sumo: &Sumo, tag: &str) -> (tempfile::TempDir, PathBuf, Arc<Network>) {
+    let dir = tempfile::Builder::new()
+        .prefix(tag)
+        .tempdir()
+        .expect("tempdir");
+    let net = dir.path().join("h.net.xml");
+    let out = sumo
+        .command("netgenerate")
+        .args([
+            "--grid",
+            "--grid.x-number=2",
+            "--grid.y-number=8",
+            "--grid.length=400",
+        ])
+        .args(["--default.lanenumber=1", "-o"])
+        .arg(&net)
+        .output()
+        .expect("run netgenerate");
+    assert!(
+        out.status.success(),
+        "netgenerate: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let edges = (0..7)
+        .map(|i| format!("A{i}A{}", i + 1))
+        .collect::<Vec<_>>()
+        .join(" ");
+    let routes = format!(
+        "<routes>{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"10\"><route edges=\"{edges}\"/></vehicle></routes>"
+    );
+    std::fs::write(dir.path().join("h.rou.xml"), routes).unwrap();
+    let cfg = dir.path().join("h.sumocfg");
+    std::fs::write(
+        &cfg,
+        "<configuration><input><net-file value=\"h.net.xml\"/><route-files value=\"h.rou.xml\"/></input></configuration>",
+    )
+    .unwrap();
+    let net = Arc::new(read_net(&net).expect("net parses"));
+    (dir, cfg, net)
+}
+
+fn session(
+    sumo: &Sumo,
+    tag: &str,
+    ride: bool,
+    kill_at: Option<u32>,
+) -> (tempfile::TempDir, SessionReport) {
+    let (dir, cfg, net) = highway(sumo, tag);
+    let frames = dreamr_bridge::frames::Frames::new(&net.location).unwrap();
+    // Start beside the road 150 m north of A0; goal 100 m east of the road near A7.
+    let start = frames.sumo_to_planner([0.0, 150.0]);
+    let goal = frames.sumo_to_planner([100.0, 2700.0]);
+    let p = Params::paper();
+    let mut agent = Hitchhiker::new("v", ride, goal, &p);
+    agent.kill_at = kill_at;
+    let mut feed = FeedConfig {
+        warmup: 1.0,
+        horizon: 900.0,
+        ..FeedConfig::default()
+    };
+    feed.waypoints.min_spacing = 100.0;
+    let cfg_s = SessionConfig {
+        network: "highway".into(),
+        out_dir: dir.path().join("out"),
+        feed,
+        start: Some(start),
+        goal: Some(goal),
+        seed: 7,
+        pickup: false,
+        attribution: None,
+    };
+    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
+    let report = run_session(
+        sumo,
+        &cfg,
+        net,
+        &cfg_s,
+        &mut agent,
+        &model,
+        &rules,
+        &mut |_| {},
+    )
+    .expect("session runs");
+    (dir, report)
+}
+
+#[test]
+fn a_whole_episode_rides_and_reaches_the_goal_and_riding_pays() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (dir, rode) = session(&sumo, "dreamr-bridge-ride", true, None);
+    assert!(rode.metrics.success, "{:?}", rode.metrics);
+    assert_eq!(rode.rides.len(), 1, "{:?}", rode.rides);
+    assert!(rode.rides[0].distance > 2000.0, "{:?}", rode.rides[0]);
+    let (_d2, flew) = session(&sumo, "dreamr-bridge-fly", false, None);
+    assert!(flew.metrics.success, "{:?}", flew.metrics);
+    assert!(
+        rode.metrics.energy < 0.5 * flew.metrics.energy,
+        "riding {} vs flying {}",
+        rode.metrics.energy,
+        flew.metrics.energy
+    );
+    let out = dir.path().join("out");
+    let svg = std::fs::read_to_string(out.join("map.svg")).unwrap();
+    assert!(svg.contains("class=\"ride\""));
+    let metrics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).unwrap()).unwrap();
+    assert_eq!(metrics["metrics"]["success"], true);
+    let trace: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("trace.json")).unwrap()).unwrap();
+    assert_eq!(trace["success"], true);
+    let on_car = trace["epochs"]
+        .as_object()
+        .unwrap()
+        .values()
+        .filter(|e| e["drone-info"]["on_car"] == "v");
+    assert!(on_car.count() > 20);
+}
+
+#[test]
+fn the_same_seed_gives_a_byte_identical_trace() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (a, _) = session(&sumo, "dreamr-bridge-det", true, None);
+    let (b, _) = session(&sumo, "dreamr-bridge-det", true, None);
+    let read = |d: &tempfile::TempDir| std::fs::read(d.path().join("out/trace.json")).unwrap();
+    let (ta, tb) = (read(&a), read(&b));
+    assert!(ta.len() > 1000);
+    assert!(ta == tb, "traces differ");
+}
+
+#[test]
+fn sumo_killed_mid_episode_keeps_the_partial_trace_and_reports_its_log() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (dir, report) = session(&sumo, "dreamr-bridge-kill", true, Some(6));
+    let err = report.error.expect("the run reports the dead SUMO");
+    assert!(
+        err.contains("sumo died") && err.contains("sumo.log"),
+        "{err}"
+    );
+    let trace: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("out/trace.json")).unwrap())
+            .unwrap();
+    assert_eq!(trace["success"], false);
+    assert!(trace["error"].as_str().unwrap().contains("sumo died"));
+    assert!(
+        trace["num_epochs"].as_u64().unwrap() >= 5,
+        "{}",
+        trace["num_epochs"]
+    );
 }
