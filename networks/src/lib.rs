@@ -33,7 +33,7 @@ mod recipe;
 pub mod stats;
 mod tool;
 
-pub use build::{BuildOptions, BuiltNetwork, Download, Progress, Stage, build};
+pub use build::{BuildOptions, BuiltNetwork, Download, Progress, Stage, build, check_inputs};
 pub use error::NetworkError;
 pub use recipe::{BBox, DEFAULT_NETWORK, Demand, DownloadSpec, Recipe, Simulation, Source, list};
 pub use stats::NetStats;

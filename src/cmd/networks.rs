@@ -68,8 +68,6 @@ fn list() {
 
 fn build(args: BuildArgs) -> anyhow::Result<()> {
     let recipe = Recipe::load(&args.network)?;
-    let sumo = traci_client::sumo::locate_or_install(&args.version.options())
-        .context("finding SUMO for the network build")?;
     let opts = BuildOptions {
         data_dir: args.data_dir,
         cache_dir: None,
@@ -78,6 +76,10 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
             overpass_url: args.overpass_url,
         }),
     };
+    // A missing data file is reported before SUMO is looked for (or installed, which takes minutes).
+    dreamr_networks::check_inputs(&recipe, &opts)?;
+    let sumo = traci_client::sumo::locate_or_install(&args.version.options())
+        .context("finding SUMO for the network build")?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{pos}/{len}] {msg} {elapsed}")

@@ -267,18 +267,16 @@ fn malformed_recipe_names_the_file_and_the_problem() {
 
 #[test]
 fn missing_data_file_names_the_file_the_env_var_and_the_flag() {
-    let Some(sumo) = crate::support::sumo() else {
-        return;
-    };
+    // Checked before SUMO is looked for, so this needs no SUMO.
     let empty = tempfile::tempdir().expect("tmp");
-    let by_flag = dreamr_with(&sumo, empty.path())
+    let by_flag = dreamr(empty.path())
         .args(["networks", "build", "sf-north", "--data-dir"])
         .arg(empty.path())
         .output()
         .expect("run dreamr");
     let file = "sf_northeast_ncst_parking_2019.net.xml.gz";
     assert_clear_failure(&by_flag, &[file, "DREAMR_OSM_DIR", "--data-dir"]);
-    let by_env = dreamr_with(&sumo, empty.path())
+    let by_env = dreamr(empty.path())
         .args(["networks", "build", "sf-fidi"])
         .env("DREAMR_OSM_DIR", empty.path().join("nowhere"))
         .output()
@@ -287,6 +285,11 @@ fn missing_data_file_names_the_file_the_env_var_and_the_flag() {
         &by_env,
         &["sf_fidi_northbeach_infocomsim_2026.osm.xml.gz", "nowhere"],
     );
+    let no_bbox = dreamr(empty.path())
+        .args(["networks", "build", "grid", "--download"])
+        .output()
+        .expect("run dreamr");
+    assert_clear_failure(&no_bbox, &["no bbox to download"]);
 }
 
 #[test]

@@ -177,6 +177,12 @@ pub fn build(
     Ok(built)
 }
 
+/// Checks what [`build`] needs besides SUMO (the data file, a bbox for `--download`), so a caller
+/// can report a missing file before locating or installing SUMO.
+pub fn check_inputs(recipe: &Recipe, opts: &BuildOptions) -> Result<(), NetworkError> {
+    resolve_input(recipe, opts).map(|_| ())
+}
+
 fn resolve_input(recipe: &Recipe, opts: &BuildOptions) -> Result<Input, NetworkError> {
     if let Some(d) = &opts.download {
         if recipe.bbox().is_none() {
@@ -351,3 +357,71 @@ fn header_comment(recipe: &Recipe, key: &str, sumo_version: &str) -> String {
 }
 
 mod stages;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn generated(recipe: &Recipe) -> Input {
+        let Source::Netgenerate { options } = &recipe.source else {
+            panic!("grid is generated");
+        };
+        Input::Net(NetInput::Generate {
+            options: options.clone(),
+        })
+    }
+
+    #[test]
+    fn build_key_follows_recipe_sumo_version_and_input() {
+        let grid = Recipe::builtin("grid").unwrap();
+        let key = |r: &Recipe, v: &str, i: &Input| build_key(r, v, i).unwrap();
+        let base = key(&grid, "1.28.0", &generated(&grid));
+        assert_eq!(base.len(), 64);
+        assert_eq!(base, key(&grid, "1.28.0", &generated(&grid)));
+        assert_ne!(base, key(&grid, "1.29.0", &generated(&grid)));
+        let mut reseeded = grid.clone();
+        reseeded.seed += 1;
+        assert_ne!(base, key(&reseeded, "1.28.0", &generated(&grid)));
+
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("a.osm.xml");
+        let convert = |bytes: &str| {
+            std::fs::write(&file, bytes).unwrap();
+            let input = Input::Net(NetInput::Convert {
+                flag: "--osm-files",
+                file: file.clone(),
+                options: Vec::new(),
+            });
+            key(&grid, "1.28.0", &input)
+        };
+        assert_ne!(convert("<osm/>"), convert("<osm></osm>"));
+    }
+
+    #[test]
+    fn missing_data_and_download_without_bbox_are_caught_before_sumo() {
+        let dir = tempfile::tempdir().unwrap();
+        let opts = BuildOptions {
+            data_dir: Some(dir.path().to_path_buf()),
+            ..BuildOptions::default()
+        };
+        let sf = Recipe::builtin("sf-north").unwrap();
+        let e = check_inputs(&sf, &opts).unwrap_err().to_string();
+        assert!(
+            e.contains("sf_northeast_ncst_parking_2019.net.xml.gz"),
+            "{e}"
+        );
+        assert!(
+            e.contains("DREAMR_OSM_DIR") && e.contains("--data-dir"),
+            "{e}"
+        );
+        let download = BuildOptions {
+            download: Some(Download::default()),
+            ..opts.clone()
+        };
+        assert!(check_inputs(&sf, &download).is_ok());
+        let grid = Recipe::builtin("grid").unwrap();
+        assert!(check_inputs(&grid, &opts).is_ok());
+        let e = check_inputs(&grid, &download).unwrap_err();
+        assert!(matches!(e, NetworkError::NoBBox { .. }), "{e}");
+    }
+}
