@@ -62,6 +62,8 @@ impl Builder<'_> {
         let r = &self.out.recipe;
         let d = &r.demand;
         let mut cmd = self.sumo.tool_command("randomTrips.py");
+        // The seed fixes randomTrips' draws; a fixed hash seed also pins any set/dict order.
+        cmd.env("PYTHONHASHSEED", "0");
         cmd.arg("--net-file").arg(&self.out.net_file);
         cmd.arg("--output-trip-file").arg(&self.trips);
         // With --validate randomTrips routes the trips once to drop unroutable ones; its own

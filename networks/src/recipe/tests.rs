@@ -188,3 +188,16 @@ fn unreadable_file_is_a_recipe_error_naming_it() {
         "{msg}"
     );
 }
+
+#[test]
+fn load_takes_names_and_paths() {
+    assert_eq!(Recipe::load("grid").unwrap().name, "grid");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("toy.toml");
+    std::fs::write(&path, MINIMAL).unwrap();
+    assert_eq!(Recipe::load(&path.to_string_lossy()).unwrap().name, "toy");
+    let e = Recipe::load("missing.toml").unwrap_err();
+    assert!(matches!(e, NetworkError::Recipe { .. }), "{e}");
+    let e = Recipe::load("sf-south").unwrap_err();
+    assert!(matches!(e, NetworkError::UnknownNetwork { .. }), "{e}");
+}
