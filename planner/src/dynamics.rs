@@ -70,7 +70,14 @@ impl DroneState {
 
 /// Euclidean norm of a 2-vector.
 pub fn norm(v: Vec2) -> f64 {
-    v[0].hypot(v[1])
+    // Plain sqrt: planner magnitudes are far from overflow, and hypot is several times slower
+    // in the Monte-Carlo inner loops.
+    norm2(v).sqrt()
+}
+
+/// Squared Euclidean norm of a 2-vector.
+pub fn norm2(v: Vec2) -> f64 {
+    v[0] * v[0] + v[1] * v[1]
 }
 
 /// Distance between two points.
@@ -118,6 +125,7 @@ impl DroneModel {
     }
 
     /// One step with a given noise sample `noise` (m/s^2 per axis) added to `accel`.
+    #[inline]
     pub fn step_with_noise(&self, s: &DroneState, accel: Vec2, noise: Vec2) -> DroneState {
         let mut next = *s;
         for i in 0..2 {
@@ -152,11 +160,13 @@ impl DroneModel {
     /// Reference: displacement below `hover_displacement` and next speed below `hover_speed`.
     /// Corrected (paper, 1[|v| < eps]): the speed stays below `hover_speed` over the whole step
     /// (the speed of a linear velocity path peaks at an end point).
+    #[inline]
     pub fn is_hover(&self, from: &DroneState, to: &DroneState) -> bool {
+        let h2 = self.hover_speed * self.hover_speed;
         if self.reference_hover {
-            distance(from.pos, to.pos) < self.hover_displacement && to.speed() < self.hover_speed
+            distance(from.pos, to.pos) < self.hover_displacement && norm2(to.vel) < h2
         } else {
-            from.speed().max(to.speed()) < self.hover_speed
+            norm2(from.vel).max(norm2(to.vel)) < h2
         }
     }
 
@@ -164,6 +174,7 @@ impl DroneModel {
     ///
     /// Reference: a hover costs λ_h dt *instead of* the distance term (section 2); corrected
     /// (paper eq. 3): λ_d distance, plus λ_h dt when hovering.
+    #[inline]
     pub fn step_energy(&self, from: &DroneState, to: &DroneState) -> f64 {
         let flown = self.flight_coefficient * distance(from.pos, to.pos);
         let hover = self.hover_coefficient * self.dt;
@@ -185,14 +196,17 @@ impl DroneModel {
     }
 
     /// The planning cost of one step with energy `energy`: alpha E + (1 - alpha) T.
+    #[inline]
     pub fn step_cost(&self, alpha: f64, energy: f64) -> f64 {
         weighted_cost(alpha, energy, self.step_time_cost())
     }
 
     /// Whether a state relative to its target can BOARD (or has reached the goal): within
     /// `board_radius` and slower than `board_speed`.
+    #[inline]
     pub fn in_success_set(&self, rel: &DroneState) -> bool {
-        norm(rel.pos) <= self.board_radius && rel.speed() <= self.board_speed
+        norm2(rel.pos) <= self.board_radius * self.board_radius
+            && norm2(rel.vel) <= self.board_speed * self.board_speed
     }
 
     /// An upper bound on the energy of any single step (the largest flight or hover step).

@@ -29,13 +29,28 @@ pub struct AxisError(String);
 #[derive(Debug, Clone, PartialEq)]
 pub struct Axis {
     cuts: Vec<f64>,
+    /// Uniform buckets over [first, last] cut: the cell holding each bucket's start, so a
+    /// lookup is a table read and a short forward scan instead of a binary search.
+    buckets: Vec<u16>,
+    scale: f64,
+    /// 1 / cell width per cell (a multiply instead of a divide per lookup).
+    inv_width: Vec<f64>,
 }
+
+/// Buckets per axis; enough that a cubic 19-cut axis has at most two cuts per bucket.
+const BUCKETS: usize = 2048;
 
 impl Axis {
     /// An axis from explicit cuts (at least one, finite, strictly increasing).
     pub fn new(cuts: Vec<f64>) -> Result<Self, AxisError> {
         if cuts.is_empty() {
             return Err(AxisError("expected at least one cut, found none".into()));
+        }
+        if cuts.len() > usize::from(u16::MAX) {
+            return Err(AxisError(format!(
+                "expected at most 65535 cuts, found {}",
+                cuts.len()
+            )));
         }
         if let Some(c) = cuts.iter().find(|c| !c.is_finite()) {
             return Err(AxisError(format!("expected finite cuts, found {c}")));
@@ -46,7 +61,35 @@ impl Axis {
                 w[0], w[1]
             )));
         }
-        Ok(Axis { cuts })
+        Ok(Self::with_buckets(cuts))
+    }
+
+    fn with_buckets(cuts: Vec<f64>) -> Self {
+        let n = cuts.len();
+        let (lo, hi) = (cuts[0], cuts[n - 1]);
+        let scale = if n > 1 {
+            BUCKETS as f64 / (hi - lo)
+        } else {
+            0.0
+        };
+        let mut buckets = Vec::with_capacity(if n > 1 { BUCKETS } else { 0 });
+        if n > 1 {
+            let mut cell = 0usize;
+            for b in 0..BUCKETS {
+                let x = lo + b as f64 / scale;
+                while cell + 2 < n && cuts[cell + 1] <= x {
+                    cell += 1;
+                }
+                buckets.push(cell as u16);
+            }
+        }
+        let inv_width = cuts.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        Axis {
+            cuts,
+            buckets,
+            scale,
+            inv_width,
+        }
     }
 
     /// The symmetric power scale: `points` (odd) cuts at `limit * sign(i) * (|i| / m)^power`,
@@ -67,7 +110,7 @@ impl Axis {
                 if k == m { 0.0 } else { limit * i.signum() * r }
             })
             .collect();
-        Axis { cuts }
+        Self::with_buckets(cuts)
     }
 
     /// The cuts.
@@ -87,6 +130,7 @@ impl Axis {
 
     /// The bracketing cell of `x` (clamped): `(lo, frac)` with the point at
     /// `cuts[lo] + frac (cuts[lo + 1] - cuts[lo])`; `frac == 0` means an exact hit on `lo`.
+    #[inline]
     pub fn bracket(&self, x: f64) -> (usize, f64) {
         let c = &self.cuts;
         let n = c.len();
@@ -96,10 +140,33 @@ impl Axis {
         if x >= c[n - 1] {
             return (n - 1, 0.0);
         }
-        // Number of cuts <= x, at least 1 and at most n - 1 here.
-        let lo = c.partition_point(|&v| v <= x) - 1;
-        let frac = (x - c[lo]) / (c[lo + 1] - c[lo]);
+        // Start at the bucket's cell (never past x's cell) and scan forward.
+        let b = (((x - c[0]) * self.scale) as usize).min(BUCKETS - 1);
+        let mut lo = usize::from(self.buckets[b]);
+        while lo + 2 < n && c[lo + 1] <= x {
+            lo += 1;
+        }
+        // Rounding at a bucket edge can leave the start one cell too far.
+        while lo > 0 && c[lo] > x {
+            lo -= 1;
+        }
+        let frac = ((x - c[lo]) * self.inv_width[lo]).clamp(0.0, 1.0);
         (lo, frac)
+    }
+}
+
+impl Axis {
+    /// Like [`Axis::bracket`] but always a proper cell: `lo <= len - 2` and `frac` in [0, 1]
+    /// (a point on or past the last cut is `(len - 2, 1.0)`), for fixed-size corner loops.
+    /// An axis of one cut gives `(0, 0.0)`.
+    #[inline]
+    pub fn cell(&self, x: f64) -> (usize, f64) {
+        let (lo, frac) = self.bracket(x);
+        if lo + 1 >= self.cuts.len() && lo > 0 {
+            (lo - 1, 1.0)
+        } else {
+            (lo, frac)
+        }
     }
 }
 
@@ -352,6 +419,21 @@ mod tests {
             let hi = c.iter().map(|(i, _)| values[i]).fold(f64::NEG_INFINITY, f64::max);
             let y = g.interpolate(&values, &x);
             prop_assert!(y >= lo - 1e-9 && y <= hi + 1e-9);
+        }
+
+        #[test]
+        fn bucket_lookup_matches_binary_search(a in axis_strategy(), t in 0.0f64..1.0) {
+            let c = a.cuts();
+            let x = c[0] - 1.0 + t * (c[c.len() - 1] - c[0] + 2.0);
+            let (lo, frac) = a.bracket(x);
+            if x <= c[0] {
+                prop_assert_eq!((lo, frac), (0, 0.0));
+            } else if x >= c[c.len() - 1] {
+                prop_assert_eq!((lo, frac), (c.len() - 1, 0.0));
+            } else {
+                prop_assert_eq!(lo, c.partition_point(|&v| v <= x) - 1);
+                prop_assert!((c[lo] + frac * (c[lo + 1] - c[lo]) - x).abs() < 1e-9);
+            }
         }
 
         #[test]

@@ -69,7 +69,10 @@ impl Transitions {
             let end = (start + chunk).min(n);
             let mut done: Vec<VertexRows> = (start..end)
                 .into_par_iter()
-                .map(|v| sample_vertex(grid, model, controls, samples, seed, v))
+                .map_init(
+                    || Scratch::new(n),
+                    |scratch, v| sample_vertex(grid, model, controls, samples, seed, v, scratch),
+                )
                 .collect();
             parts.append(&mut done);
             progress(end, n);
@@ -180,6 +183,53 @@ impl Transitions {
     }
 }
 
+/// Dense per-thread accumulators for merging one row's corners without sorting them all.
+struct Scratch {
+    all: Vec<f64>,
+    unfinished: Vec<f64>,
+    touched: Vec<usize>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Self {
+        Scratch {
+            all: vec![0.0; n],
+            unfinished: vec![0.0; n],
+            touched: Vec::with_capacity(256),
+        }
+    }
+
+    fn add(&mut self, i: usize, w: f64, failed: bool) {
+        if self.all[i] == 0.0 && self.unfinished[i] == 0.0 {
+            self.touched.push(i);
+        }
+        self.all[i] += w;
+        if failed {
+            self.unfinished[i] += w;
+        }
+    }
+
+    /// Appends the merged rows (vertex order, zero weights dropped) and resets; returns their
+    /// lengths.
+    fn drain(&mut self, rows: &mut Vec<(u16, f32)>, uf_rows: &mut Vec<(u16, f32)>) -> (u32, u32) {
+        self.touched.sort_unstable();
+        let (r0, u0) = (rows.len(), uf_rows.len());
+        for &i in &self.touched {
+            // Vertex counts are validated to fit 16 bits (Params::validate).
+            if self.all[i] > 0.0 {
+                rows.push((i as u16, self.all[i] as f32));
+            }
+            if self.unfinished[i] > 0.0 {
+                uf_rows.push((i as u16, self.unfinished[i] as f32));
+            }
+            self.all[i] = 0.0;
+            self.unfinished[i] = 0.0;
+        }
+        self.touched.clear();
+        ((rows.len() - r0) as u32, (uf_rows.len() - u0) as u32)
+    }
+}
+
 fn sample_vertex(
     grid: &Grid,
     model: &DroneModel,
@@ -187,6 +237,7 @@ fn sample_vertex(
     samples: usize,
     seed: u64,
     v: usize,
+    scratch: &mut Scratch,
 ) -> VertexRows {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(v as u64);
@@ -205,57 +256,32 @@ fn sample_vertex(
         fail: Vec::with_capacity(controls.len()),
     };
     let inv = 1.0 / samples as f64;
-    let mut all = Vec::with_capacity(samples * 16);
-    let mut unfinished = Vec::with_capacity(samples * 16);
+    let mut uf_rows = Vec::new();
     for &u in controls {
-        all.clear();
-        unfinished.clear();
         let (mut energy, mut fails) = (0.0, 0usize);
         for &n in &noise {
             let next = model.step_with_noise(&s, u, n);
             energy += model.step_energy(&s, &next);
-            let corners = grid.corners(&next.to_point());
             let failed = !model.in_success_set(&next);
             fails += usize::from(failed);
-            for (i, w) in corners.iter() {
-                all.push((i, w * inv));
-                if failed {
-                    unfinished.push((i, w * inv));
-                }
+            for (i, w) in grid.corners(&next.to_point()).iter() {
+                scratch.add(i, w * inv, failed);
             }
         }
-        out.lens.push(merge_into(&mut all, &mut out.rows));
-        let uf_len = if fails == samples {
-            0
+        uf_rows.clear();
+        let (len, uf_len) = scratch.drain(&mut out.rows, &mut uf_rows);
+        out.lens.push(len);
+        // The UF row is only kept when it differs from the full row (some sample arrived).
+        if fails == samples {
+            out.uf_lens.push(0);
         } else {
-            merge_into(&mut unfinished, &mut out.uf_rows)
-        };
-        out.uf_lens.push(uf_len);
+            out.uf_lens.push(uf_len);
+            out.uf_rows.extend_from_slice(&uf_rows);
+        }
         out.energy.push((energy * inv) as f32);
         out.fail.push((fails as f64 * inv) as f32);
     }
     out
-}
-
-/// Sorts `entries` by vertex, sums duplicates, drops zero weights, appends to `out`, and returns
-/// the number appended.
-fn merge_into(entries: &mut [(usize, f64)], out: &mut Vec<(u16, f32)>) -> u32 {
-    entries.sort_unstable_by_key(|e| e.0);
-    let before = out.len();
-    let mut k = 0;
-    while k < entries.len() {
-        let (i, mut w) = entries[k];
-        k += 1;
-        while k < entries.len() && entries[k].0 == i {
-            w += entries[k].1;
-            k += 1;
-        }
-        if w > 0.0 {
-            // Vertex counts are validated to fit 16 bits (Params::validate).
-            out.push((i as u16, w as f32));
-        }
-    }
-    (out.len() - before) as u32
 }
 
 #[cfg(test)]

@@ -5,8 +5,12 @@
 //! is dropped) and, in the reference fidelity, earns the FLIGHT_REACH_REWARD bonus. Grid vertices
 //! inside the success set are terminal, value 0 (hhp-reference.md section 5).
 //!
-//! Gauss-Seidel sweeps update values in place. Two choices make it converge in tens of sweeps
+//! Gauss-Seidel sweeps update values in place. Four choices make it converge in tens of sweeps
 //! rather than thousands, without changing the fixed point:
+//! * the values start below V* (a pessimistic cost), not at 0: from 0 each sweep lowers the
+//!   values only by the cost of the cheapest cycle;
+//! * between two full sweeps, a few sweeps evaluate the current greedy actions only
+//!   (modified policy iteration), 49 times cheaper each;
 //! * vertices are swept from the goal outwards (by position ring), the direction values flow;
 //! * the self-transition weight w of a row is solved out: V = max_a (r_a + sum_{j != v} w_j V_j)
 //!   / (1 - w_a) has the same fixed point as V = max_a (r_a + w_a V + ...), but does not crawl
@@ -60,6 +64,9 @@ pub struct UfSolution {
     pub residual: f64,
 }
 
+/// Policy-evaluation sweeps between two improvement sweeps (modified policy iteration).
+const EVALUATION_SWEEPS: usize = 10;
+
 /// Runs value iteration; `progress(sweep, max_sweeps)` is called after each sweep.
 pub fn solve(
     grid: &Grid,
@@ -69,25 +76,51 @@ pub fn solve(
     progress: &dyn Fn(usize, usize),
 ) -> UfSolution {
     let order = sweep_order(grid, model);
-    let mut values = vec![0.0f64; grid.num_vertices()];
+    // Pessimistic start: from V = 0 the iteration would crawl, each sweep lowering values by
+    // the cost of the cheapest cycle; from a value below V* the improvements spread from
+    // the goal outwards with the sweep order, and undiscounted value iteration converges from
+    // any start here because every cycle has positive cost.
+    let floor = -pessimistic_cost(grid, model, spec);
+    let mut values: Vec<f64> = (0..grid.num_vertices()).map(|_| floor).collect();
+    for v in terminal_vertices(grid, model) {
+        values[v] = 0.0;
+    }
     let nc = table.num_controls();
     let t = (1.0 - spec.alpha) * spec.time_cost;
     let reward = |v: usize, a: usize| {
         let arrived = 1.0 - f64::from(table.fail(v, a));
         -(spec.alpha * f64::from(table.energy(v, a)) + t) + spec.reach_bonus * arrived
     };
+    let mut policy = vec![0usize; grid.num_vertices()];
     let (mut sweeps, mut residual) = (0, f64::INFINITY);
     while sweeps < spec.max_sweeps && residual >= spec.tolerance {
         residual = 0.0;
         for &v in &order {
-            let new = (0..nc)
-                .map(|a| backup(table.row_unfinished(v, a), v, reward(v, a), &values))
-                .fold(f64::NEG_INFINITY, f64::max);
+            let (best, new) = (0..nc)
+                .map(|a| {
+                    (
+                        a,
+                        backup(table.row_unfinished(v, a), v, reward(v, a), &values),
+                    )
+                })
+                .fold((0, f64::NEG_INFINITY), |b, q| if q.1 > b.1 { q } else { b });
             residual = residual.max((new - values[v]).abs());
             values[v] = new;
+            policy[v] = best;
         }
         sweeps += 1;
         progress(sweeps, spec.max_sweeps);
+        if residual < spec.tolerance {
+            break;
+        }
+        // Modified policy iteration: cheap sweeps with the greedy actions fixed carry the
+        // values along the current policy's paths; the fixed point is unchanged.
+        for _ in 0..EVALUATION_SWEEPS {
+            for &v in &order {
+                let a = policy[v];
+                values[v] = backup(table.row_unfinished(v, a), v, reward(v, a), &values);
+            }
+        }
     }
     UfSolution {
         values: values.iter().map(|&v| v as f32).collect(),
@@ -114,6 +147,29 @@ fn backup(row: super::transitions::Row<'_>, v: usize, reward: f64, values: &[f64
         return f64::NEG_INFINITY;
     }
     (reward + rest) / (1.0 - own)
+}
+
+/// A cost above that of any sensible flight on the grid: crossing the grid diagonal 4 times at
+/// 1 m/s with the largest step energy throughout.
+fn pessimistic_cost(grid: &Grid, model: &DroneModel, spec: &UfSpec) -> f64 {
+    let half = |d: usize| grid.axes()[d].cuts().last().map_or(1.0, |c| c.abs());
+    let diagonal = 2.0 * half(0).hypot(half(1));
+    let steps = 4.0 * diagonal / (1.0 * model.dt);
+    steps * (spec.alpha * model.max_step_energy() + (1.0 - spec.alpha) * spec.time_cost)
+        + spec.reach_bonus
+}
+
+fn terminal_vertices<'a>(
+    grid: &'a Grid,
+    model: &'a DroneModel,
+) -> impl Iterator<Item = usize> + 'a {
+    (0..grid.num_vertices()).filter(|&v| {
+        let x = grid.vertex(v);
+        model.in_success_set(&DroneState {
+            pos: [x[0], x[1]],
+            vel: [x[2], x[3]],
+        })
+    })
 }
 
 /// The non-terminal vertices ordered by position ring around the goal (then vertex order).

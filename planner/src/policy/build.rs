@@ -63,6 +63,7 @@ impl PolicySet {
             params.seed,
             &|d, t| report(Stage::Sampling, d, t, 0.0, SAMPLING),
         );
+        let sampling_seconds = start.elapsed().as_secs_f64();
         let time_cost = model.step_time_cost();
         let phi = failure_penalty(params, &model, &table, alpha);
         let phi_beta = if params.beta_resolve_phi_infinite() {
@@ -87,6 +88,7 @@ impl PolicySet {
                 report(Stage::ConstrainedFlight, d, t, base, CF / passes as f64)
             }));
         }
+        let cf_seconds = start.elapsed().as_secs_f64() - sampling_seconds;
         let uf_spec = UfSpec {
             alpha,
             time_cost,
@@ -108,12 +110,16 @@ impl PolicySet {
                 "UF value iteration stopped at the sweep cap"
             );
         }
+        let uf_seconds = start.elapsed().as_secs_f64() - sampling_seconds - cf_seconds;
         let ride = RideValues::solve(params.horizon, time_cost, params.no_hopoff_penalty);
         let stats = BuildStats {
             uf_sweeps: ufs.sweeps,
             uf_residual: ufs.residual,
             table_entries: table.num_entries(),
             seconds: start.elapsed().as_secs_f64(),
+            sampling_seconds,
+            cf_seconds,
+            uf_seconds,
         };
         let mut sets = Vec::with_capacity(betas.len());
         for (chunk, sol) in chunks.iter().zip(solutions) {
@@ -126,6 +132,7 @@ impl PolicySet {
                     model,
                     controls: ctrl.clone(),
                     n: grid.num_vertices(),
+                    cf_by_vertex: super::transpose(&sol.beta[j], grid.num_vertices()),
                     cf: sol.beta[j].clone(),
                     pre: sol.pre.clone(),
                     out_of_horizon: sol.out_of_horizon.clone(),
@@ -151,14 +158,16 @@ impl PolicySet {
     ) -> PolicySet {
         let grid = drone_grid(params);
         let model = DroneModel::new(params);
+        let n = grid.num_vertices();
         PolicySet {
             params: params.clone(),
             alpha,
             beta,
-            n: grid.num_vertices(),
+            n,
             grid,
             model,
             controls: controls(params),
+            cf_by_vertex: super::transpose(&values.cf, n),
             cf: values.cf,
             pre: values.pre,
             out_of_horizon: values.out_of_horizon,

@@ -192,6 +192,12 @@ pub struct BuildStats {
     pub table_entries: usize,
     /// Wall-clock seconds of the whole build (0 for a loaded set).
     pub seconds: f64,
+    /// Seconds spent sampling the transition table.
+    pub sampling_seconds: f64,
+    /// Seconds spent in CF backward induction (all lock-stepped solves).
+    pub cf_seconds: f64,
+    /// Seconds spent in UF value iteration.
+    pub uf_seconds: f64,
 }
 
 /// The solved macro-action policies for one (params, alpha, beta). See the module doc.
@@ -206,6 +212,9 @@ pub struct PolicySet {
     n: usize,
     /// V^beta_h, layer h at h n..(h + 1) n.
     cf: Vec<f32>,
+    /// V^beta transposed, vertex v's horizons 0..=K at v (K + 1)..: the online D-mixture reads
+    /// a few consecutive horizons of each corner vertex, one cache line instead of several.
+    cf_by_vertex: Vec<f32>,
     /// V^pre_h, same layout.
     pre: Vec<f32>,
     /// V^nt_K.
@@ -292,6 +301,18 @@ impl PolicySet {
     fn layer<'a>(&self, values: &'a [f32], h: usize) -> &'a [f32] {
         &values[h * self.n..(h + 1) * self.n]
     }
+}
+
+/// Layer-major (K + 1) x n values to vertex-major.
+fn transpose(values: &[f32], n: usize) -> Vec<f32> {
+    let layers = values.len() / n.max(1);
+    let mut out = vec![0.0; values.len()];
+    for (h, layer) in values.chunks_exact(n).enumerate() {
+        for (v, &x) in layer.iter().enumerate() {
+            out[v * layers + h] = x;
+        }
+    }
+    out
 }
 
 fn check_weight(name: &'static str, value: f64) -> Result<(), PolicyError> {

@@ -8,7 +8,6 @@
 use super::{PolicySet, TimeDist};
 use crate::dynamics::DroneState;
 use crate::feed::Vec2;
-use crate::grid::Corners;
 use rand::Rng;
 
 /// What the CF macro-action does this step.
@@ -76,39 +75,44 @@ impl PolicySet {
     /// The D-mixture of Q (paper eq. 7) for a relative state: one entry per control, then ABORT.
     /// Bin 0 is left out (at horizon 0 all actions are equal) and zero-probability terms are
     /// skipped (no 0 x -inf).
+    ///
+    /// The value part is linear in V, so sum_h D_h mean_m V_{h-1}(s'_m) is the mean of one
+    /// mixed value function M = sum_h D_h V_{h-1} (+ D_beyond V^nt_K), evaluated lazily at the
+    /// corner vertices the samples touch; the cost and failure terms are per action.
     pub fn cf_mixture_q(&self, rel: &DroneState, dist: &TimeDist, rng: &mut impl Rng) -> Vec<f64> {
         let bins: Vec<(usize, f64)> = dist.bins().iter().copied().filter(|b| b.0 >= 1).collect();
         let beyond = dist.beyond();
-        let mut sums = vec![0.0; bins.len() + 1];
-        let mut q = Vec::with_capacity(self.controls.len() + 1);
+        let in_horizon: f64 = bins.iter().map(|b| b.1).sum();
+        let first = bins.iter().find(|b| b.0 == 1).map_or(0.0, |b| b.1);
+        let (first_layer, weights) = layer_weights(&bins);
+        let k1 = self.params.horizon + 1;
+        let mixed = |v: usize| {
+            let base = v * k1 + first_layer;
+            let layers = &self.cf_by_vertex[base..base + weights.len()];
+            let m: f64 = layers
+                .iter()
+                .zip(&weights)
+                .map(|(&x, &w)| w * f64::from(x))
+                .sum();
+            if beyond > 0.0 {
+                m + beyond * f64::from(self.out_of_horizon[v])
+            } else {
+                m
+            }
+        };
         let noise = self.noise(rng);
-        let inv = 1.0 / noise.len() as f64;
-        for &u in &self.controls {
-            sums.iter_mut().for_each(|s| *s = 0.0);
-            let step = self.sample_control(rel, u, &noise, |c, _| {
-                for (s, &(h, _)) in sums.iter_mut().zip(&bins) {
-                    if h >= 2 {
-                        *s += c.dot_f32(self.layer(&self.cf, h - 1));
-                    }
-                }
-                if beyond > 0.0 {
-                    sums[bins.len()] += c.dot_f32(&self.out_of_horizon);
-                }
-            });
-            let mut total = 0.0;
-            for (s, &(h, prob)) in sums.iter().zip(&bins) {
-                let penalty = if h == 1 {
-                    self.penalty(self.phi_beta, step.fail)
+        let mut q: Vec<f64> = self
+            .lookahead(rel, &noise, mixed, false)
+            .into_iter()
+            .map(|(step, value)| {
+                let penalty = if first > 0.0 {
+                    first * self.penalty(self.phi_beta, step.fail)
                 } else {
                     0.0
                 };
-                total += prob * (-step.cost - penalty + s * inv);
-            }
-            if beyond > 0.0 {
-                total += beyond * (-step.cost + sums[bins.len()] * inv);
-            }
-            q.push(total);
-        }
+                -(in_horizon + beyond) * step.cost - penalty + value
+            })
+            .collect();
         q.push(self.abort_mixture(&bins, beyond));
         q
     }
@@ -133,16 +137,10 @@ impl PolicySet {
     /// Q_K̄ over the controls: the out-of-horizon policy's one-step lookahead on V^nt_K.
     fn out_of_horizon_q(&self, rel: &DroneState, rng: &mut impl Rng) -> Vec<f64> {
         let noise = self.noise(rng);
-        let inv = 1.0 / noise.len() as f64;
-        self.controls
-            .iter()
-            .map(|&u| {
-                let mut sum = 0.0;
-                let step = self.sample_control(rel, u, &noise, |c, _| {
-                    sum += c.dot_f32(&self.out_of_horizon)
-                });
-                -step.cost + sum * inv
-            })
+        let values = |v: usize| f64::from(self.out_of_horizon[v]);
+        self.lookahead(rel, &noise, values, false)
+            .into_iter()
+            .map(|(step, value)| -step.cost + value)
             .collect()
     }
 
@@ -162,18 +160,10 @@ impl PolicySet {
             0.0
         };
         let noise = self.noise(rng);
-        let inv = 1.0 / noise.len() as f64;
-        self.controls
-            .iter()
-            .map(|&u| {
-                let mut sum = 0.0;
-                let step = self.sample_control(rel, u, &noise, |c, failed| {
-                    if failed || reference {
-                        sum += c.dot_f32(&self.uf);
-                    }
-                });
-                -step.cost + bonus * (1.0 - step.fail) + sum * inv
-            })
+        let values = |v: usize| f64::from(self.uf[v]);
+        self.lookahead(rel, &noise, values, !reference)
+            .into_iter()
+            .map(|(step, value)| -step.cost + bonus * (1.0 - step.fail) + value)
             .collect()
     }
 
@@ -215,33 +205,156 @@ impl PolicySet {
             .collect()
     }
 
-    /// Steps `rel` under control `u` with each noise sample, calling `visit(corners, failed)`
-    /// per next state; returns the mean weighted step cost and the failure fraction.
-    fn sample_control(
+    /// For every control: steps `rel` with each noise sample and returns the mean weighted
+    /// step cost, the failure fraction and the mean interpolated `value` of the next states
+    /// (next states in the success set count 0 when `drop_arrived`).
+    ///
+    /// All next states of one decision lie in a small box of grid cells, computed exactly
+    /// from the control and noise extremes; `value` is evaluated once per box vertex into a
+    /// dense local array, and each sample then interpolates from it with a fixed 16-corner
+    /// loop.
+    fn lookahead(
         &self,
         rel: &DroneState,
-        u: Vec2,
         noise: &[Vec2],
-        mut visit: impl FnMut(&Corners, bool),
-    ) -> Step {
-        let (mut energy, mut fails) = (0.0, 0usize);
-        for &n in noise {
-            let next = self.model.step_with_noise(rel, u, n);
-            energy += self.model.step_energy(rel, &next);
-            let failed = !self.model.in_success_set(&next);
-            fails += usize::from(failed);
-            visit(&self.grid.corners(&next.to_point()), failed);
-        }
+        value: impl Fn(usize) -> f64,
+        drop_arrived: bool,
+    ) -> Vec<(Step, f64)> {
+        let local = LocalBox::new(self, rel, noise);
+        let values = local.fill(self, value);
         let m = noise.len() as f64;
-        Step {
-            cost: self.model.step_cost(self.alpha, energy / m),
-            fail: fails as f64 / m,
-        }
+        self.controls
+            .iter()
+            .map(|&u| {
+                let (mut energy, mut fails, mut sum) = (0.0, 0usize, 0.0);
+                for &n in noise {
+                    let next = self.model.step_with_noise(rel, u, n);
+                    energy += self.model.step_energy(rel, &next);
+                    let failed = !self.model.in_success_set(&next);
+                    fails += usize::from(failed);
+                    if failed || !drop_arrived {
+                        sum += local.interpolate(self, &values, &next.to_point());
+                    }
+                }
+                let step = Step {
+                    cost: self.model.step_cost(self.alpha, energy / m),
+                    fail: fails as f64 / m,
+                };
+                (step, sum / m)
+            })
+            .collect()
     }
 
     /// phi x failure fraction, with no penalty (not NaN) when nothing fails and phi = inf.
     fn penalty(&self, phi: f64, fail: f64) -> f64 {
         if fail > 0.0 { phi * fail } else { 0.0 }
+    }
+}
+
+/// The layers (from h - 1 of the first bin h >= 2) and weights of the bins h >= 2.
+fn layer_weights(bins: &[(usize, f64)]) -> (usize, Vec<f64>) {
+    let later: Vec<(usize, f64)> = bins.iter().copied().filter(|b| b.0 >= 2).collect();
+    let (Some(lo), Some(hi)) = (later.first(), later.last()) else {
+        return (0, Vec::new());
+    };
+    let first = lo.0 - 1;
+    let mut weights = vec![0.0; hi.0 - lo.0 + 1];
+    for (h, p) in later {
+        weights[h - 1 - first] += p;
+    }
+    (first, weights)
+}
+
+/// The index box of grid cells that every next state of one decision falls in.
+struct LocalBox {
+    lo: [usize; 4],
+    len: [usize; 4],
+    stride: [usize; 4],
+}
+
+impl LocalBox {
+    fn new(set: &PolicySet, rel: &DroneState, noise: &[Vec2]) -> Self {
+        let (mut lo, mut len) = ([0; 4], [1; 4]);
+        for i in 0..2 {
+            let u_lo = set
+                .controls
+                .iter()
+                .map(|c| c[i])
+                .fold(f64::INFINITY, f64::min);
+            let u_hi = set
+                .controls
+                .iter()
+                .map(|c| c[i])
+                .fold(f64::NEG_INFINITY, f64::max);
+            let n_lo = noise.iter().map(|n| n[i]).fold(f64::INFINITY, f64::min);
+            let n_hi = noise.iter().map(|n| n[i]).fold(f64::NEG_INFINITY, f64::max);
+            // The step is monotone in the acceleration, so the extremes bound every sample.
+            let mut ends = [[0.0; 4]; 2];
+            for (e, a) in [[u_lo, n_lo], [u_hi, n_hi]].iter().enumerate() {
+                let mut s = *rel;
+                s.vel[i] = rel.vel[i];
+                let mut acc = [0.0, 0.0];
+                acc[i] = a[0];
+                let mut nz = [0.0, 0.0];
+                nz[i] = a[1];
+                let next = set.model.step_with_noise(&s, acc, nz);
+                ends[e] = next.to_point();
+            }
+            for d in [i, i + 2] {
+                let axis = &set.grid.axes()[d];
+                let a = axis.cell(ends[0][d]).0;
+                let b = (axis.cell(ends[1][d]).0 + 1).min(axis.len() - 1);
+                lo[d] = a;
+                len[d] = b - a + 1;
+            }
+        }
+        let stride = [1, len[0], len[0] * len[1], len[0] * len[1] * len[2]];
+        LocalBox { lo, len, stride }
+    }
+
+    /// `value` at every box vertex, in local order.
+    fn fill(&self, set: &PolicySet, value: impl Fn(usize) -> f64) -> Vec<f64> {
+        let g = [1, set.grid.axes()[0].len(), 0, 0];
+        let g = [
+            g[0],
+            g[1],
+            g[1] * set.grid.axes()[1].len(),
+            g[1] * set.grid.axes()[1].len() * set.grid.axes()[2].len(),
+        ];
+        let mut out = Vec::with_capacity(self.len.iter().product());
+        for c in 0..self.len[3] {
+            for b in 0..self.len[2] {
+                for a in 0..self.len[1] {
+                    let base =
+                        (self.lo[1] + a) * g[1] + (self.lo[2] + b) * g[2] + (self.lo[3] + c) * g[3];
+                    out.extend((0..self.len[0]).map(|x| value(base + self.lo[0] + x)));
+                }
+            }
+        }
+        out
+    }
+
+    /// Multilinear interpolation of the local values at a point inside the box.
+    #[inline]
+    fn interpolate(&self, set: &PolicySet, values: &[f64], x: &[f64; 4]) -> f64 {
+        let mut base = 0;
+        let mut f = [0.0; 4];
+        let mut step = [0; 4];
+        for d in 0..4 {
+            let (l, frac) = set.grid.axes()[d].cell(x[d]);
+            // The box holds every cell (see new), so l is inside it.
+            base += (l - self.lo[d]) * self.stride[d];
+            f[d] = frac;
+            step[d] = if self.len[d] > 1 { self.stride[d] } else { 0 };
+        }
+        let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
+        let mut acc = [0.0; 8];
+        for (k, slot) in acc.iter_mut().enumerate() {
+            let i = base + (k & 1) * step[1] + ((k >> 1) & 1) * step[2] + (k >> 2) * step[3];
+            *slot = lerp(values[i], values[i + step[0]], f[0]);
+        }
+        let y: [f64; 4] = std::array::from_fn(|k| lerp(acc[2 * k], acc[2 * k + 1], f[1]));
+        lerp(lerp(y[0], y[1], f[2]), lerp(y[2], y[3], f[2]), f[3])
     }
 }
 
@@ -255,4 +368,57 @@ pub(super) fn argmax(q: &[f64]) -> usize {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::params::Params;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn local_box_interpolation_matches_the_grid() {
+        let p = Params {
+            xy_points: 7,
+            vel_points: 5,
+            horizon: 3,
+            ..Params::small_test()
+        };
+        let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let values: Vec<f64> = (0..set.n).map(|v| ((v * 7919) % 1000) as f64).collect();
+        for k in 0..200 {
+            let f = k as f64 / 200.0;
+            let rel = DroneState {
+                pos: [-6000.0 + 12000.0 * f, 300.0 - 40.0 * f],
+                vel: [-11.0 + 22.0 * f, 0.3],
+            };
+            let noise: Vec<Vec2> = (0..5).map(|_| set.model.sample_noise(&mut rng)).collect();
+            let local = LocalBox::new(&set, &rel, &noise);
+            let filled = local.fill(&set, |v| values[v]);
+            for &u in &set.controls {
+                for &n in &noise {
+                    let next = set.model.step_with_noise(&rel, u, n).to_point();
+                    let want = set.grid.interpolate(&values, &next);
+                    let got = local.interpolate(&set, &filled, &next);
+                    assert!((want - got).abs() < 1e-9, "{want} vs {got} at {next:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn layer_weights_cover_later_bins() {
+        let (first, w) = layer_weights(&[(1, 0.1), (3, 0.5), (5, 0.4)]);
+        assert_eq!(first, 2);
+        assert_eq!(w, vec![0.5, 0.0, 0.4]);
+        assert_eq!(layer_weights(&[(1, 1.0)]), (0, vec![]));
+    }
+
+    #[test]
+    fn argmax_prefers_the_first_and_falls_back_to_zero() {
+        assert_eq!(argmax(&[1.0, 3.0, 3.0]), 1);
+        assert_eq!(argmax(&[f64::NEG_INFINITY, f64::NEG_INFINITY]), 0);
+    }
 }
