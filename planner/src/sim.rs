@@ -87,8 +87,12 @@ impl Drone {
 /// Rules of the simulator that differ between the reference code and the corrected mode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimRules {
-    /// Boarding distance tolerance as a multiple of the model's success radius (HEAD 2, v0.2 1).
+    /// Boarding distance tolerance of the epoch-point rule, as a multiple of the model's
+    /// success radius: 2 as in HEAD in both fidelities (v0.2 used 1), because three samples 5 s
+    /// apart rarely catch a 20 m/s car within 25 m of its waypoint.
     pub board_radius_mult: f64,
+    /// The same for the track rule (sub-epoch positions): 1 when corrected, 2 in the reference.
+    pub track_radius_mult: f64,
     /// A failed BOARD freezes the drone for the step (reference bug, section 14 item 8); when
     /// false the step is a zero-acceleration flight step.
     pub failed_board_freezes: bool,
@@ -101,7 +105,8 @@ impl SimRules {
     pub fn new(p: &Params) -> Self {
         let reference = p.fidelity == Fidelity::Reference;
         Self {
-            board_radius_mult: if reference { 2.0 } else { 1.0 },
+            board_radius_mult: 2.0,
+            track_radius_mult: if reference { 2.0 } else { 1.0 },
             failed_board_freezes: reference,
             goal: [0.0, 0.0],
         }
@@ -178,8 +183,13 @@ pub fn step(
     match (action, drone.riding.clone()) {
         (Action::Accel(u), None) => fly(drone, *u, model, rng, &mut out),
         (Action::Board(car), None) => {
-            if board_distance(drone, car, view)
-                .is_some_and(|d| d < rules.board_radius_mult * model.board_radius)
+            let tracked = view.cur.car(car).is_some_and(|c| !c.track.is_empty());
+            let mult = if tracked {
+                rules.track_radius_mult
+            } else {
+                rules.board_radius_mult
+            };
+            if board_distance(drone, car, view).is_some_and(|d| d < mult * model.board_radius)
                 && drone.state.speed() < model.board_speed
                 && let Some(info) = view.cur.car(car)
             {

@@ -1,0 +1,323 @@
+//! The HHP agent: Algorithm 1 of the paper, driven one epoch at a time.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+use crate::dynamics::DroneState;
+use crate::feed::{Epoch, Vec2};
+use crate::global::{
+    Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig,
+};
+use crate::policy::{CfAction, PolicySet, RideAction};
+use crate::sim::{Action, Agent, AgentCounters};
+
+/// Settings of the HHP agent.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct AgentConfig {
+    /// Replan at least this often (s), the paper's Delta T; `None` for event-only replanning
+    /// (the v0.2 code). 50 s as in the reference's HEAD.
+    pub replan_period: Option<f64>,
+    /// Seed of the agent's own RNG (Monte Carlo in the online policies).
+    pub seed: u64,
+    /// Drop CF edges failing the paper's beta test in the successor function.
+    pub beta_test: bool,
+}
+
+impl Default for AgentConfig {
+    fn default() -> Self {
+        Self {
+            replan_period: Some(50.0),
+            seed: 15,
+            beta_test: true,
+        }
+    }
+}
+
+/// One search the agent ran.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SearchRecord {
+    /// Graph time of the search (s).
+    pub time: f64,
+    /// Wall-clock duration (s).
+    pub seconds: f64,
+    /// Vertices expanded.
+    pub expansions: usize,
+    /// Remaining waypoint vertices of active cars (the searchable |V|).
+    pub vertices: usize,
+    /// Whether a plan was found.
+    pub found: bool,
+}
+
+/// What the agent did last, to detect the events that trigger a replan.
+#[derive(Debug, Clone, PartialEq)]
+enum Last {
+    Nothing,
+    Flew,
+    Boarded(String),
+    Rode(String),
+    Alighted,
+}
+
+/// The HHP agent (see the module doc of [`crate::agent`]).
+#[derive(Debug)]
+pub struct HhpAgent {
+    set: Arc<PolicySet>,
+    bounds: Arc<HhpBounds>,
+    cfg: AgentConfig,
+    search: SearchConfig,
+    graph: Graph,
+    planner: Planner,
+    plan: Option<Plan>,
+    goal: Vec2,
+    rng: ChaCha8Rng,
+    now: f64,
+    last_plan: f64,
+    replan: bool,
+    last: Last,
+    counters: AgentCounters,
+    mode: &'static str,
+    searches: Vec<SearchRecord>,
+}
+
+impl HhpAgent {
+    /// An agent flying from `start` to `goal` with the policies of one (params, alpha, beta).
+    pub fn new(policies: Arc<PolicySet>, cfg: AgentConfig, start: Vec2, goal: Vec2) -> Self {
+        let bounds = Arc::new(HhpBounds::new(&policies));
+        Self::with_bounds(policies, bounds, cfg, start, goal)
+    }
+
+    /// As [`HhpAgent::new`], sharing precomputed edge-weight bounds of the same policy set.
+    pub fn with_bounds(
+        policies: Arc<PolicySet>,
+        bounds: Arc<HhpBounds>,
+        cfg: AgentConfig,
+        _start: Vec2,
+        goal: Vec2,
+    ) -> Self {
+        let search = SearchConfig::new(policies.params(), policies.alpha());
+        Self {
+            search,
+            graph: Graph::new(goal),
+            planner: Planner::default(),
+            plan: None,
+            goal,
+            rng: ChaCha8Rng::seed_from_u64(cfg.seed),
+            now: 0.0,
+            last_plan: f64::NEG_INFINITY,
+            replan: true,
+            last: Last::Nothing,
+            counters: AgentCounters::default(),
+            mode: "",
+            searches: Vec::new(),
+            set: policies,
+            bounds,
+            cfg,
+        }
+    }
+
+    /// The current plan, if any.
+    pub fn plan(&self) -> Option<&Plan> {
+        self.plan.as_ref()
+    }
+
+    /// The agent's graph.
+    pub fn graph(&self) -> &Graph {
+        &self.graph
+    }
+
+    /// Every search run so far, in order.
+    pub fn searches(&self) -> &[SearchRecord] {
+        &self.searches
+    }
+
+    /// Force a replan at the next `act` (e.g. after the world changed in a way epochs do not show).
+    pub fn request_replan(&mut self) {
+        self.replan = true;
+    }
+
+    fn first(&self) -> Option<MacroAction> {
+        self.plan.as_ref().and_then(|p| p.macros.first().copied())
+    }
+
+    /// Replan from the drone's current state (a new drone vertex, or a ride source when riding).
+    fn replan_now(&mut self, drone: &DroneState, riding: Option<&str>) {
+        let source = match riding.and_then(|id| self.graph.car_by_id(id)) {
+            Some(car) => self.graph.add_ride_source(car, drone.pos, self.now),
+            None => self.graph.add_drone_vertex(drone.pos, self.now),
+        };
+        let vel = if riding.is_some() {
+            [0.0, 0.0]
+        } else {
+            drone.vel
+        };
+        let mut weights = HhpWeights::new(&self.set, &self.bounds);
+        weights.beta_test = self.cfg.beta_test;
+        let t = Instant::now();
+        self.plan = self
+            .planner
+            .plan(&self.graph, source, vel, &weights, &self.search);
+        self.searches.push(SearchRecord {
+            time: self.now,
+            seconds: t.elapsed().as_secs_f64(),
+            expansions: self.plan.as_ref().map_or(0, |p| p.expansions),
+            vertices: self.graph.num_remaining(),
+            found: self.plan.is_some(),
+        });
+        self.counters.replans += 1;
+        self.last_plan = self.now;
+        self.replan = false;
+    }
+
+    /// Whether this step must replan (Algorithm 1 line 29 and the reference's events).
+    fn needs_replan(&self, riding: Option<&str>) -> bool {
+        let mode_changed = match (&self.last, riding) {
+            (Last::Boarded(_), _) | (Last::Alighted, _) => true,
+            (Last::Rode(c), r) => r != Some(c.as_str()),
+            (Last::Flew, r) => r.is_some(),
+            (Last::Nothing, _) => true,
+        };
+        // A periodic replan waits while a connection is due: the board attempt this epoch
+        // replans anyway, and a plan made now could no longer reach the waypoint in time.
+        let due = self.first().is_some_and(|m| {
+            m.kind == MacroKind::ConstrainedFlight
+                && self.graph.time(m.to) - self.now < self.set.params().timestep
+        });
+        let periodic = !due
+            && self
+                .cfg
+                .replan_period
+                .is_some_and(|p| self.now - self.last_plan >= p - 1e-9);
+        let target_gone = match self.first() {
+            None => true,
+            Some(m) => m.kind != MacroKind::UnconstrainedFlight && !self.target_valid(m),
+        };
+        self.replan || mode_changed || periodic || target_gone
+    }
+
+    fn target_valid(&self, m: MacroAction) -> bool {
+        match m.kind {
+            MacroKind::ConstrainedFlight => self.graph.is_remaining(m.to),
+            // A ride may end at a waypoint the car is just passing; it is handled by `ride`.
+            MacroKind::Ride => m.car.is_some_and(|c| self.graph.car_route(c).active),
+            MacroKind::UnconstrainedFlight => true,
+        }
+    }
+
+    fn car_id(&self, m: &MacroAction) -> Option<String> {
+        m.car.map(|c| self.graph.car_route(c).id.clone())
+    }
+
+    fn constrained(&mut self, drone: &DroneState, m: MacroAction) -> Action {
+        self.mode = "cf";
+        let tau = self.graph.time(m.to) - self.now;
+        let std = self.graph.eta_std(m.to);
+        match self
+            .set
+            .cf_action(drone, self.graph.pos(m.to), tau, std, &mut self.rng)
+        {
+            CfAction::Accelerate(u) => {
+                self.last = Last::Flew;
+                Action::Accel(u)
+            }
+            CfAction::Board => match self.car_id(&m) {
+                Some(car) => {
+                    self.last = Last::Boarded(car.clone());
+                    Action::Board(car)
+                }
+                None => self.hold(),
+            },
+            CfAction::Missed => {
+                self.replan = true;
+                self.hold()
+            }
+            CfAction::Abort => {
+                self.counters.aborts += 1;
+                self.replan = true;
+                self.hold()
+            }
+        }
+    }
+
+    fn ride(&mut self, riding: &str, m: MacroAction) -> Action {
+        self.mode = "ride";
+        let tau = self.graph.time(m.to) - self.now;
+        let alight = tau < 0.0
+            || self
+                .set
+                .ride_action(tau, self.graph.eta_std(m.to), &mut self.rng)
+                == RideAction::Alight;
+        if alight {
+            self.last = Last::Alighted;
+            Action::Alight
+        } else {
+            self.last = Last::Rode(riding.to_string());
+            Action::Stay
+        }
+    }
+
+    fn hold(&mut self) -> Action {
+        self.last = Last::Flew;
+        Action::HOLD
+    }
+}
+
+impl Agent for HhpAgent {
+    fn observe(&mut self, epoch: &Epoch) {
+        self.graph.update(epoch);
+        self.now = epoch.time;
+    }
+
+    fn act(&mut self, drone: &DroneState, riding: Option<&str>) -> Action {
+        if self.needs_replan(riding) {
+            self.replan_now(drone, riding);
+        }
+        let first = self.first();
+        match (riding, first) {
+            (Some(car), Some(m))
+                if m.kind == MacroKind::Ride && self.car_id(&m).as_deref() == Some(car) =>
+            {
+                self.ride(car, m)
+            }
+            (Some(car), _) => {
+                // Riding without a ride plan: stay while the car still has somewhere to go
+                // (replan next epoch), get off once its route is over.
+                self.mode = "ride";
+                self.replan = true;
+                let active = self
+                    .graph
+                    .car_by_id(car)
+                    .is_some_and(|c| self.graph.car_route(c).active);
+                if active && first.is_none() {
+                    self.last = Last::Rode(car.to_string());
+                    Action::Stay
+                } else {
+                    self.last = Last::Alighted;
+                    Action::Alight
+                }
+            }
+            (None, Some(m)) if m.kind == MacroKind::ConstrainedFlight => self.constrained(drone, m),
+            (None, Some(m)) if m.kind == MacroKind::UnconstrainedFlight => {
+                self.mode = "uf";
+                self.last = Last::Flew;
+                Action::Accel(self.set.uf_action(drone, self.goal, &mut self.rng))
+            }
+            (None, _) => {
+                self.mode = "wait";
+                self.replan = true;
+                self.hold()
+            }
+        }
+    }
+
+    fn counters(&self) -> AgentCounters {
+        self.counters
+    }
+
+    fn mode(&self) -> &'static str {
+        self.mode
+    }
+}
