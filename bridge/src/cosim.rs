@@ -245,7 +245,8 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
         if res.event == StepEvent::Boarded {
             m.hops_successful += 1;
         }
-        if was.is_some() && drone.riding.is_some() {
+        // A ride step (Stay, and the Alight that ends it) carries the drone with the car.
+        if was.is_some() {
             if let (Some(r), Some(&(_, last, _))) =
                 (self.out.rides.last_mut(), self.out.path.last())
             {

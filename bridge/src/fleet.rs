@@ -138,6 +138,7 @@ fn vehicle_state(o: &StepObs) -> VehicleState {
         lane_pos: o.lane_pos,
         on_internal: o.on_internal,
         speed: o.speed,
+        span_elapsed: None,
     }
 }
 
@@ -425,7 +426,12 @@ impl Fleet {
             let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
                 continue;
             };
-            let etas = plan.etas(&self.net, &vehicle_state(o), &self.times, time);
+            let mut state = vehicle_state(o);
+            state.span_elapsed = match car.entered {
+                Some((ri, at, true)) if ri == state.route_index => Some(time - at),
+                _ => None,
+            };
+            let etas = plan.etas(&self.net, &state, &self.times, time);
             let mut route = Vec::with_capacity(etas.len());
             for (w, eta) in etas {
                 self.eta.predict(&car.feed_id, w.id, time, eta);

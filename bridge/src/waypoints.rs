@@ -57,6 +57,9 @@ pub struct VehicleState {
     pub on_internal: bool,
     /// Speed (m/s).
     pub speed: f64,
+    /// Seconds since the vehicle entered its current span (edge and following junction), when
+    /// the bridge saw it enter.
+    pub span_elapsed: Option<f64>,
 }
 
 /// Per-edge travel times (s), indexed by [`EdgeIdx`]: SUMO's current ones and the ones the
@@ -73,6 +76,8 @@ pub struct TravelTimes {
     pub current: Vec<f64>,
     learned: Vec<f64>,
     samples: Vec<u32>,
+    /// The same per (edge, next edge): a left turn waits longer than going straight.
+    by_turn: std::collections::HashMap<(EdgeIdx, EdgeIdx), (f64, u32)>,
     ratio_sum: f64,
     ratio_n: u64,
 }
@@ -88,6 +93,7 @@ impl TravelTimes {
             current: vec![f64::NAN; n],
             learned: vec![0.0; n],
             samples: vec![0; n],
+            by_turn: std::collections::HashMap::new(),
             ratio_sum: 0.0,
             ratio_n: 0,
         }
@@ -107,6 +113,9 @@ impl TravelTimes {
     /// Time from entering `edge` to entering `next` (the junction between them included).
     pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
         let k = edge.0 as usize;
+        if let Some(&(t, _)) = next.and_then(|n| self.by_turn.get(&(edge, n))) {
+            return t;
+        }
         if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
             return self.learned[k];
         }
@@ -131,12 +140,17 @@ impl TravelTimes {
         if k >= self.learned.len() || seconds <= 0.0 || ff <= 0.0 {
             return;
         }
-        self.learned[k] = if self.samples[k] == 0 {
-            seconds
-        } else {
-            (1.0 - LEARN_RATE) * self.learned[k] + LEARN_RATE * seconds
+        let ema = |old: f64, n: u32| {
+            if n == 0 {
+                seconds
+            } else {
+                (1.0 - LEARN_RATE) * old + LEARN_RATE * seconds
+            }
         };
+        self.learned[k] = ema(self.learned[k], self.samples[k]);
         self.samples[k] += 1;
+        let turn = self.by_turn.entry((edge, next)).or_insert((0.0, 0));
+        *turn = (ema(turn.0, turn.1), turn.1 + 1);
         self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
         self.ratio_n += 1;
     }
@@ -169,7 +183,7 @@ impl RoutePlan {
     /// let plan = RoutePlan::new(&net, vec![net.edge_idx("a").unwrap()], 4.0, 4.0, 1, &cfg);
     /// // 1000 m minus the margin and the vehicle: four waypoints about 245 m apart.
     /// assert_eq!(plan.waypoints.len(), 4);
-    /// let state = VehicleState { route_index: 0, lane_pos: 4.0, on_internal: false, speed: 10.0 };
+    /// let state = VehicleState { route_index: 0, lane_pos: 4.0, on_internal: false, speed: 10.0, span_elapsed: None };
     /// let etas = plan.etas(&net, &state, &TravelTimes::free_flow(&net), 0.0);
     /// assert!((etas[0].1 - 24.65).abs() < 0.01);
     /// ```
@@ -368,7 +382,25 @@ impl<'a> TimeAlong<'a> {
         };
         t.speed = t.span_speed(i);
         t.next = i + 1;
+        // Time already spent on the span tells more than the distance left: a car that queued
+        // fast to a red light is near the end but still has to wait.
+        if let (Some(spent), Some(&end)) = (state.span_elapsed, plan.starts.get(i + 1)) {
+            let left = (end - front).max(0.0);
+            let by_time = t.span_duration(i) - spent;
+            if left > 1.0 && by_time > left / t.speed {
+                t.speed = left / by_time;
+            }
+        }
         t
+    }
+
+    fn span_duration(&self, i: usize) -> f64 {
+        match self.plan.edges.get(i) {
+            Some(&e) => self
+                .times
+                .span_time(self.net, e, self.plan.edges.get(i + 1).copied()),
+            None => 0.0,
+        }
     }
 
     fn span_speed(&self, i: usize) -> f64 {

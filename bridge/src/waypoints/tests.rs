@@ -90,6 +90,7 @@ fn positions_are_vehicle_centres() {
         lane_pos: 20.0,
         on_internal: false,
         speed: 10.0,
+        span_elapsed: None,
     };
     assert_eq!(p.front_dist(&net, &state), 20.0);
     let first = p.waypoints[0];
@@ -116,6 +117,7 @@ fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> VehicleStat
         lane_pos: f[1].parse().unwrap(),
         on_internal: f[2] == "1",
         speed,
+        span_elapsed: None,
     }
 }
 
@@ -175,6 +177,7 @@ fn etas_are_non_decreasing_and_in_the_future() {
                 lane_pos: pos,
                 on_internal: false,
                 speed,
+                span_elapsed: None,
             };
             let etas = p.etas(&net, &s, &TravelTimes::free_flow(&net), 100.0);
             assert!(etas.windows(2).all(|w| w[0].1 <= w[1].1));
