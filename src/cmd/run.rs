@@ -1,20 +1,358 @@
-//! `dreamr run` and `dreamr export-episode`: the co-simulation on a SUMO network.
+//! `dreamr run` and `dreamr export-episode`: the HHP co-simulation on a SUMO network, and the
+//! network's traffic written as a DreamrHHP episode file.
+//!
+//! `dreamr run` with no arguments is the README's main job: SUMO found (or installed), the
+//! default network built, the policies loaded (or solved and cached), one episode run, a short
+//! summary printed, each long stage with its progress on stderr.
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{Context as _, bail};
 use clap::Args;
+use dreamr_bridge::net::{Network, read_net};
+use dreamr_bridge::session::{SessionConfig, SessionReport, default_start_goal, run_session};
+use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
+use dreamr_networks::{BuildOptions, BuiltNetwork, Progress, Recipe};
+use dreamr_planner::agent::{AgentConfig, HhpAgent};
+use dreamr_planner::episode::{EpisodeHeader, EpisodeWriter};
+use dreamr_planner::feed::{TransitFeed, Vec2};
+use dreamr_planner::params::Params;
+use dreamr_planner::policy::PolicyCache;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cmd::sumo::VersionArgs;
+
+/// Traffic settings shared by `run` and `export-episode`.
+#[derive(Debug, Args)]
+pub struct TrafficArgs {
+    /// A built-in network (`dreamr networks list`) or a recipe .toml.
+    #[arg(long, default_value = dreamr_networks::DEFAULT_NETWORK)]
+    network: String,
+    /// Seed: SUMO's, the drone's noise, and the drawn start and goal.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Episode length after the warm-up, minutes (the paper: 30).
+    #[arg(long, default_value_t = 30.0)]
+    minutes: f64,
+    /// SUMO seconds simulated before the episode starts, so there is traffic.
+    #[arg(long, default_value_t = 120.0)]
+    warmup: f64,
+    /// Planner epoch, seconds (the paper: 5).
+    #[arg(long, default_value_t = 5.0)]
+    epoch: f64,
+    /// Minimum spacing of a car's waypoints along its route, metres.
+    #[arg(long, default_value_t = 150.0)]
+    waypoint_spacing: f64,
+    /// Drone start "x,y" in the planner frame (metres from the network centre) [default: near the centre].
+    #[arg(long, value_parser = parse_xy)]
+    start: Option<Vec2>,
+    /// Drone goal "x,y" in the planner frame [default: near a corner, drawn with the seed].
+    #[arg(long, value_parser = parse_xy)]
+    goal: Option<Vec2>,
+    #[command(flatten)]
+    version: VersionArgs,
+}
 
 /// Arguments of `dreamr run`.
 #[derive(Debug, Args)]
-pub struct RunArgs {}
+pub struct RunArgs {
+    #[command(flatten)]
+    traffic: TrafficArgs,
+    /// Energy weight alpha of the cost (paper eq. 3).
+    #[arg(long, default_value_t = 0.5)]
+    alpha: f64,
+    /// Abort risk factor beta (paper eq. 9; one of the parameters' `betas`).
+    #[arg(long, default_value_t = 0.75)]
+    beta: f64,
+    /// Planner parameters (TOML) [default: the paper's].
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Also write SUMO's own outputs (FCD, trip info, vehicle routes) into <out>/sumo/.
+    #[arg(long)]
+    sumo_outputs: bool,
+    /// Cooperative pickups: a car the drone waits for stops this many seconds at the waypoint.
+    #[arg(long, value_name = "SECONDS")]
+    pickup_stop: Option<f64>,
+    /// Show the run in sumo-gui, the drone as a POI.
+    #[arg(long)]
+    gui: bool,
+}
 
 /// Arguments of `dreamr export-episode`.
 #[derive(Debug, Args)]
-pub struct ExportArgs {}
+pub struct ExportArgs {
+    #[command(flatten)]
+    traffic: TrafficArgs,
+    /// Output file [default: out/<network>-episode.json].
+    #[arg(long, short)]
+    out: Option<PathBuf>,
+}
+
+fn parse_xy(s: &str) -> Result<Vec2, String> {
+    let (x, y) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected \"x,y\", found \"{s}\""))?;
+    let num = |v: &str| {
+        v.trim()
+            .parse::<f64>()
+            .map_err(|_| format!("\"{v}\" is not a number"))
+    };
+    Ok([num(x)?, num(y)?])
+}
+
+fn spinner(msg: String) -> ProgressBar {
+    let bar = ProgressBar::new_spinner();
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    bar.set_message(msg);
+    bar.enable_steady_tick(Duration::from_millis(120));
+    bar
+}
+
+fn epoch_bar(total: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(total);
+    let template = format!("{what} [{{bar:30}}] {{pos}}/{{len}} s simulated {{elapsed}}");
+    bar.set_style(
+        ProgressStyle::with_template(&template).unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    bar
+}
+
+/// SUMO, the network (built if needed) and its parsed model.
+struct World {
+    sumo: traci_client::sumo::Sumo,
+    built: BuiltNetwork,
+    net: Arc<Network>,
+}
+
+fn world(t: &TrafficArgs) -> anyhow::Result<World> {
+    let bar = spinner("locating SUMO (installing it into .dreamr/ if missing)".into());
+    let sumo = traci_client::sumo::locate_or_install(&t.version.options());
+    bar.finish_and_clear();
+    let sumo = sumo.context("finding SUMO (try `dreamr sumo install`)")?;
+    let recipe = Recipe::load(&t.network).with_context(|| format!("network {}", t.network))?;
+    let bar = spinner(format!("network {}", recipe.name));
+    let built = dreamr_networks::build(&sumo, &recipe, &BuildOptions::default(), &mut |p| {
+        if let Progress::Started {
+            stage,
+            index,
+            total,
+            ..
+        } = p
+        {
+            bar.set_message(format!(
+                "network {}: [{index}/{total}] {stage}",
+                recipe.name
+            ));
+        }
+    });
+    bar.finish_and_clear();
+    let built = built.with_context(|| format!("building network {}", recipe.name))?;
+    let net = read_net(&built.net_file).context("reading the network")?;
+    Ok(World {
+        sumo,
+        built,
+        net: Arc::new(net),
+    })
+}
+
+fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
+    if !(t.minutes > 0.0 && t.epoch > 0.0 && t.warmup >= 0.0 && t.waypoint_spacing > 0.0) {
+        bail!(
+            "--minutes, --epoch and --waypoint-spacing must be positive and --warmup not negative"
+        );
+    }
+    let mut cfg = FeedConfig {
+        epoch_duration: t.epoch,
+        warmup: t.warmup,
+        horizon: t.minutes * 60.0,
+        ..FeedConfig::default()
+    };
+    cfg.waypoints.min_spacing = t.waypoint_spacing;
+    cfg.sumo_args = vec!["--seed".into(), t.seed.to_string().into()];
+    Ok(cfg)
+}
 
 /// Runs `dreamr run`.
-pub fn run(_args: RunArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`dreamr run` is not available in this build yet")
+pub fn run(args: RunArgs) -> anyhow::Result<()> {
+    let t = &args.traffic;
+    let w = world(t)?;
+    let params = load_params(args.params.as_ref())?;
+    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
+    let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
+    let mut agent = make_agent(&params, args.alpha, args.beta, t.seed, start, goal)?;
+    let model = dreamr_planner::dynamics::DroneModel::new(&params);
+    let rules = dreamr_planner::sim::SimRules::new(&params);
+    let mut feed = feed_config(t)?;
+    feed.gui = args.gui;
+    feed.pickup_stop = args.pickup_stop;
+    if args.sumo_outputs {
+        let dir = args.out.join("sumo");
+        std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+        for (flag, file) in [
+            ("--fcd-output", "fcd.xml"),
+            ("--tripinfo-output", "tripinfo.xml"),
+            ("--vehroute-output", "vehroutes.xml"),
+        ] {
+            feed.sumo_args
+                .extend([flag.into(), dir.join(file).into_os_string()]);
+        }
+    }
+    let cfg = SessionConfig {
+        network: w.built.recipe.name.clone(),
+        out_dir: args.out.clone(),
+        feed,
+        start: Some(start),
+        goal: Some(goal),
+        seed: t.seed,
+        pickup: args.pickup_stop.is_some(),
+        attribution: w.built.recipe.attribution.clone(),
+    };
+    let bar = epoch_bar((t.minutes * 60.0) as u64, "co-simulating");
+    let report = run_session(
+        &w.sumo,
+        &w.built.sumocfg,
+        w.net.clone(),
+        &cfg,
+        &mut agent,
+        &model,
+        &rules,
+        &mut |s| bar.set_position(s as u64),
+    );
+    bar.finish_and_clear();
+    let report = report.context("running the co-simulation")?;
+    summary(&report, &args.out);
+    if let Some(e) = &report.error {
+        bail!(
+            "the run ended early (partial trace kept in {}): {e}",
+            args.out.join("trace.json").display()
+        );
+    }
+    Ok(())
+}
+
+fn load_params(path: Option<&PathBuf>) -> anyhow::Result<Params> {
+    match path {
+        Some(p) => Params::load(p).with_context(|| format!("planner parameters {}", p.display())),
+        None => Ok(Params::paper()),
+    }
+}
+
+fn summary(r: &SessionReport, out: &std::path::Path) {
+    let m = &r.metrics;
+    let outcome = if m.success {
+        "reached the goal"
+    } else {
+        "did not reach the goal"
+    };
+    println!(
+        "{}: the drone {outcome} in {:.0} s ({} epochs), {} ride(s) of {:.0} m in all, {:.0} m flown, cost {:.1}",
+        r.network,
+        m.time,
+        m.steps,
+        r.rides.len(),
+        r.rides.iter().map(|x| x.distance).sum::<f64>(),
+        m.distance_flown,
+        m.cost
+    );
+    let e = &r.events;
+    println!(
+        "traffic: {} departures, {} arrivals, {} teleports, {} reroutes, {} vanished",
+        e.departed, e.arrived, e.teleported, e.rerouted, e.vanished
+    );
+    if let Some((_, s)) = r.eta.error_by_lookahead.get(1) {
+        println!(
+            "ETA error 30-120 s ahead: median {:.1} s over {} passes",
+            s.median_abs, s.count
+        );
+    }
+    println!(
+        "outputs in {} (trace.json, metrics.json, map.svg, sumo.log)",
+        out.display()
+    );
 }
 
 /// Runs `dreamr export-episode`.
-pub fn run_export(_args: ExportArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`dreamr export-episode` is not available in this build yet")
+pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
+    let t = &args.traffic;
+    let w = world(t)?;
+    let cfg = feed_config(t)?;
+    let out = args.out.clone().unwrap_or_else(|| {
+        PathBuf::from("out").join(format!("{}-episode.json", w.built.recipe.name))
+    });
+    if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
+    let header = EpisodeHeader {
+        num_epochs: (cfg.horizon / cfg.epoch_duration).round() as u32,
+        start: t.start.unwrap_or(s0),
+        goal: t.goal.unwrap_or(g0),
+        epoch_duration: cfg.epoch_duration,
+    };
+    let mut feed =
+        SumoFeed::start(&w.sumo, &w.built.sumocfg, w.net.clone(), cfg).context("starting SUMO")?;
+    let file =
+        std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut writer = EpisodeWriter::new(std::io::BufWriter::new(file), &header)
+        .context("writing the episode")?;
+    let bar = epoch_bar((t.minutes * 60.0) as u64, "exporting");
+    let mut epochs = 0;
+    while let Some(e) = feed.next_epoch().context("running SUMO")? {
+        bar.set_position(e.time as u64);
+        writer.write_epoch(&e).context("writing the episode")?;
+        epochs += 1;
+    }
+    bar.finish_and_clear();
+    writer.finish().context("writing the episode")?;
+    feed.close().context("closing SUMO")?;
+    println!(
+        "{}: {epochs} epochs of SUMO traffic written to {}",
+        w.built.recipe.name,
+        out.display()
+    );
+    if let Some(a) = &w.built.recipe.attribution {
+        println!("{a}");
+    }
+    Ok(())
+}
+
+/// The HHP agent on the cached policies of (params, alpha, beta), solving them first if needed.
+fn make_agent(
+    params: &Params,
+    alpha: f64,
+    beta: f64,
+    seed: u64,
+    start: Vec2,
+    goal: Vec2,
+) -> anyhow::Result<HhpAgent> {
+    let cache = PolicyCache::new(traci_client::sumo::project_cache_dir().join("policies"));
+    let cached = cache.contains(params, alpha, beta);
+    let bar = if cached {
+        spinner(format!("loading policies (alpha {alpha}, beta {beta})"))
+    } else {
+        let bar = ProgressBar::new(1000);
+        let style =
+            ProgressStyle::with_template("solving policies [{bar:30}] {percent}% {msg} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar());
+        bar.set_style(style);
+        bar
+    };
+    let set = cache.get(params, alpha, beta, &|p| {
+        bar.set_position((p.overall * 1000.0) as u64);
+        bar.set_message(p.to_string());
+    });
+    bar.finish_and_clear();
+    let set = set.context("solving the policies (`dreamr policies build` caches them)")?;
+    let config = AgentConfig {
+        seed,
+        ..AgentConfig::default()
+    };
+    Ok(HhpAgent::new(Arc::new(set), config, start, goal))
 }
