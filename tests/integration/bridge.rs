@@ -294,12 +294,11 @@ impl Hitchhiker {
 
     fn fly_to_goal(&self, d: &DroneState) -> Action {
         let dt = 5.0;
-        let mut u = [0.0; 2];
-        for k in 0..2 {
+        let axis = |k: usize| {
             let want = ((self.goal[k] - d.pos[k]) / 15.0).clamp(-self.speed, self.speed);
-            u[k] = ((want - d.vel[k]) / dt).clamp(-self.accel, self.accel);
-        }
-        Action::Accel(u)
+            ((want - d.vel[k]) / dt).clamp(-self.accel, self.accel)
+        };
+        Action::Accel([axis(0), axis(1)])
     }
 }
 
@@ -507,4 +506,197 @@ fn sumo_killed_mid_episode_keeps_the_partial_trace_and_reports_its_log() {
         "{}",
         trace["num_epochs"]
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// `dreamr run` and `dreamr export-episode` with the HHP agent, on the grid and sf-north.
+
+fn dreamr_run(sumo: &Sumo, out: &std::path::Path, args: &[&str]) -> std::process::Command {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    cmd.arg("run")
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .env("SUMO_HOME", &sumo.home);
+    cmd
+}
+
+fn json_file(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn check_hhp_episode(network: &str) {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = dreamr_run(&sumo, &out, &["--network", network])
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        run.status.success(),
+        "dreamr run --network {network}: {stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("reached the goal"), "{stdout}");
+    let m = json_file(&out.join("metrics.json"));
+    assert_eq!(m["metrics"]["success"], true, "{m}");
+    let rides = m["rides"].as_array().unwrap();
+    let carried: f64 = rides.iter().map(|r| r["distance"].as_f64().unwrap()).sum();
+    assert!(!rides.is_empty() && carried > 500.0, "{rides:?}");
+    // Riding pays: the drone spends clearly less energy than flying the straight line would.
+    let (energy, straight) = (
+        m["metrics"]["energy"].as_f64().unwrap(),
+        m["metrics"]["straight_line"].as_f64().unwrap(),
+    );
+    assert!(
+        energy < 0.8 * straight,
+        "energy {energy} for a {straight} m straight line"
+    );
+    let trace = json_file(&out.join("trace.json"));
+    assert_eq!(trace["success"], true);
+    let svg = std::fs::read_to_string(out.join("map.svg")).unwrap();
+    assert!(svg.contains("class=\"ride\""));
+    if network.starts_with("sf-") {
+        assert!(
+            svg.contains("OpenStreetMap contributors"),
+            "ODbL attribution on SF maps"
+        );
+        assert!(m["start_goal_lonlat"][0][0].as_f64().unwrap() < -122.3);
+    }
+}
+
+#[test]
+fn dreamr_run_on_the_grid_rides_and_reaches_the_goal() {
+    check_hhp_episode("grid");
+}
+
+#[test]
+fn dreamr_run_on_sf_north_rides_and_reaches_the_goal() {
+    check_hhp_episode("sf-north");
+}
+
+#[test]
+fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let trace = |name: &str| {
+        let out = dir.path().join(name);
+        let run = dreamr_run(&sumo, &out, &["--seed", "3", "--minutes", "4"])
+            .output()
+            .expect("run");
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        std::fs::read(out.join("trace.json")).unwrap()
+    };
+    let (a, b) = (trace("a"), trace("b"));
+    assert!(a.len() > 10_000);
+    assert!(a == b, "traces of the same seed differ");
+}
+
+/// The pid of the `sumo` process among `pid`'s children.
+fn sumo_child(pid: u32) -> Option<String> {
+    for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .ok()?
+        .flatten()
+    {
+        let children = std::fs::read_to_string(t.path().join("children")).unwrap_or_default();
+        for c in children.split_whitespace() {
+            let comm = std::fs::read_to_string(format!("/proc/{c}/comm")).unwrap_or_default();
+            if comm.trim() == "sumo" {
+                return Some(c.to_owned());
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let child = dreamr_run(&sumo, &out, &["--seed", "5"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn dreamr");
+    let trace = out.join("trace.json");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    // Wait until a few epochs are in the trace, then kill SUMO under the running episode.
+    while std::fs::metadata(&trace).map_or(0, |m| m.len()) < 400_000 {
+        assert!(std::time::Instant::now() < deadline, "no trace after 120 s");
+        std::thread::sleep(std::time::Duration::from_millis(100));
+    }
+    let pid = sumo_child(child.id()).expect("dreamr runs sumo");
+    assert!(
+        std::process::Command::new("kill")
+            .args(["-9", &pid])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(!done.status.success(), "dreamr must fail: {stderr}");
+    assert!(
+        stderr.contains("sumo died") && stderr.contains("partial trace kept"),
+        "{stderr}"
+    );
+    let t = json_file(&trace);
+    assert_eq!(t["success"], false);
+    assert!(
+        t["num_epochs"].as_u64().unwrap() >= 3,
+        "{}",
+        t["num_epochs"]
+    );
+    assert!(t["error"].as_str().unwrap().contains("sumo died"));
+}
+
+#[test]
+fn export_episode_writes_sumo_traffic_the_planner_reads() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("ep.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args([
+            "export-episode",
+            "--network",
+            "sf-north",
+            "--minutes",
+            "2",
+            "--out",
+        ])
+        .arg(&file)
+        .env("SUMO_HOME", &sumo.home)
+        .output()
+        .expect("run dreamr");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut reader =
+        dreamr_planner::episode::EpisodeReader::open(&file).expect("the planner reads it");
+    assert_eq!(reader.header().num_epochs, 24);
+    let mut n = 0;
+    let mut cars = 0;
+    while let Some(e) = reader.next_epoch().expect("epoch parses") {
+        n += 1;
+        cars = cars.max(e.cars.iter().filter(|c| c.route.is_some()).count());
+    }
+    assert_eq!(n, 25);
+    assert!(cars > 50, "{cars} cars with routes");
 }
