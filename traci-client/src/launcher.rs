@@ -174,7 +174,7 @@ pub struct Simulation {
 }
 
 impl Simulation {
-    /// The first client.
+    /// The first client (panics only if `clients` was emptied by hand).
     pub fn client(&mut self) -> &mut Client {
         &mut self.clients[0]
     }
