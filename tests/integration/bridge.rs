@@ -700,3 +700,41 @@ fn export_episode_writes_sumo_traffic_the_planner_reads() {
     assert_eq!(n, 25);
     assert!(cars > 50, "{cars} cars with routes");
 }
+
+#[test]
+fn a_pickup_request_stops_the_car_at_the_waypoint() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (_dir, cfg, net) = highway(&sumo, "dreamr-bridge-pickup");
+    let mut feed_cfg = FeedConfig {
+        warmup: 12.0,
+        horizon: 300.0,
+        pickup_stop: Some(15.0),
+        ..FeedConfig::default()
+    };
+    feed_cfg.waypoints.min_spacing = 100.0;
+    let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
+    let first = feed.next_epoch().unwrap().unwrap();
+    let wp = first.car("v").expect("v is driving").waypoints()[3];
+    feed.request(dreamr_planner::feed::FeedRequest::Pickup {
+        car: "v".into(),
+        waypoint: wp.id,
+    });
+    let mut stopped_near = 0;
+    while let Some(e) = feed.next_epoch().unwrap() {
+        let Some(car) = e.car("v") else { break };
+        for pair in car.track.windows(2) {
+            let still = dist(pair[0].pos, pair[1].pos) < 0.01;
+            if still && dist(pair[1].pos, wp.pos) < 3.0 {
+                stopped_near += 1;
+            }
+        }
+    }
+    // 15 s at the waypoint (centre on it), seen at 1 s steps.
+    assert!(
+        stopped_near >= 10,
+        "{stopped_near} still steps at the waypoint"
+    );
+    feed.close().unwrap();
+}
