@@ -24,6 +24,9 @@ pub struct HhpBounds {
     /// Least of `ring_min` over h >= 1 per ring, with the failure penalty (bin 0 off target).
     any_min: Vec<f64>,
     horizon: usize,
+    /// -V^beta_h on the at-rest position slice: `rest[h * nx * ny + iy * nx + ix]`.
+    rest: Vec<f64>,
+    axes: [crate::grid::Axis; 2],
 }
 
 impl HhpBounds {
@@ -58,11 +61,38 @@ impl HhpBounds {
         let any_min = (0..nr)
             .map(|j| (1..=k).map(|h| ring_min[h * nr + j]).fold(phi, f64::min))
             .collect();
+        let rest = rest_slice(set);
+        let axes = [grid.axes()[0].clone(), grid.axes()[1].clone()];
         Self {
             rings,
             ring_min,
             any_min,
             horizon: k,
+            rest,
+            axes,
+        }
+    }
+
+    /// -V^beta_h at rest in a rest-slice cell (the 4-D interpolation at zero velocity).
+    fn rest_cost(&self, h: usize, c: &RestCell) -> f64 {
+        let nxy = self.axes[0].len() * self.axes[1].len();
+        let row = &self.rest[h.min(self.horizon) * nxy..];
+        c.idx.iter().zip(c.w).map(|(&i, w)| w * row[i]).sum()
+    }
+
+    fn rest_cell(&self, rel: Vec2) -> RestCell {
+        let (nx, ny) = (self.axes[0].len(), self.axes[1].len());
+        let (ix, fx) = self.axes[0].bracket(rel[0]);
+        let (iy, fy) = self.axes[1].bracket(rel[1]);
+        let (ix1, iy1) = ((ix + 1).min(nx - 1), (iy + 1).min(ny - 1));
+        RestCell {
+            idx: [iy * nx + ix, iy * nx + ix1, iy1 * nx + ix, iy1 * nx + ix1],
+            w: [
+                (1.0 - fx) * (1.0 - fy),
+                fx * (1.0 - fy),
+                (1.0 - fx) * fy,
+                fx * fy,
+            ],
         }
     }
 
@@ -75,6 +105,33 @@ impl HhpBounds {
     fn at(&self, h: usize, j: usize) -> f64 {
         self.ring_min[h.min(self.horizon) * self.rings.len() + j]
     }
+}
+
+/// The four corners of a rest-slice cell and their bilinear weights.
+#[derive(Debug, Clone, Copy)]
+struct RestCell {
+    idx: [usize; 4],
+    w: [f64; 4],
+}
+
+/// The at-rest slice of the CF layers: vertices whose velocity cuts are both zero.
+fn rest_slice(set: &PolicySet) -> Vec<f64> {
+    let grid = set.grid();
+    let (nx, ny) = (grid.axes()[0].len(), grid.axes()[1].len());
+    let n = grid.num_vertices();
+    let cf = set.raw_values().0;
+    let k = set.horizon();
+    let mut out = vec![f64::INFINITY; (k + 1) * nx * ny];
+    for v in 0..n {
+        let m = grid.multi_index(v);
+        let vel = (2..grid.dims()).all(|a| grid.axes()[a].cuts()[m[a]] == 0.0);
+        if vel {
+            for h in 0..=k {
+                out[h * nx * ny + m[1] * nx + m[0]] = -f64::from(cf[h * n + v]);
+            }
+        }
+    }
+    out
 }
 
 /// Shave a bound so rounding in the exact computation can never put it above the true cost.
@@ -119,17 +176,30 @@ impl EdgeWeights for HhpWeights<'_> {
         self.set.ride_edge_cost(dt)
     }
 
-    fn flight_lower_bound(&self, axis_dist: f64, dt: f64, eta_std: Option<f64>) -> f64 {
+    fn flight_lower_bound(
+        &self,
+        rest_offset: Option<Vec2>,
+        axis_dist: f64,
+        dt: f64,
+        eta_std: Option<f64>,
+    ) -> f64 {
         let p = self.set.params();
         let (b, j, k) = (
             self.bounds,
             self.bounds.ring(axis_dist),
             self.bounds.horizon,
         );
+        // At rest the layer values are exact bilinear interpolations of the rest slice;
+        // otherwise the ring bounds hold for any velocity.
+        let cell = rest_offset.map(|rel| b.rest_cell(rel));
+        let layer = |h: usize| {
+            cell.as_ref()
+                .map_or_else(|| b.at(h, j), |c| b.rest_cost(h, c))
+        };
         if self.reference() {
             let h = (dt / p.timestep).round().max(0.0) as usize;
             let extra = self.set.model().step_time_cost() * h.saturating_sub(k) as f64;
-            return shave(b.at(h, j) + extra);
+            return shave(layer(h) + extra);
         }
         // Corrected: an expectation over D's bins, which lie within 9 sigma of the mean
         // (policy::TimeDist::exact); bin 0 costs the failure penalty off target, and the
@@ -144,9 +214,7 @@ impl EdgeWeights for HhpWeights<'_> {
         if hi - lo > 64 {
             return self.flight_lower_bound_any(axis_dist);
         }
-        let mut m = (lo.max(1)..=hi.max(1))
-            .map(|h| b.at(h, j))
-            .fold(b.at(k, j), f64::min);
+        let mut m = (lo.max(1)..=hi.max(1)).map(layer).fold(layer(k), f64::min);
         if lo == 0 {
             let bin0 = if axis_dist > self.set.model().board_radius {
                 self.set.phi()

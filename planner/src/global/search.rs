@@ -256,7 +256,8 @@ impl<W: EdgeWeights> Space<'_, W> {
                     continue;
                 }
                 let std = g.eta_stats[w].std();
-                let lb = gv + self.weights.flight_lower_bound(axis, dt, std);
+                let at_rest = (from.vel == [0.0, 0.0]).then(|| [pv[0] - pw[0], pv[1] - pw[1]]);
+                let lb = gv + self.weights.flight_lower_bound(at_rest, axis, dt, std);
                 if lb >= g_cost[w] || lb + self.s.h[w] >= bound {
                     continue;
                 }

@@ -20,10 +20,17 @@ pub trait EdgeWeights {
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64;
     /// A ride edge of `dt` seconds.
     fn ride(&self, dt: f64) -> f64;
-    /// A cheap lower bound on `flight` over all states whose larger axis offset to the target
-    /// is at least `axis_dist`, with `dt` s and `eta_std` as for `flight`. It lets the search
-    /// skip edges that cannot improve anything; zero is always valid.
-    fn flight_lower_bound(&self, _axis_dist: f64, _dt: f64, _eta_std: Option<f64>) -> f64 {
+    /// A cheap lower bound on `flight` with `dt` s and `eta_std` as for `flight`, over all
+    /// states whose larger axis offset to the target is at least `axis_dist`; `rest_offset` is
+    /// the offset (from minus target) when the state is at rest. It lets the search skip edges
+    /// that cannot improve anything; zero is always valid.
+    fn flight_lower_bound(
+        &self,
+        _rest_offset: Option<Vec2>,
+        _axis_dist: f64,
+        _dt: f64,
+        _eta_std: Option<f64>,
+    ) -> f64 {
         0.0
     }
     /// A lower bound on `flight` for any `dt` and `eta_std` (see `flight_lower_bound`); lets the
@@ -48,8 +55,14 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
     fn ride(&self, dt: f64) -> f64 {
         (**self).ride(dt)
     }
-    fn flight_lower_bound(&self, axis_dist: f64, dt: f64, eta_std: Option<f64>) -> f64 {
-        (**self).flight_lower_bound(axis_dist, dt, eta_std)
+    fn flight_lower_bound(
+        &self,
+        rest_offset: Option<Vec2>,
+        axis_dist: f64,
+        dt: f64,
+        eta_std: Option<f64>,
+    ) -> f64 {
+        (**self).flight_lower_bound(rest_offset, axis_dist, dt, eta_std)
     }
     fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
         (**self).flight_lower_bound_any(axis_dist)
@@ -224,7 +237,13 @@ impl EdgeWeights for NominalWeights {
         self.ride_scale * self.time_coefficient * dt.max(0.0)
     }
 
-    fn flight_lower_bound(&self, axis_dist: f64, dt: f64, _eta_std: Option<f64>) -> f64 {
+    fn flight_lower_bound(
+        &self,
+        _rest_offset: Option<Vec2>,
+        axis_dist: f64,
+        dt: f64,
+        _eta_std: Option<f64>,
+    ) -> f64 {
         // The Euclidean distance is at least the larger axis offset.
         self.alpha * self.flight_coefficient * axis_dist
             + (1.0 - self.alpha) * self.time_coefficient * dt

@@ -61,9 +61,17 @@ fn bounds_never_exceed_edge_costs() {
             let axis = (to[0] - from.pos[0]).abs().max((to[1] - from.pos[1]).abs());
             let cost = w.flight(&from, to, dt, std);
             assert!(
-                w.flight_lower_bound(axis, dt, std) <= cost,
+                w.flight_lower_bound(None, axis, dt, std) <= cost,
                 "{from:?} {to:?} {dt} {std:?}"
             );
+            if from.vel == [0.0, 0.0] {
+                let rel = [from.pos[0] - to[0], from.pos[1] - to[1]];
+                let lb = w.flight_lower_bound(Some(rel), axis, dt, std);
+                assert!(
+                    lb <= cost && lb >= w.flight_lower_bound(None, axis, dt, std) - 1e-6,
+                    "{from:?} {to:?} {dt}"
+                );
+            }
             let feasible = SearchConfig::new(set.params(), set.alpha()).feasible(from.pos, to, dt);
             if feasible {
                 assert!(
