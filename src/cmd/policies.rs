@@ -1,14 +1,93 @@
-//! `dreamr policies ...`: solve and cache the macro-action policies.
-use clap::Subcommand;
+//! `dreamr policies build`: solve the macro-action policies of one alpha and cache them.
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use clap::{Args, Subcommand};
+use dreamr_planner::params::Params;
+use dreamr_planner::policy::{PolicyCache, Progress};
+use indicatif::{ProgressBar, ProgressStyle};
 
 /// Policy subcommands.
 #[derive(Debug, Subcommand)]
 pub enum PoliciesCommand {
-    /// Solve the policy set for one alpha and beta and cache it.
-    Build,
+    /// Solve the policy sets of one alpha and the given betas and cache them (a no-op when cached).
+    Build(BuildArgs),
+}
+
+/// Arguments of `dreamr policies build`.
+#[derive(Debug, Args)]
+pub struct BuildArgs {
+    /// Energy weight alpha of the paper's cost, in [0, 1].
+    #[arg(long)]
+    alpha: f64,
+    /// Abort risk factor(s) beta in [0, 1]; several solve together (`--beta 0.35,0.95`).
+    #[arg(long, value_delimiter = ',', num_args = 1.., required = true)]
+    beta: Vec<f64>,
+    /// Planner parameters (TOML) [default: the paper's values].
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Cache directory [default: <project cache>/policies].
+    #[arg(long, value_name = "DIR")]
+    cache_dir: Option<PathBuf>,
+    /// Solve again even when cached.
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs a policies subcommand.
-pub fn run(_cmd: PoliciesCommand) -> anyhow::Result<()> {
-    anyhow::bail!("`dreamr policies` is not available in this build yet")
+pub fn run(cmd: PoliciesCommand) -> anyhow::Result<()> {
+    match cmd {
+        PoliciesCommand::Build(args) => build(args),
+    }
+}
+
+fn build(args: BuildArgs) -> anyhow::Result<()> {
+    let params = match &args.params {
+        Some(p) => {
+            Params::load(p).with_context(|| format!("planner parameters {}", p.display()))?
+        }
+        None => Params::paper(),
+    };
+    let dir = args
+        .cache_dir
+        .clone()
+        .unwrap_or_else(|| traci_client::sumo::project_cache_dir().join("policies"));
+    let cache = PolicyCache::new(dir);
+    let todo: Vec<f64> = args
+        .beta
+        .iter()
+        .copied()
+        .filter(|&b| args.force || !cache.contains(&params, args.alpha, b))
+        .collect();
+    if !todo.is_empty() {
+        let bar = ProgressBar::new(1000);
+        let style =
+            ProgressStyle::with_template("solving policies [{bar:30}] {percent}% {msg} {elapsed}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar());
+        bar.set_style(style);
+        let result = cache.build_and_store(&params, args.alpha, &todo, &|p: Progress| {
+            bar.set_position((p.overall * 1000.0) as u64);
+            bar.set_message(p.to_string());
+        });
+        bar.finish_and_clear();
+        let sets =
+            result.with_context(|| format!("solving the policies of alpha {}", args.alpha))?;
+        if let Some(s) = sets.first() {
+            let st = s.stats();
+            eprintln!(
+                "solved in {:.1} s (sampling {:.1} s, CF {:.1} s, UF {:.1} s, {} UF sweeps)",
+                st.seconds, st.sampling_seconds, st.cf_seconds, st.uf_seconds, st.uf_sweeps
+            );
+        }
+    }
+    for &b in &args.beta {
+        let path = cache.path(&params, args.alpha, b);
+        let state = if todo.contains(&b) {
+            "solved"
+        } else {
+            "cached"
+        };
+        println!("alpha {} beta {b}: {state} {}", args.alpha, path.display());
+    }
+    Ok(())
 }

@@ -80,6 +80,7 @@ mod online;
 mod time_dist;
 
 pub use build::PolicyCache;
+pub use edges::min_axis_time;
 pub use online::{CfAction, RideAction};
 pub use time_dist::{EtaStats, TimeDist};
 
