@@ -17,11 +17,12 @@ use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
 use std::collections::HashMap;
 
-/// One vehicle as one SUMO step reports it (a subscription result).
-#[derive(Debug, Clone, PartialEq)]
-pub struct StepObs {
+/// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
+/// the step's reply so a step allocates nothing per vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepObs<'a> {
     /// SUMO vehicle id.
-    pub id: String,
+    pub id: &'a str,
     /// Front-bumper position (SUMO x/y).
     pub front: XY,
     /// Heading, degrees clockwise from north.
@@ -36,7 +37,31 @@ pub struct StepObs {
     /// Index of the current edge in the route.
     pub route_index: i32,
     /// Route id; a change means the vehicle was rerouted.
-    pub route_id: String,
+    pub route_id: &'a str,
+}
+
+/// The numeric part of a vehicle's last observation (what the fleet keeps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Seen {
+    front: XY,
+    angle: f64,
+    speed: f64,
+    on_internal: bool,
+    lane_pos: f64,
+    route_index: i32,
+}
+
+impl From<&StepObs<'_>> for Seen {
+    fn from(o: &StepObs<'_>) -> Self {
+        Seen {
+            front: o.front,
+            angle: o.angle,
+            speed: o.speed,
+            on_internal: o.on_internal,
+            lane_pos: o.lane_pos,
+            route_index: o.route_index,
+        }
+    }
 }
 
 /// What happened to a vehicle, for the run log and the event tests.
@@ -83,7 +108,9 @@ struct Car {
     route_id: String,
     length: f64,
     plan: Option<RoutePlan>,
-    last: Option<StepObs>,
+    last: Option<Seen>,
+    /// The route id of the last observation while its route is being fetched.
+    pending_route_id: String,
     /// Centre position (SUMO x/y) at the last observation.
     centre: XY,
     /// Centre route distance and time of the last observation (for pass detection).
@@ -132,7 +159,7 @@ fn heading(angle: f64) -> XY {
 }
 
 /// The per-vehicle snapshot the waypoint model needs.
-fn vehicle_state(o: &StepObs) -> VehicleState {
+fn vehicle_state(o: &Seen) -> VehicleState {
     VehicleState {
         route_index: o.route_index.max(0) as usize,
         lane_pos: o.lane_pos,
@@ -200,7 +227,7 @@ impl Fleet {
     pub fn observe_step(
         &mut self,
         time: f64,
-        obs: Vec<StepObs>,
+        obs: Vec<StepObs<'_>>,
         ev: &StepEvents,
     ) -> Vec<RouteNeeded> {
         self.step += 1;
@@ -212,17 +239,20 @@ impl Fleet {
         }
         let mut needed = Vec::new();
         for o in obs {
-            let k = match self.by_sumo.get(&o.id).copied() {
+            let k = match self.by_sumo.get(o.id).copied() {
                 Some(k) => k,
-                None => self.add_car(&o.id),
+                None => self.add_car(o.id),
             };
             let car = &mut self.cars[k];
             car.seen_step = self.step;
             let same_route = car.route_id == o.route_id;
             if !car.active || !same_route {
-                needed.push(RouteNeeded { id: o.id.clone() });
+                needed.push(RouteNeeded {
+                    id: o.id.to_owned(),
+                });
+                o.route_id.clone_into(&mut car.pending_route_id);
             }
-            car.last = Some(o);
+            car.last = Some(Seen::from(&o));
             if car.active && same_route {
                 self.advance(k, time);
             }
@@ -286,7 +316,7 @@ impl Fleet {
             Some(k) => k,
             None => self.add_car(id),
         };
-        let Some(obs) = self.cars[k].last.clone() else {
+        let Some(obs) = self.cars[k].last else {
             return Err(format!("vehicle {id}: route set before any observation"));
         };
         if self.cars[k].plan.is_some() {
@@ -310,7 +340,7 @@ impl Fleet {
         let plan = RoutePlan::new(&net, probe.edges, length, front, car.next_wp_id, &self.cfg);
         car.next_wp_id += plan.waypoints.len() as u32;
         car.plan = Some(plan);
-        car.route_id = obs.route_id.clone();
+        car.route_id = std::mem::take(&mut car.pending_route_id);
         car.length = length;
         car.active = true;
         car.last_centre_dist = None;
@@ -350,6 +380,7 @@ impl Fleet {
             length: 0.0,
             plan: None,
             last: None,
+            pending_route_id: String::new(),
             centre: [0.0, 0.0],
             last_centre_dist: None,
             entered: None,

@@ -401,17 +401,17 @@ impl SumoFeed {
     }
 }
 
-fn decode_obs(v: &ObjectView<'_>) -> Result<StepObs, VarError> {
+fn decode_obs<'r>(v: &ObjectView<'r>) -> Result<StepObs<'r>, VarError> {
     let p = v.get(vehicle::POSITION)?;
     Ok(StepObs {
-        id: v.id().to_owned(),
+        id: v.id(),
         front: [p.x, p.y],
         angle: v.get(vehicle::ANGLE)?,
         speed: v.get(vehicle::SPEED)?,
         on_internal: v.get(vehicle::ROAD_ID)?.starts_with(':'),
         lane_pos: v.get(vehicle::LANE_POSITION)?,
         route_index: v.get(vehicle::ROUTE_INDEX)?,
-        route_id: v.get(vehicle::ROUTE_ID)?.to_owned(),
+        route_id: v.get(vehicle::ROUTE_ID)?,
     })
 }
 

@@ -12,7 +12,7 @@ fn fleet() -> Fleet {
 }
 
 /// A vehicle driving east along a b c at 10 m/s: its observation at front route distance `d`.
-fn obs(id: &str, d: f64, route_id: &str) -> StepObs {
+fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> StepObs<'a> {
     let (on_internal, route_index, lane_pos) = if d < 300.0 {
         (false, 0, d)
     } else if d < 310.0 {
@@ -23,14 +23,14 @@ fn obs(id: &str, d: f64, route_id: &str) -> StepObs {
         (false, 2, d - 620.0)
     };
     StepObs {
-        id: id.into(),
+        id,
         front: [d, 0.0],
         angle: 90.0,
         speed: 10.0,
         on_internal,
         lane_pos,
         route_index,
-        route_id: route_id.into(),
+        route_id,
     }
 }
 
