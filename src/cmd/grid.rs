@@ -1,20 +1,355 @@
 //! `dreamr grid` and `dreamr simulate`: synthetic episodes and offline agent runs.
-use clap::Args;
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::Context as _;
+use clap::{Args, ValueEnum};
+use dreamr_planner::agent::{AgentConfig, DirectAgent, HhpAgent};
+use dreamr_planner::dynamics::DroneModel;
+use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};
+use dreamr_planner::feed::TransitFeed;
+use dreamr_planner::global::HhpBounds;
+use dreamr_planner::params::Params;
+use dreamr_planner::policy::{PolicyCache, PolicySet, Progress};
+use dreamr_planner::sim::{Agent, EpisodeSetup, Metrics, SimRules, TraceRow, run_episode};
+use dreamr_planner::synthetic::{FixedSize, SyntheticConfig, SyntheticFeed};
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::SeedableRng;
+
+/// What episodes to generate.
+#[derive(Debug, Args)]
+pub struct ScenarioArgs {
+    /// Fewest total cars per episode (half start at epoch 0).
+    #[arg(long, default_value_t = 100)]
+    min_cars: u32,
+    /// Most total cars per episode.
+    #[arg(long, default_value_t = 1000)]
+    max_cars: u32,
+    /// Fixed-size variant: this many cars, all at epoch 0 (with --fixed-waypoints).
+    #[arg(long, requires = "fixed_waypoints")]
+    fixed_cars: Option<u32>,
+    /// Fixed-size variant: waypoints per car.
+    #[arg(long, requires = "fixed_cars")]
+    fixed_waypoints: Option<u32>,
+    /// Generator settings (TOML, metres and seconds); flags above override it.
+    #[arg(long, value_name = "FILE")]
+    scenario: Option<PathBuf>,
+    /// Seed of the first episode; episode i uses seed + i.
+    #[arg(long, default_value_t = 5)]
+    seed: u64,
+}
+
+impl ScenarioArgs {
+    fn config(&self) -> anyhow::Result<SyntheticConfig> {
+        let mut cfg = match &self.scenario {
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .with_context(|| format!("scenario file {}", p.display()))?;
+                toml::from_str(&text).with_context(|| format!("scenario file {}", p.display()))?
+            }
+            None => SyntheticConfig::default(),
+        };
+        if self.min_cars > self.max_cars {
+            anyhow::bail!(
+                "--min-cars {} is above --max-cars {}",
+                self.min_cars,
+                self.max_cars
+            );
+        }
+        (cfg.min_cars, cfg.max_cars) = (self.min_cars, self.max_cars);
+        if let (Some(cars), Some(waypoints)) = (self.fixed_cars, self.fixed_waypoints) {
+            cfg.fixed = Some(FixedSize { cars, waypoints });
+        }
+        Ok(cfg)
+    }
+}
 
 /// Arguments of `dreamr grid`.
 #[derive(Debug, Args)]
-pub struct GridArgs {}
+pub struct GridArgs {
+    /// Output directory (created).
+    #[arg(long, default_value = "out/grid")]
+    out: PathBuf,
+    /// File name prefix: episodes are written as `<prefix>-<i>.json`, i from 1.
+    #[arg(long, default_value = "set-1-100-to-1000")]
+    prefix: String,
+    /// Number of episodes.
+    #[arg(long, default_value_t = 1)]
+    count: u32,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+}
+
+/// Runs `dreamr grid`.
+pub fn run_grid(args: GridArgs) -> anyhow::Result<()> {
+    let cfg = args.scenario.config()?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("creating {}", args.out.display()))?;
+    let bar = bar(args.count as u64, "episodes");
+    for i in 0..args.count {
+        let path = args.out.join(format!("{}-{}.json", args.prefix, i + 1));
+        let mut feed = SyntheticFeed::new(&cfg, args.scenario.seed + i as u64);
+        let header = *feed.header();
+        let file = File::create(&path).with_context(|| format!("creating {}", path.display()))?;
+        write_feed(BufWriter::new(file), &header, &mut feed)
+            .with_context(|| format!("writing {}", path.display()))?;
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    eprintln!("wrote {} episode(s) to {}", args.count, args.out.display());
+    Ok(())
+}
+
+/// Which agent `dreamr simulate` runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum AgentKind {
+    /// Hierarchical hybrid planning (Algorithm 1).
+    Hhp,
+    /// Fly straight to the goal with the unconstrained-flight policy.
+    Direct,
+}
 
 /// Arguments of `dreamr simulate`.
 #[derive(Debug, Args)]
-pub struct SimulateArgs {}
+pub struct SimulateArgs {
+    /// DreamrHHP episode file(s); without any, episodes are generated (see the scenario flags).
+    #[arg(long = "episode", value_name = "FILE")]
+    episodes: Vec<PathBuf>,
+    /// Number of generated episodes (when no --episode is given).
+    #[arg(long, default_value_t = 1)]
+    count: u32,
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// The agent.
+    #[arg(long, value_enum, default_value_t = AgentKind::Hhp)]
+    agent: AgentKind,
+    /// Energy weight alpha of the paper's cost, in [0, 1].
+    #[arg(long, default_value_t = 0.5)]
+    alpha: f64,
+    /// Abort risk factor beta, in [0, 1].
+    #[arg(long, default_value_t = 0.75)]
+    beta: f64,
+    /// Planner parameters (TOML) [default: the paper's values].
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+    /// Policy cache directory [default: <project cache>/policies].
+    #[arg(long, value_name = "DIR")]
+    cache_dir: Option<PathBuf>,
+    /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning.
+    #[arg(long, default_value_t = 50.0)]
+    replan_period: f64,
+    /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
+    #[arg(long, default_value_t = 15)]
+    sim_seed: u64,
+    /// Most steps per episode [default: the episode's epochs - 1, as the reference].
+    #[arg(long)]
+    max_steps: Option<u32>,
+    /// Metrics output, one JSON line per episode [default: stdout].
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Also write the per-epoch trace, one JSON line per epoch.
+    #[arg(long, value_name = "FILE")]
+    trace: Option<PathBuf>,
+}
 
-/// Runs `dreamr grid`.
-pub fn run_grid(_args: GridArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`dreamr grid` is not available in this build yet")
+/// One metrics line of `dreamr simulate`.
+#[derive(Debug, serde::Serialize)]
+struct MetricsLine<'a> {
+    episode: &'a str,
+    agent: &'a str,
+    alpha: f64,
+    beta: f64,
+    #[serde(flatten)]
+    metrics: &'a Metrics,
+}
+
+/// One trace line: the episode name beside the row.
+#[derive(Debug, serde::Serialize)]
+struct TraceLine<'a> {
+    episode: &'a str,
+    #[serde(flatten)]
+    row: &'a TraceRow,
 }
 
 /// Runs `dreamr simulate`.
-pub fn run_simulate(_args: SimulateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("`dreamr simulate` is not available in this build yet")
+pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
+    let params = match &args.params {
+        Some(p) => {
+            Params::load(p).with_context(|| format!("planner parameters {}", p.display()))?
+        }
+        None => Params::paper(),
+    };
+    let set = Arc::new(load_policies(&args, &params)?);
+    let bounds = Arc::new(HhpBounds::new(&set));
+    let mut out: Box<dyn Write> = match &args.out {
+        Some(p) => Box::new(BufWriter::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => Box::new(std::io::stdout().lock()),
+    };
+    let mut trace = match &args.trace {
+        Some(p) => Some(BufWriter::new(
+            File::create(p).with_context(|| format!("creating {}", p.display()))?,
+        )),
+        None => None,
+    };
+    let n = if args.episodes.is_empty() {
+        args.count as usize
+    } else {
+        args.episodes.len()
+    };
+    let cfg = args.scenario.config()?;
+    let bar = bar(n as u64, "episodes");
+    for i in 0..n {
+        let (name, header, mut feed) = open_episode(&args, &cfg, i)?;
+        let seed = args.sim_seed + i as u64;
+        let mut agent = make_agent(&args, &set, &bounds, &header, seed);
+        let setup = EpisodeSetup {
+            start: header.start,
+            max_steps: args
+                .max_steps
+                .unwrap_or(header.num_epochs.saturating_sub(1)),
+            trace: trace.is_some(),
+        };
+        let (model, rules) = (
+            DroneModel::new(set.params()),
+            SimRules::new(set.params()).with_goal(header.goal),
+        );
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let result = run_episode(
+            agent.as_mut(),
+            feed.as_mut(),
+            &setup,
+            &model,
+            &rules,
+            &mut rng,
+        )
+        .with_context(|| format!("episode {name}"))?;
+        let agent_name = match args.agent {
+            AgentKind::Hhp => "hhp",
+            AgentKind::Direct => "direct",
+        };
+        let line = MetricsLine {
+            episode: &name,
+            agent: agent_name,
+            alpha: args.alpha,
+            beta: args.beta,
+            metrics: &result.metrics,
+        };
+        serde_json::to_writer(&mut out, &line)?;
+        writeln!(out).context("writing metrics")?;
+        if let Some(t) = trace.as_mut() {
+            for row in &result.trace {
+                serde_json::to_writer(
+                    &mut *t,
+                    &TraceLine {
+                        episode: &name,
+                        row,
+                    },
+                )?;
+                writeln!(t).context("writing the trace")?;
+            }
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    out.flush().context("writing metrics")?;
+    if let Some(mut t) = trace {
+        t.flush().context("writing the trace")?;
+    }
+    Ok(())
+}
+
+fn load_policies(args: &SimulateArgs, params: &Params) -> anyhow::Result<PolicySet> {
+    let dir = args
+        .cache_dir
+        .clone()
+        .unwrap_or_else(|| traci_client::sumo::project_cache_dir().join("policies"));
+    let cache = PolicyCache::new(&dir);
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("policies [{bar:30}] {percent}% {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    if cache.contains(params, args.alpha, args.beta) {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    let set = cache.get(params, args.alpha, args.beta, &|p: Progress| {
+        bar.set_position((p.overall * 1000.0) as u64);
+        bar.set_message(p.to_string());
+    });
+    bar.finish_and_clear();
+    set.with_context(|| {
+        format!(
+            "policies of alpha {} beta {} in {}",
+            args.alpha,
+            args.beta,
+            dir.display()
+        )
+    })
+}
+
+type Episode = (String, EpisodeHeader, Box<dyn TransitFeed>);
+
+fn open_episode(args: &SimulateArgs, cfg: &SyntheticConfig, i: usize) -> anyhow::Result<Episode> {
+    match args.episodes.get(i) {
+        Some(path) => {
+            let reader = EpisodeReader::open(path)?;
+            Ok((name_of(path), *reader.header(), Box::new(reader)))
+        }
+        None => {
+            let seed = args.scenario.seed + i as u64;
+            let feed = SyntheticFeed::new(cfg, seed);
+            Ok((
+                format!("generated-seed-{seed}"),
+                *feed.header(),
+                Box::new(feed),
+            ))
+        }
+    }
+}
+
+fn name_of(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+fn make_agent(
+    args: &SimulateArgs,
+    set: &Arc<PolicySet>,
+    bounds: &Arc<HhpBounds>,
+    h: &EpisodeHeader,
+    seed: u64,
+) -> Box<dyn Agent> {
+    match args.agent {
+        AgentKind::Hhp => {
+            let period = (args.replan_period > 0.0).then_some(args.replan_period);
+            let cfg = AgentConfig {
+                replan_period: period,
+                seed,
+                ..AgentConfig::default()
+            };
+            Box::new(HhpAgent::with_bounds(
+                set.clone(),
+                bounds.clone(),
+                cfg,
+                h.start,
+                h.goal,
+            ))
+        }
+        AgentKind::Direct => Box::new(DirectAgent::new(set.clone(), h.goal, seed)),
+    }
+}
+
+fn bar(len: u64, what: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len);
+    let style =
+        ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {what} {{elapsed}}"))
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar
 }
