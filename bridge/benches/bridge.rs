@@ -4,10 +4,19 @@
 //! - `cargo bench -p dreamr-bridge --bench bridge -- feed <name.sumocfg> <name.net.xml> [minutes]`:
 //!   a whole episode of the SUMO feed (default 30 minutes after a 120 s warm-up), no agent: wall
 //!   time against real time, where it went per epoch, and the ETA error table.
+//! - `cargo bench -p dreamr-bridge --bench bridge -- fleet <name.net.xml> [vehicles]`: the bridge's
+//!   own cost per epoch (five 1 s steps of observations plus the epoch), no SUMO, at a fixed
+//!   number of vehicles (default 500) driving seeded random routes of the network.
 
-use dreamr_bridge::net::read_net;
+use dreamr_bridge::fleet::{Fleet, StepEvents, StepObs};
+use dreamr_bridge::frames::Frames;
+use dreamr_bridge::net::{EdgeIdx, Network, read_net};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
+use dreamr_bridge::waypoints::{RoutePlan, WaypointConfig};
 use dreamr_planner::feed::TransitFeed;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
@@ -103,6 +112,104 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
     feed.close().expect("sumo closes");
 }
 
+/// Seeded random routes: walks of 40 connected normal edges.
+fn random_routes(net: &Network, n: usize) -> Vec<Vec<EdgeIdx>> {
+    let mut next: HashMap<EdgeIdx, Vec<EdgeIdx>> = HashMap::new();
+    for c in &net.connections {
+        next.entry(c.from).or_default().push(c.to);
+    }
+    let starts: Vec<EdgeIdx> = net
+        .normal_edges()
+        .map(|(i, _)| i)
+        .filter(|i| next.contains_key(i))
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut routes = Vec::with_capacity(n);
+    while routes.len() < n {
+        let mut r = vec![starts[rng.random_range(0..starts.len())]];
+        while r.len() < 40 {
+            let Some(nx) = next.get(r.last().unwrap()).filter(|v| !v.is_empty()) else {
+                break;
+            };
+            r.push(nx[rng.random_range(0..nx.len())]);
+        }
+        if r.len() >= 10 {
+            routes.push(r);
+        }
+    }
+    routes
+}
+
+fn bench_fleet(path: &Path, vehicles: usize) {
+    let net = Arc::new(read_net(path).expect("net parses"));
+    let frames = Frames::new(&net.location).expect("frames");
+    let routes = random_routes(&net, vehicles);
+    let plans: Vec<RoutePlan> = routes
+        .iter()
+        .map(|r| RoutePlan::new(&net, r.clone(), 5.0, 5.0, 1, &WaypointConfig::default()))
+        .collect();
+    let ids: Vec<String> = (0..vehicles).map(|i| format!("veh{i}")).collect();
+    let edge_ids: Vec<Vec<String>> = routes
+        .iter()
+        .map(|r| r.iter().map(|&e| net.edge(e).id.clone()).collect())
+        .collect();
+    let mut fleet = Fleet::new(net.clone(), frames, WaypointConfig::default());
+    let mut per_epoch = Vec::new();
+    let mut t = 0.0;
+    for epoch in 0..120 {
+        let mut gen_time = 0.0;
+        let clock = Instant::now();
+        for _ in 0..5 {
+            t += 1.0;
+            let g = Instant::now();
+            let obs: Vec<StepObs> = (0..vehicles)
+                .filter_map(|k| observe(&net, &plans[k], &ids[k], t))
+                .collect();
+            gen_time += g.elapsed().as_secs_f64() * 1e3;
+            for need in fleet.observe_step(t, obs, &StepEvents::default()) {
+                let k: usize = need.id[3..].parse().unwrap();
+                fleet.set_route(&need.id, &edge_ids[k], 5.0, t).unwrap();
+            }
+        }
+        let e = fleet.epoch(t);
+        if epoch >= 10 {
+            // The bench's own generation of observations is not the bridge's cost.
+            per_epoch.push(clock.elapsed().as_secs_f64() * 1e3 - gen_time);
+        }
+        std::hint::black_box(e);
+    }
+    let n = per_epoch.len();
+    println!("| vehicles | epochs | median ms/epoch | min ms | max ms |");
+    println!("|---|---|---|---|---|");
+    let min = per_epoch.iter().copied().fold(f64::INFINITY, f64::min);
+    let max = per_epoch.iter().copied().fold(0.0, f64::max);
+    println!(
+        "| {vehicles} | {n} | {:.3} | {min:.3} | {max:.3} |",
+        median(per_epoch)
+    );
+}
+
+/// Vehicle `k` driving its route at 10 m/s from the start, at time `t` (None once past the end).
+fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<StepObs<'a>> {
+    let d = 5.0 + 10.0 * (t % (plan.total() / 10.0 - 1.0)).max(0.0);
+    let i = (0..plan.edges.len())
+        .rev()
+        .find(|&i| plan.edge_start(i).is_some_and(|s| s <= d))?;
+    let edge = net.edge(plan.edges[i]);
+    let lane_pos = (d - plan.edge_start(i)?).min(edge.length());
+    let front = edge.lanes.first()?.point_at(lane_pos);
+    Some(StepObs {
+        id,
+        front,
+        angle: 0.0,
+        speed: 10.0,
+        on_internal: false,
+        lane_pos,
+        route_index: i as i32,
+        route_id: "r",
+    })
+}
+
 fn main() {
     let args: Vec<String> = std::env::args()
         .skip(1)
@@ -114,8 +221,12 @@ fn main() {
             let minutes = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(30.0);
             bench_feed(Path::new(&args[1]), Path::new(&args[2]), minutes);
         }
+        Some("fleet") if args.len() >= 2 => {
+            let n = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(500);
+            bench_fleet(Path::new(&args[1]), n);
+        }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | bridge feed <cfg.sumocfg> <net.xml> [minutes]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] | fleet <net.xml> [vehicles]"
         ),
     }
 }

@@ -72,8 +72,9 @@ struct Prediction {
 /// Collects predictions and passes during a run.
 #[derive(Debug, Default)]
 pub struct EtaTracker {
-    /// Per car (feed id), per waypoint id, the predictions not yet resolved.
-    pending: HashMap<String, HashMap<u32, Vec<Prediction>>>,
+    /// Per car (feed id), per waypoint id (sorted; a car has at most a few dozen), the
+    /// predictions not yet resolved.
+    pending: HashMap<String, Vec<(u32, Vec<Prediction>)>>,
     errors: [Vec<f64>; 3],
     changes: Vec<f64>,
     dropped: usize,
@@ -87,22 +88,40 @@ impl EtaTracker {
 
     /// Records the ETA of waypoint `wp` of car `car` predicted at time `now`.
     pub fn predict(&mut self, car: &str, wp: u32, now: f64, eta: f64) {
+        self.predict_all(car, now, [(wp, eta)]);
+    }
+
+    /// Records the ETAs of several waypoints of one car predicted at time `now`.
+    pub fn predict_all(&mut self, car: &str, now: f64, etas: impl IntoIterator<Item = (u32, f64)>) {
         let per_car = match self.pending.get_mut(car) {
             Some(m) => m,
             None => self.pending.entry(car.to_owned()).or_default(),
         };
-        let list = per_car.entry(wp).or_default();
-        if let Some(prev) = list.last() {
-            self.changes.push(eta - prev.eta);
+        for (wp, eta) in etas {
+            let k = match per_car.binary_search_by_key(&wp, |e| e.0) {
+                Ok(k) => k,
+                Err(k) => {
+                    per_car.insert(k, (wp, Vec::with_capacity(16)));
+                    k
+                }
+            };
+            let list = &mut per_car[k].1;
+            if let Some(prev) = list.last() {
+                self.changes.push(eta - prev.eta);
+            }
+            list.push(Prediction { made_at: now, eta });
         }
-        list.push(Prediction { made_at: now, eta });
     }
 
     /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
     pub fn passed(&mut self, car: &str, wp: u32, actual: f64) {
-        let Some(list) = self.pending.get_mut(car).and_then(|m| m.remove(&wp)) else {
+        let Some(per_car) = self.pending.get_mut(car) else {
             return;
         };
+        let Ok(k) = per_car.binary_search_by_key(&wp, |e| e.0) else {
+            return;
+        };
+        let (_, list) = per_car.remove(k);
         for p in list {
             let look = (p.eta - p.made_at).max(0.0);
             let b = BUCKETS
@@ -116,18 +135,13 @@ impl EtaTracker {
     /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
     pub fn forget_car(&mut self, car: &str) {
         if let Some(m) = self.pending.remove(car) {
-            self.dropped += m.values().map(Vec::len).sum::<usize>();
+            self.dropped += m.iter().map(|(_, l)| l.len()).sum::<usize>();
         }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self
-            .pending
-            .values()
-            .flat_map(|m| m.values())
-            .map(Vec::len)
-            .sum();
+        let pending: usize = self.pending.values().flatten().map(|(_, l)| l.len()).sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()

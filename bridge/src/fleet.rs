@@ -463,9 +463,10 @@ impl Fleet {
                 _ => None,
             };
             let etas = plan.etas(&self.net, &state, &self.times, time);
+            self.eta
+                .predict_all(&car.feed_id, time, etas.iter().map(|(w, eta)| (w.id, *eta)));
             let mut route = Vec::with_capacity(etas.len());
             for (w, eta) in etas {
-                self.eta.predict(&car.feed_id, w.id, time, eta);
                 route.push(Waypoint {
                     id: w.id,
                     pos: self.frames.sumo_to_planner(w.pos),

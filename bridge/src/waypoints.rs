@@ -77,7 +77,8 @@ pub struct TravelTimes {
     learned: Vec<f64>,
     samples: Vec<u32>,
     /// The same per (edge, next edge): a left turn waits longer than going straight.
-    by_turn: std::collections::HashMap<(EdgeIdx, EdgeIdx), (f64, u32)>,
+    /// Per edge: (next edge, time, samples); a handful each, scanned rather than hashed.
+    by_turn: Vec<Vec<(EdgeIdx, f64, u32)>>,
     ratio_sum: f64,
     ratio_n: u64,
 }
@@ -93,7 +94,7 @@ impl TravelTimes {
             current: vec![f64::NAN; n],
             learned: vec![0.0; n],
             samples: vec![0; n],
-            by_turn: std::collections::HashMap::new(),
+            by_turn: vec![Vec::new(); n],
             ratio_sum: 0.0,
             ratio_n: 0,
         }
@@ -113,7 +114,8 @@ impl TravelTimes {
     /// Time from entering `edge` to entering `next` (the junction between them included).
     pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
         let k = edge.0 as usize;
-        if let Some(&(t, _)) = next.and_then(|n| self.by_turn.get(&(edge, n))) {
+        let turn = next.and_then(|n| self.by_turn.get(k)?.iter().find(|t| t.0 == n));
+        if let Some(&(_, t, _)) = turn {
             return t;
         }
         if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
@@ -149,8 +151,11 @@ impl TravelTimes {
         };
         self.learned[k] = ema(self.learned[k], self.samples[k]);
         self.samples[k] += 1;
-        let turn = self.by_turn.entry((edge, next)).or_insert((0.0, 0));
-        *turn = (ema(turn.0, turn.1), turn.1 + 1);
+        let turns = &mut self.by_turn[k];
+        match turns.iter_mut().find(|t| t.0 == next) {
+            Some(t) => *t = (next, ema(t.1, t.2), t.2 + 1),
+            None => turns.push((next, seconds, 1)),
+        }
         self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
         self.ratio_n += 1;
     }
