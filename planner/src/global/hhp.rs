@@ -7,6 +7,9 @@
 //! grid-vertex values, and a state whose larger axis offset is at least d only uses vertices whose
 //! larger |position cut| is at least the largest cut <= d. So, per horizon h and such "ring" j, the
 //! least vertex cost of layer h over rings >= j bounds every CF cost of that horizon from below.
+//! The bounds are taken over the stored layers, so a policy set that stores shaped values
+//! (V plus a non-negative penalty term that `cf_value` subtracts) still gets valid, merely
+//! looser, bounds; the tests check them against `cf_edge_cost` itself.
 
 use super::weights::EdgeWeights;
 use crate::dynamics::DroneState;
