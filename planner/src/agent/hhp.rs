@@ -52,6 +52,21 @@ pub struct SearchRecord {
     pub found: bool,
 }
 
+/// The end of the current macro-action.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Target {
+    /// Constrained flight (to board), ride (to alight) or the flight to the goal.
+    pub kind: MacroKind,
+    /// The car boarded or ridden (`None` for the goal).
+    pub car: Option<String>,
+    /// The waypoint id on that car's route (0 for the goal).
+    pub waypoint: u32,
+    /// Where (m).
+    pub pos: Vec2,
+    /// When (the waypoint's current ETA, s; infinite for the goal).
+    pub eta: f64,
+}
+
 /// What the agent did last, to detect the events that trigger a replan.
 #[derive(Debug, Clone, PartialEq)]
 enum Last {
@@ -122,6 +137,18 @@ impl HhpAgent {
     /// The current plan, if any.
     pub fn plan(&self) -> Option<&Plan> {
         self.plan.as_ref()
+    }
+
+    /// Where the current macro-action leads (for a visualisation or a cooperative pickup).
+    pub fn target(&self) -> Option<Target> {
+        let m = self.first()?;
+        Some(Target {
+            kind: m.kind,
+            car: self.car_id(&m),
+            waypoint: self.graph.waypoint_id(m.to),
+            pos: self.graph.pos(m.to),
+            eta: self.graph.time(m.to),
+        })
     }
 
     /// The agent's graph.

@@ -16,7 +16,8 @@
 //! `observe` only updates the agent's graph (no edges are stored); `act` replans when Algorithm 1
 //! says so (first call, every `replan_period` seconds, and on events: an abort, a due
 //! connection, a mode change, a target that disappeared, no plan) and returns the action of the
-//! first macro-action of the current plan. [`HhpAgent::plan`] exposes that plan and
+//! first macro-action of the current plan. [`HhpAgent::plan`] exposes that plan,
+//! [`HhpAgent::target`] where its first macro-action leads (car, waypoint, ETA) and
 //! [`HhpAgent::searches`] the timing of every search (for the Table 1 benchmark).
 //!
 //! ```
@@ -24,6 +25,7 @@
 //! use dreamr_planner::agent::{AgentConfig, HhpAgent};
 //! use dreamr_planner::dynamics::DroneState;
 //! use dreamr_planner::feed::Epoch;
+//! use dreamr_planner::global::MacroKind;
 //! use dreamr_planner::params::Params;
 //! use dreamr_planner::policy::PolicySet;
 //! use dreamr_planner::sim::{Action, Agent};
@@ -33,13 +35,14 @@
 //! // No cars: the plan is the direct flight, and the action an acceleration.
 //! assert!(matches!(agent.act(&DroneState::at_rest([0.0, 0.0]), None), Action::Accel(_)));
 //! assert_eq!(agent.plan().unwrap().macros.len(), 1);
+//! assert_eq!(agent.target().unwrap().kind, MacroKind::UnconstrainedFlight);
 //! ```
 
 mod direct;
 mod hhp;
 
 pub use direct::DirectAgent;
-pub use hhp::{AgentConfig, HhpAgent, SearchRecord};
+pub use hhp::{AgentConfig, HhpAgent, SearchRecord, Target};
 
 #[cfg(test)]
 mod tests;
