@@ -26,6 +26,16 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// User + system CPU seconds of process `pid` so far (Linux /proc; 0 elsewhere).
+fn cpu_seconds(pid: u32) -> f64 {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let rest = stat.rsplit_once(')').map_or("", |(_, r)| r);
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let field = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
+    (field(11) + field(12)) / 100.0
+}
+
 fn bench_net(path: &Path) {
     let mut times = Vec::new();
     let mut edges = 0;
@@ -106,6 +116,15 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
     println!(
         "| bridge CPU per 500 vehicles | {:.3} |",
         ms(t.bridge) * 500.0 / mean_cars.max(1.0)
+    );
+    let (sumo_cpu, own_cpu) = (
+        cpu_seconds(feed.sumo_pid()),
+        cpu_seconds(std::process::id()),
+    );
+    println!(
+        "| CPU seconds (contention-free view): SUMO {sumo_cpu:.2}, this process {own_cpu:.2}, sum {:.2} = {:.0}x real time |",
+        sumo_cpu + own_cpu,
+        minutes * 60.0 / (sumo_cpu + own_cpu)
     );
     println!();
     println!("{}", feed.fleet().eta().report().table());

@@ -322,9 +322,14 @@ impl SumoFeed {
         Ok(())
     }
 
-    /// Current travel times of every edge ahead, in one round trip.
+    /// SUMO's current travel times of the edges ahead that the bridge has not learned yet, in
+    /// one round trip (learned span times replace them; see [`crate::waypoints::TravelTimes`]).
     fn fetch_times(&mut self) -> Result<(), BridgeError> {
-        let ahead = self.fleet.edges_ahead();
+        let mut ahead = self.fleet.edges_ahead();
+        ahead.retain(|&e| !self.fleet.times().is_learned(e));
+        if ahead.is_empty() {
+            return Ok(());
+        }
         let mut b = Batch::new();
         let net = self.fleet.net();
         let handles: Vec<_> = ahead

@@ -126,6 +126,11 @@ impl TravelTimes {
         (self.edge_time(net, edge) + crossing).max(ff * self.ratio())
     }
 
+    /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
+    pub fn is_learned(&self, edge: EdgeIdx) -> bool {
+        self.samples.get(edge.0 as usize).is_some_and(|&n| n > 0)
+    }
+
     /// Mean ratio of observed to free-flow span times (1 before any observation).
     pub fn ratio(&self) -> f64 {
         if self.ratio_n == 0 {
