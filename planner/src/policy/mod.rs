@@ -325,4 +325,6 @@ fn check_weight(name: &'static str, value: f64) -> Result<(), PolicyError> {
 }
 
 #[cfg(test)]
+mod full_tests;
+#[cfg(test)]
 mod tests;
