@@ -206,15 +206,16 @@ fn print_table(target: usize, rows: &[(&str, Figures)]) {
         "\n~{target} vehicles (per step: step + read pos, speed, route edges, route index of all)"
     );
     println!(
-        "| mode | vehicles | median ms | p90 ms | x libsumo best | speed-up vs traci getters | peak MB (client+sumo) | speed checksum |"
+        "| mode | vehicles | median ms | p90 ms | over sumo alone ms | x libsumo best | speed-up vs traci getters | peak MB (client+sumo) | speed checksum |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for (name, f) in rows {
         println!(
-            "| {name} | {:.0} | {:.3} | {:.3} | {:.2} | {:.1} | {:.0} | {:.3} |",
+            "| {name} | {:.0} | {:.3} | {:.3} | {:.3} | {:.2} | {:.1} | {:.0} | {:.3} |",
             f.vehicles,
             f.median_s * 1e3,
             f.p90_s * 1e3,
+            (f.median_s - sumo_alone) * 1e3,
             f.median_s / libsumo_best,
             traci_poll / f.median_s,
             f.peak_mb,
@@ -233,6 +234,24 @@ fn print_table(target: usize, rows: &[(&str, Figures)]) {
         best.0 / libsumo_best,
         traci_poll / best.0
     );
+    // The same ratios on the time spent beyond SUMO's own step (the client-side cost); with
+    // noisy medians a difference can come out negative, which says nothing, so it is not shown.
+    let over = |t: f64| t - sumo_alone;
+    let (o_best, o_lib, o_py) = (over(best.0), over(libsumo_best), over(traci_poll));
+    if o_best > 0.0 && o_lib > 0.0 {
+        println!(
+            "beyond sumo alone: ours {:.3} ms, libsumo best {:.3} ms ({:.2}x), python traci getters {:.3} ms ({:.1}x ours)",
+            o_best * 1e3,
+            o_lib * 1e3,
+            o_best / o_lib,
+            o_py * 1e3,
+            o_py / o_best
+        );
+    } else {
+        println!(
+            "beyond sumo alone: not meaningful in this run (a median fell below sumo alone: noise)"
+        );
+    }
     if let Some(d) = rows
         .iter()
         .find(|r| r.0 == "ours subscriptions")

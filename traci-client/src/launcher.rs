@@ -365,4 +365,22 @@ mod tests {
         let log = "a\nb\nc\nd\ne\nf\n";
         assert_eq!(error_lines(log), vec!["b", "c", "d", "e", "f"]);
     }
+
+    #[test]
+    fn a_taken_port_is_recognised_from_sumo_s_message() {
+        // SUMO 1.28's output when the port is already bound by someone else.
+        let log = "Error: tcpip::Socket::accept() Unable to create listening socket: Address already in use\nQuitting (on error).\n";
+        let e = LaunchError::Exited {
+            status: "exit status: 1".into(),
+            errors: error_lines(log),
+            log: PathBuf::from("x.log"),
+        };
+        assert!(port_taken(&e));
+        let other = LaunchError::Exited {
+            status: "exit status: 1".into(),
+            errors: error_lines("Error: No network file given.\n"),
+            log: PathBuf::from("x.log"),
+        };
+        assert!(!port_taken(&other));
+    }
 }
