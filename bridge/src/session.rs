@@ -195,7 +195,7 @@ pub fn run_session(
         goal,
         max_steps: (feed_cfg.horizon / feed_cfg.epoch_duration).round() as u32,
         pickup: cfg.pickup,
-        show_drone: feed_cfg.gui,
+        show_drone: feed_cfg.gui || feed_cfg.drone_poi,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
     let outcome = run_cosim(

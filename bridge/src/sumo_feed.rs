@@ -47,8 +47,10 @@ pub struct FeedConfig {
     pub waypoints: WaypointConfig,
     /// Cooperative pickups: a car asked to pick the drone up stops this long at the waypoint.
     pub pickup_stop: Option<f64>,
-    /// Run `sumo-gui` and show the drone as a POI.
+    /// Run `sumo-gui` (with the drone shown, see `drone_poi`).
     pub gui: bool,
+    /// Keep a POI named `drone` at the drone's position (sumo-gui shows it; set with `gui`).
+    pub drone_poi: bool,
     /// Extra SUMO arguments (its own outputs on request, `--seed`, ...).
     pub sumo_args: Vec<OsString>,
     /// Where SUMO's log goes (default: a temp file).
@@ -64,6 +66,7 @@ impl Default for FeedConfig {
             waypoints: WaypointConfig::default(),
             pickup_stop: None,
             gui: false,
+            drone_poi: false,
             sumo_args: Vec::new(),
             log_path: None,
         }
@@ -369,7 +372,9 @@ impl SumoFeed {
                         car,
                     ));
                 }
-                FeedRequest::DronePosition(p) if self.cfg.gui => self.drone_poi(&mut b, p),
+                FeedRequest::DronePosition(p) if self.cfg.drone_poi || self.cfg.gui => {
+                    self.drone_poi(&mut b, p)
+                }
                 FeedRequest::DronePosition(_) => {}
             }
         }

@@ -738,3 +738,34 @@ fn a_pickup_request_stops_the_car_at_the_waypoint() {
     );
     feed.close().unwrap();
 }
+
+#[test]
+fn the_drone_is_a_poi_that_follows_its_position() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (_dir, cfg, net) = highway(&sumo, "dreamr-bridge-poi");
+    let frames = dreamr_bridge::frames::Frames::new(&net.location).unwrap();
+    let feed_cfg = FeedConfig {
+        warmup: 1.0,
+        drone_poi: true,
+        ..FeedConfig::default()
+    };
+    let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
+    feed.next_epoch().unwrap();
+    for (k, p) in [[0.0, 100.0], [30.0, 250.0]].into_iter().enumerate() {
+        feed.request(dreamr_planner::feed::FeedRequest::DronePosition(
+            frames.sumo_to_planner(p),
+        ));
+        feed.next_epoch().unwrap();
+        let at = feed
+            .sumo_client()
+            .get(traci_client::vars::poi::POSITION, "drone")
+            .expect("the POI exists");
+        assert!(
+            (at.x - p[0]).abs() < 1e-6 && (at.y - p[1]).abs() < 1e-6,
+            "update {k}: {at:?}"
+        );
+    }
+    feed.close().unwrap();
+}
