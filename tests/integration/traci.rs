@@ -489,3 +489,48 @@ fn step_with_subscribes_departures_in_the_same_round_trip() {
     assert!(checked > 300, "only {checked} values checked");
     sim.close().expect("close");
 }
+
+#[test]
+fn load_restarts_and_move_to_xy_places_a_vehicle() {
+    let Some(sumo) = support::sumo() else { return };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let files = scenario(&sumo, dir.path(), 21);
+    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let cl = sim.client();
+    cl.simulation_step(20.0).expect("step");
+    let id = cl
+        .get(vehicle::ID_LIST, "")
+        .expect("ids")
+        .first()
+        .cloned()
+        .expect("a vehicle");
+    let target = cl
+        .one(|b| b.convert_road_to_xy("A1B1", 100.0, 0))
+        .expect("convert");
+    cl.one_set(|b| {
+        b.vehicle_move_to_xy(
+            &id,
+            "A1B1",
+            0,
+            target.x,
+            target.y,
+            c::INVALID_DOUBLE_VALUE,
+            2,
+        )
+    })
+    .expect("move");
+    cl.simulation_step(0.0).expect("step");
+    assert_eq!(cl.get(vehicle::ROAD_ID, &id).expect("road"), "A1B1");
+    let p = cl.get(vehicle::POSITION, &id).expect("pos");
+    assert!(
+        (p.x - target.x).hypot(p.y - target.y) < 20.0,
+        "{p:?} vs {target:?}"
+    );
+
+    let cfg = files.config.to_string_lossy().into_owned();
+    cl.load(&["-c", cfg.as_str()]).expect("load");
+    assert_eq!(cl.get(simulation::TIME, "").expect("time"), 0.0);
+    cl.simulation_step(5.0).expect("step after load");
+    assert_eq!(cl.get(simulation::TIME, "").expect("time"), 5.0);
+    sim.close().expect("close");
+}
