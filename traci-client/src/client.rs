@@ -420,8 +420,8 @@ impl Client {
     }
 }
 
-/// Range for "every object": SUMO collects all objects for a simulation context, but the range
-/// must still be a finite positive number.
+/// Context range covering any network (10^9 m), for the all-vehicles simulation context
+/// subscription.
 pub const ALL_RANGE: f64 = 1e9;
 
 fn command_error(b: &Batch, e: VarError) -> ClientError {
