@@ -263,6 +263,9 @@ impl Client {
     /// Sends `batch` and `simulationStep(target)` as one message: the batch's answers and the
     /// step's subscription results arrive in one round trip. Subscriptions queued in the batch
     /// (e.g. for vehicles that departed in the previous step) report from this step on.
+    /// The batch always sees the state before the step: SUMO 1.28 defers a `simulationStep` to
+    /// the end of its message (verified: `[step, getTime]` is answered `getTime` first, with the
+    /// old time), so post-step values only come through subscriptions.
     pub fn step_with(
         &mut self,
         batch: &mut Batch,
