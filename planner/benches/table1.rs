@@ -7,6 +7,9 @@
 //! 3.7 GHz). Edge weights are HHP's value functions (full-size policies, alpha 0.5, beta 0.75,
 //! from the policy cache, solved on first use).
 //!
+//! Times are this thread's CPU time (Linux schedstat), because the benchmark machine is shared;
+//! `TABLE1_WALL=1` uses the wall clock instead.
+//!
 //! Run: `cargo bench -p dreamr-planner --bench table1` (env: `TABLE1_RUNS`, default 100;
 //! `TABLE1_SIZES`, e.g. `1000,10000`; `DREAMR_POLICY_CACHE`).
 
@@ -38,6 +41,37 @@ struct Run {
     expansions: usize,
 }
 
+/// This thread's CPU time in seconds (Linux schedstat, nanoseconds), so that a loaded machine
+/// (2 cores shared by several jobs) does not count run-queue waits; the wall clock elsewhere.
+fn cpu_clock() -> f64 {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    match text
+        .split_whitespace()
+        .next()
+        .and_then(|ns| ns.parse::<u64>().ok())
+    {
+        Some(ns) => ns as f64 * 1e-9,
+        None => wall_clock(),
+    }
+}
+
+fn wall_clock() -> f64 {
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_secs_f64()
+}
+
+fn use_wall() -> bool {
+    std::env::var_os("TABLE1_WALL").is_some()
+}
+
+fn clock() -> f64 {
+    if use_wall() {
+        wall_clock()
+    } else {
+        cpu_clock()
+    }
+}
+
 fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
     std::env::var(key)
         .ok()
@@ -65,10 +99,10 @@ fn one_run(set: &Arc<PolicySet>, bounds: &Arc<HhpBounds>, size: u32, seed: u64) 
     let header = *feed.header();
     let mut prev = feed.next_epoch().unwrap().unwrap();
     // Setup as in the reference's setup_graph: the vertex arena from epoch 0.
-    let t = Instant::now();
+    let t = clock();
     let mut g = Graph::new(header.goal);
     g.update(&prev);
-    let setup = t.elapsed().as_secs_f64();
+    let setup = clock() - t;
     std::hint::black_box(&g);
     let mut agent = HhpAgent::with_bounds(
         set.clone(),
@@ -79,7 +113,8 @@ fn one_run(set: &Arc<PolicySet>, bounds: &Arc<HhpBounds>, size: u32, seed: u64) 
         },
         header.start,
         header.goal,
-    );
+    )
+    .with_search_clock(clock);
     agent.observe(&prev);
     let p = set.params();
     let (model, rules) = (DroneModel::new(p), SimRules::new(p).with_goal(header.goal));
@@ -138,11 +173,19 @@ fn main() {
         .unwrap_or_else(|| PAPER.iter().map(|r| r.0).collect());
     let set = policies();
     let bounds = Arc::new(HhpBounds::new(&set));
+    let what = if use_wall() {
+        "wall clock"
+    } else {
+        "thread CPU time"
+    };
+    println!(
+        "Table 1, {what} (schedstat CPU time is tick-quantised: read its means, not quantiles)"
+    );
     println!(
         "Table 1 (ms, mean of {runs} runs; 25% searches: p10-p90 [median]; ratio = paper / ours)"
     );
     println!(
-        "{:>6} {:>7} | {:>7} {:>6} | {:>8} {:>6} {:>6} {:>6} | {:>17} {:>8} | {:>6}",
+        "{:>6} {:>7} | {:>7} {:>6} | {:>8} {:>6} {:>6} {:>6} | {:>7} {:>17} {:>8} | {:>6}",
         "|V|",
         "|V|^2",
         "setup",
@@ -151,7 +194,8 @@ fn main() {
         "median",
         "paper",
         "ratio",
-        "25% searches",
+        "25% mean",
+        "p10-p90 [median]",
         "paper",
         "expand"
     );
@@ -171,7 +215,7 @@ fn main() {
         let (pset, pfirst, prange) = paper.map_or((f64::NAN, f64::NAN, "-"), |r| (r.1, r.2, r.3));
         let first_mean = mean(&first);
         println!(
-            "{:>6} {:>7.0e} | {:>7.3} {:>6.2} | {:>8.3} {:>6.3} {:>6.1} {:>5.0}x | {:>7.3}-{:<7.3} [{:.3}] {:>8} | {:>6.0}",
+            "{:>6} {:>7.0e} | {:>7.3} {:>6.2} | {:>8.3} {:>6.3} {:>6.1} {:>5.1}x | {:>7.3} {:>7.3}-{:<7.3} [{:.3}] {:>8} | {:>6.0}",
             size,
             (size as f64).powi(2),
             mean(&setup),
@@ -180,6 +224,7 @@ fn main() {
             quantile(&mut first, 0.5),
             pfirst,
             pfirst / first_mean,
+            mean(&later),
             quantile(&mut later, 0.1),
             quantile(&mut later, 0.9),
             quantile(&mut later, 0.5),

@@ -96,6 +96,13 @@ pub struct HhpAgent {
     counters: AgentCounters,
     mode: &'static str,
     searches: Vec<SearchRecord>,
+    clock: fn() -> f64,
+}
+
+/// Seconds on a monotonic wall clock (the default search timer).
+fn wall_clock() -> f64 {
+    static START: std::sync::OnceLock<Instant> = std::sync::OnceLock::new();
+    START.get_or_init(Instant::now).elapsed().as_secs_f64()
 }
 
 impl HhpAgent {
@@ -128,10 +135,18 @@ impl HhpAgent {
             counters: AgentCounters::default(),
             mode: "",
             searches: Vec::new(),
+            clock: wall_clock,
             set: policies,
             bounds,
             cfg,
         }
+    }
+
+    /// Time searches with `clock` (seconds, monotonic) instead of the wall clock, e.g. a
+    /// thread CPU-time clock in a benchmark on a loaded machine.
+    pub fn with_search_clock(mut self, clock: fn() -> f64) -> Self {
+        self.clock = clock;
+        self
     }
 
     /// The current plan, if any.
@@ -183,13 +198,13 @@ impl HhpAgent {
         };
         let mut weights = HhpWeights::new(&self.set, &self.bounds);
         weights.beta_test = self.cfg.beta_test;
-        let t = Instant::now();
+        let t = (self.clock)();
         self.plan = self
             .planner
             .plan(&self.graph, source, vel, &weights, &self.search);
         self.searches.push(SearchRecord {
             time: self.now,
-            seconds: t.elapsed().as_secs_f64(),
+            seconds: (self.clock)() - t,
             expansions: self.plan.as_ref().map_or(0, |p| p.expansions),
             vertices: self.graph.num_remaining(),
             found: self.plan.is_some(),
