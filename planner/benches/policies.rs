@@ -23,8 +23,22 @@ fn peak_rss_mb() -> Option<f64> {
     Some(kb / 1024.0)
 }
 
-/// Median seconds of `f` over `n` calls.
-fn time_each(n: usize, mut f: impl FnMut(usize)) -> f64 {
+/// CPU seconds (user + system) used by this process so far (Linux, 10 ms resolution).
+fn cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+    // Fields after the parenthesised command name; utime and stime are the 12th and 13th.
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let field = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok());
+    field(11)
+        .zip(field(12))
+        .map_or(f64::NAN, |(u, s)| (u + s) / 100.0)
+}
+
+/// Median wall seconds of `f` over `n` calls, and the mean CPU seconds per call (the machine
+/// may be shared: CPU time shows the cost without the waiting).
+fn time_each(n: usize, mut f: impl FnMut(usize)) -> (f64, f64) {
+    let cpu0 = cpu_seconds();
     let times: Vec<f64> = (0..n)
         .map(|i| {
             let t = Instant::now();
@@ -32,7 +46,13 @@ fn time_each(n: usize, mut f: impl FnMut(usize)) -> f64 {
             t.elapsed().as_secs_f64()
         })
         .collect();
-    median(times)
+    (median(times), (cpu_seconds() - cpu0) / n as f64)
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
 }
 
 fn main() {
@@ -44,17 +64,19 @@ fn main() {
     let cache = PolicyCache::new(dir.path());
 
     let t = Instant::now();
+    let cpu0 = cpu_seconds();
     let sets = cache
         .build_and_store(&params, alpha, &params.betas, &|_| {})
         .expect("build");
     let build_s = t.elapsed().as_secs_f64();
+    let build_cpu = cpu_seconds() - cpu0;
     let rss = peak_rss_mb().unwrap_or(f64::NAN);
     let stats = sets[0].stats();
     let beta = params.betas[2];
     drop(sets);
 
     let loads = if quick { 3 } else { 7 };
-    let load_s = time_each(loads, |_| {
+    let (load_s, _) = time_each(loads, |_| {
         let set = cache
             .get(&params, alpha, beta, &|_| panic!("must be cached"))
             .expect("load");
@@ -62,7 +84,7 @@ fn main() {
     });
     let set = cache.get(&params, alpha, beta, &|_| {}).expect("load");
 
-    let reps = if quick { 200 } else { 2000 };
+    let reps = if quick { 500 } else { 5000 };
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let states: Vec<(DroneState, f64)> = (0..reps)
         .map(|i| {
@@ -94,7 +116,8 @@ fn main() {
     });
 
     println!(
-        "local layer benchmark: full-size policies (19x19x9x9 grid, K = 100, 49 controls, 20 samples), alpha {alpha}, {threads} threads"
+        "local layer benchmark: full-size policies (19x19x9x9 grid, K = 100, 49 controls, 20 samples), alpha {alpha}, {threads} threads, load average {}",
+        load_average()
     );
     println!(
         "table entries {} ({:.0} MB), UF sweeps {} (residual {:.2e})",
@@ -111,22 +134,22 @@ fn main() {
         build_s - stats.seconds
     );
     println!();
-    println!("| what | median | goal | goal / measured | paper |");
-    println!("|---|---|---|---|---|");
+    println!("| what | median (wall) | CPU per call | goal | goal / median | paper |");
+    println!("|---|---|---|---|---|---|");
     println!(
-        "| build 1 alpha (pre-abort, out-of-horizon, 4 betas, UF), one run | {build_s:.1} s | 60 s | {:.1}x | - |",
+        "| build 1 alpha (pre-abort, out-of-horizon, 4 betas, UF), one run | {build_s:.1} s | {build_cpu:.1} s | 60 s | {:.1}x | - |",
         60.0 / build_s
     );
     println!(
-        "| peak memory of the build | {rss:.0} MB | 2048 MB | {:.1}x | - |",
+        "| peak memory of the build | {rss:.0} MB | - | 2048 MB | {:.1}x | - |",
         2048.0 / rss
     );
     println!(
-        "| load one policy set ({loads} runs) | {:.1} ms | 1000 ms | {:.0}x | - |",
+        "| load one policy set ({loads} runs) | {:.1} ms | - | 1000 ms | {:.0}x | - |",
         load_s * 1e3,
         1.0 / load_s
     );
-    for (name, s) in [
+    for (name, (s, c)) in [
         ("CF action (D-mixture + ABORT)", cf),
         ("CF action, out of horizon", cf_far),
         ("UF action", uf),
@@ -134,8 +157,9 @@ fn main() {
         ("CF edge cost", edge),
     ] {
         println!(
-            "| {name} ({reps} runs) | {:.1} us | 100 us | {:.1}x | 5 ms per action: {:.0}x |",
+            "| {name} ({reps} runs) | {:.1} us | {:.1} us | 100 us | {:.1}x | 5 ms: {:.0}x faster |",
             s * 1e6,
+            c * 1e6,
             100e-6 / s,
             5e-3 / s
         );
