@@ -54,27 +54,33 @@ impl TimeDist {
 
     /// The exact D for u ~ N(mean, std) in steps, over horizon `k` (corrected fidelity).
     pub fn exact(k: usize, mean: f64, std: f64) -> Self {
-        let mut mass = vec![0.0; k + 1];
-        let beyond;
         if std <= 0.0 || !std.is_finite() {
-            beyond = point_split(k, mean, &mut mass);
-        } else {
-            let cdf = |x: f64| normal_cdf((x - mean) / std);
-            let pdf = |x: f64| normal_pdf((x - mean) / std);
-            mass[0] = cdf(0.0);
-            beyond = 1.0 - cdf(k as f64);
-            let lo = ((mean - 9.0 * std).floor().max(0.0) as usize).min(k);
-            let hi = ((mean + 9.0 * std).ceil().max(0.0) as usize).min(k);
-            for l in lo..hi {
-                let (a, b) = (l as f64, l as f64 + 1.0);
-                let p = (cdf(b) - cdf(a)).max(0.0);
-                // E[(u - l) 1(l <= u < l + 1)], clamped against rounding.
-                let m = ((mean - a) * p + std * (pdf(a) - pdf(b))).clamp(0.0, p);
-                mass[l] += p - m;
-                mass[l + 1] += m;
-            }
+            let mut mass = vec![0.0; k + 1];
+            let beyond = point_split(k, mean, &mut mass);
+            return Self::from_masses(k, 0, mass, beyond);
         }
-        Self::from_masses(k, mass, beyond)
+        // Only cells within 6 sigma can hold more than MIN_MASS; each cell boundary's CDF and
+        // density are computed once (the global layer prices many edges per search).
+        let lo = ((mean - 6.0 * std).floor().max(0.0) as usize).min(k);
+        let hi = ((mean + 6.0 * std).ceil().max(0.0) as usize).min(k);
+        let mut mass = vec![0.0; hi - lo + 1];
+        let z = |x: f64| (x - mean) / std;
+        let (mut cdf_a, mut pdf_a) = (normal_cdf(z(lo as f64)), normal_pdf(z(lo as f64)));
+        if lo == 0 {
+            mass[0] = cdf_a;
+        }
+        for l in lo..hi {
+            let b = l as f64 + 1.0;
+            let (cdf_b, pdf_b) = (normal_cdf(z(b)), normal_pdf(z(b)));
+            let p = (cdf_b - cdf_a).max(0.0);
+            // E[(u - l) 1(l <= u < l + 1)], clamped against rounding.
+            let m = ((mean - l as f64) * p + std * (pdf_a - pdf_b)).clamp(0.0, p);
+            mass[l - lo] += p - m;
+            mass[l + 1 - lo] += m;
+            (cdf_a, pdf_a) = (cdf_b, pdf_b);
+        }
+        let beyond = 1.0 - normal_cdf(z(k as f64));
+        Self::from_masses(k, lo, mass, beyond)
     }
 
     fn sampled_reversed(p: &Params, tau: f64, rng: &mut impl Rng) -> Self {
@@ -100,13 +106,15 @@ impl TimeDist {
         }
         let total = p.time_samples as f64;
         mass.iter_mut().for_each(|m| *m /= total);
-        Self::from_masses(k, mass, beyond / total)
+        Self::from_masses(k, 0, mass, beyond / total)
     }
 
-    fn from_masses(k: usize, mass: Vec<f64>, beyond: f64) -> Self {
+    /// From the masses of bins `offset..offset + mass.len()` and the beyond mass.
+    fn from_masses(k: usize, offset: usize, mass: Vec<f64>, beyond: f64) -> Self {
         let bins: Vec<(usize, f64)> = mass
             .into_iter()
             .enumerate()
+            .map(|(i, m)| (i + offset, m))
             .filter(|&(_, m)| m >= MIN_MASS)
             .collect();
         let beyond = if beyond >= MIN_MASS { beyond } else { 0.0 };
