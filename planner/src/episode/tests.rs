@@ -158,3 +158,21 @@ proptest::proptest! {
         }
     }
 }
+
+#[test]
+fn same_seed_same_file_bytes() {
+    let cfg = SyntheticConfig {
+        min_cars: 40,
+        max_cars: 60,
+        ..Default::default()
+    };
+    let write = |seed| {
+        let mut feed = SyntheticFeed::new(&cfg, seed);
+        let h = *feed.header();
+        write_feed(Vec::new(), &h, &mut feed).unwrap()
+    };
+    let (a, b, c) = (write(9), write(9), write(10));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert_eq!(read_all(&a).1.len(), 361, "360 epochs after epoch 0");
+}
