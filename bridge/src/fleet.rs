@@ -118,6 +118,8 @@ struct Car {
     /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
     /// seen (not the departure edge), for learning span times.
     entered: Option<(usize, f64, bool)>,
+    /// Seconds spent standing still on the current span (for learning moving times).
+    span_stopped: f64,
     /// The step at which the vehicle was last observed.
     seen_step: u64,
     /// Sub-step centre positions since the last epoch.
@@ -151,6 +153,9 @@ pub struct Fleet {
     /// Steps observed so far.
     step: u64,
 }
+
+/// Below this speed (m/s) a vehicle counts as standing (queued or at a red light).
+const STOPPED: f64 = 0.5;
 
 /// SUMO's angle (degrees clockwise from north) as a unit heading vector.
 fn heading(angle: f64) -> XY {
@@ -345,6 +350,7 @@ impl Fleet {
         car.active = true;
         car.last_centre_dist = None;
         car.entered = None;
+        car.span_stopped = 0.0;
         self.advance(k, time);
         Ok(())
     }
@@ -385,6 +391,7 @@ impl Fleet {
             last_centre_dist: None,
             entered: None,
             seen_step: 0,
+            span_stopped: 0.0,
             track: Vec::new(),
             active: false,
             finished: Vec::new(),
@@ -409,6 +416,9 @@ impl Fleet {
             pos: self.frames.sumo_to_planner(car.centre),
         });
         let c = plan.front_dist(&self.net, &vehicle_state(o)) - half;
+        if let (Some((_, t0)), true) = (car.last_centre_dist, o.speed < STOPPED) {
+            car.span_stopped += time - t0;
+        }
         if let Some((c0, t0)) = car.last_centre_dist {
             for (wp, t) in plan.passed_between(c0, t0, c, time) {
                 self.eta.passed(&car.feed_id, wp, t);
@@ -419,10 +429,12 @@ impl Fleet {
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
                 if seen && ri == ei + 1 {
+                    let (from, to) = (plan.edges[ei], plan.edges[ri]);
                     self.times
-                        .observe(&self.net, plan.edges[ei], plan.edges[ri], time - et);
+                        .observe(&self.net, from, to, time - et, car.span_stopped);
                 }
                 car.entered = Some((ri, time, true));
+                car.span_stopped = 0.0;
             }
             None => car.entered = Some((ri, time, false)),
             Some(_) => {}

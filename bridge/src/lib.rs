@@ -13,4 +13,5 @@ pub mod session;
 pub mod sumo_feed;
 pub mod svg;
 pub mod trace;
+pub mod travel_times;
 pub mod waypoints;

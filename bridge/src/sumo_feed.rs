@@ -23,6 +23,22 @@ use traci_client::{
     Batch, ClientError, Domain, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
 };
 
+/// The traffic-light domain (traci-client has no table for it yet).
+const TRAFFIC_LIGHT: Domain = Domain {
+    get: c::CMD_GET_TL_VARIABLE,
+    get_response: c::RESPONSE_GET_TL_VARIABLE,
+    set: c::CMD_SET_TL_VARIABLE,
+    subscribe: c::CMD_SUBSCRIBE_TL_VARIABLE,
+    subscribe_response: c::RESPONSE_SUBSCRIBE_TL_VARIABLE,
+    context: c::CMD_SUBSCRIBE_TL_CONTEXT,
+    context_response: c::RESPONSE_SUBSCRIBE_TL_CONTEXT,
+};
+/// A light's current phase index.
+const TL_PHASE: traci_client::Var<i32> = traci_client::Var::new(TRAFFIC_LIGHT, c::TL_CURRENT_PHASE);
+/// When (SUMO time, s) the light switches next.
+const TL_NEXT_SWITCH: traci_client::Var<f64> =
+    traci_client::Var::new(TRAFFIC_LIGHT, c::TL_NEXT_SWITCH);
+
 /// Vehicle variables subscribed for every vehicle at every step.
 pub const OBS_VARS: [u8; 7] = [
     c::VAR_POSITION,
@@ -325,27 +341,44 @@ impl SumoFeed {
         Ok(())
     }
 
-    /// SUMO's current travel times of the edges ahead that the bridge has not learned yet, in
-    /// one round trip (learned span times replace them; see [`crate::waypoints::TravelTimes`]).
+    /// In one round trip: SUMO's current travel times of the edges ahead that the bridge has
+    /// not learned yet (learned span times replace them, see [`crate::travel_times`]), and every
+    /// traffic light's phase and next switch.
     fn fetch_times(&mut self) -> Result<(), BridgeError> {
         let mut ahead = self.fleet.edges_ahead();
         ahead.retain(|&e| !self.fleet.times().is_learned(e));
-        if ahead.is_empty() {
-            return Ok(());
-        }
         let mut b = Batch::new();
         let net = self.fleet.net();
         let handles: Vec<_> = ahead
             .iter()
             .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
             .collect();
+        let lights: Vec<_> = net
+            .signals
+            .iter()
+            .map(|s| (b.get(TL_PHASE, &s.id), b.get(TL_NEXT_SWITCH, &s.id)))
+            .collect();
+        if b.is_empty() {
+            return Ok(());
+        }
+        let t0 = self.t0;
         let reply = match self.sim.client().execute(&mut b) {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
         };
+        let times = self.fleet.times_mut();
         for (e, h) in handles {
             if let Ok(t) = reply.get(h) {
-                self.fleet.times_mut().current[e.0 as usize] = t;
+                times.current[e.0 as usize] = t;
+            }
+        }
+        for (k, (phase, switch)) in lights.into_iter().enumerate() {
+            let state = match (reply.get(phase), reply.get(switch)) {
+                (Ok(p), Ok(s)) if p >= 0 => Some((p as usize, s - t0)),
+                _ => None,
+            };
+            if let Some(slot) = times.signals.get_mut(k) {
+                *slot = state;
             }
         }
         Ok(())

@@ -10,6 +10,7 @@
 //! for waypoints.
 
 use crate::net::{EdgeIdx, Network, XY};
+pub use crate::travel_times::TravelTimes;
 
 /// How waypoints are placed along a route.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -60,110 +61,6 @@ pub struct VehicleState {
     /// Seconds since the vehicle entered its current span (edge and following junction), when
     /// the bridge saw it enter.
     pub span_elapsed: Option<f64>,
-}
-
-/// Per-edge travel times (s), indexed by [`EdgeIdx`]: SUMO's current ones and the ones the
-/// bridge learned from watching vehicles traverse each edge.
-///
-/// SUMO's current travel time is the last step's mean speed over the edge (free flow when the
-/// edge is empty), which knows nothing of the red light at its end. So the bridge measures every
-/// vehicle's entry-to-entry time over each edge (junction and waiting included) and keeps an
-/// exponential average per edge; edges nobody has crossed yet use SUMO's value, scaled by the
-/// mean observed-to-free-flow ratio over all edges.
-#[derive(Debug, Clone, PartialEq)]
-pub struct TravelTimes {
-    /// SUMO's current travel time per edge; `NaN` = unknown (free flow).
-    pub current: Vec<f64>,
-    learned: Vec<f64>,
-    samples: Vec<u32>,
-    /// The same per (edge, next edge): a left turn waits longer than going straight.
-    /// Per edge: (next edge, time, samples); a handful each, scanned rather than hashed.
-    by_turn: Vec<Vec<(EdgeIdx, f64, u32)>>,
-    ratio_sum: f64,
-    ratio_n: u64,
-}
-
-/// Weight of a new observation in the per-edge average.
-const LEARN_RATE: f64 = 0.3;
-
-impl TravelTimes {
-    /// Nothing known: every edge at free flow.
-    pub fn free_flow(net: &Network) -> Self {
-        let n = net.edges.len();
-        TravelTimes {
-            current: vec![f64::NAN; n],
-            learned: vec![0.0; n],
-            samples: vec![0; n],
-            by_turn: vec![Vec::new(); n],
-            ratio_sum: 0.0,
-            ratio_n: 0,
-        }
-    }
-
-    /// SUMO's current travel time of `edge`, floored at free flow and capped where the one-step
-    /// mean speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
-    pub fn edge_time(&self, net: &Network, edge: EdgeIdx) -> f64 {
-        const MAX_SLOWDOWN: f64 = 6.0;
-        let ff = net.edge(edge).free_flow_time();
-        match self.current.get(edge.0 as usize) {
-            Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
-            _ => ff,
-        }
-    }
-
-    /// Time from entering `edge` to entering `next` (the junction between them included).
-    pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
-        let k = edge.0 as usize;
-        let turn = next.and_then(|n| self.by_turn.get(k)?.iter().find(|t| t.0 == n));
-        if let Some(&(_, t, _)) = turn {
-            return t;
-        }
-        if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
-            return self.learned[k];
-        }
-        let crossing = next.map_or(0.0, |n| net.junction_crossing(edge, n).1);
-        let ff = net.edge(edge).free_flow_time() + crossing;
-        (self.edge_time(net, edge) + crossing).max(ff * self.ratio())
-    }
-
-    /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
-    pub fn is_learned(&self, edge: EdgeIdx) -> bool {
-        self.samples.get(edge.0 as usize).is_some_and(|&n| n > 0)
-    }
-
-    /// Mean ratio of observed to free-flow span times (1 before any observation).
-    pub fn ratio(&self) -> f64 {
-        if self.ratio_n == 0 {
-            1.0
-        } else {
-            self.ratio_sum / self.ratio_n as f64
-        }
-    }
-
-    /// A vehicle took `seconds` from entering `edge` to entering `next`.
-    pub fn observe(&mut self, net: &Network, edge: EdgeIdx, next: EdgeIdx, seconds: f64) {
-        let k = edge.0 as usize;
-        let ff = net.edge(edge).free_flow_time() + net.junction_crossing(edge, next).1;
-        if k >= self.learned.len() || seconds <= 0.0 || ff <= 0.0 {
-            return;
-        }
-        let ema = |old: f64, n: u32| {
-            if n == 0 {
-                seconds
-            } else {
-                (1.0 - LEARN_RATE) * old + LEARN_RATE * seconds
-            }
-        };
-        self.learned[k] = ema(self.learned[k], self.samples[k]);
-        self.samples[k] += 1;
-        let turns = &mut self.by_turn[k];
-        match turns.iter_mut().find(|t| t.0 == next) {
-            Some(t) => *t = (next, ema(t.1, t.2), t.2 + 1),
-            None => turns.push((next, seconds, 1)),
-        }
-        self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
-        self.ratio_n += 1;
-    }
 }
 
 /// One route with its fixed waypoints.
@@ -315,7 +212,7 @@ impl RoutePlan {
         let half = self.length / 2.0;
         let remaining = self.remaining(front - half);
         let mut out = Vec::with_capacity(remaining.len());
-        let mut clock = TimeAlong::new(self, net, state, times, front);
+        let mut clock = TimeAlong::new(self, net, state, times, front, now);
         for w in remaining {
             let t = clock.time_to(w.centre_dist + half);
             out.push((*w, now + t));
@@ -357,6 +254,9 @@ fn route_starts(net: &Network, edges: &[EdgeIdx]) -> Vec<f64> {
     starts
 }
 
+/// How far ahead (s) spans use the traffic lights' exact phases rather than learned averages.
+const SIGNAL_HORIZON: f64 = 90.0;
+
 /// Accumulates travel time along a route from the vehicle's position, edge by edge: each span
 /// (an edge and the junction after it) is covered at the speed its span time implies.
 struct TimeAlong<'a> {
@@ -370,6 +270,8 @@ struct TimeAlong<'a> {
     elapsed: f64,
     /// Speed on the current span (route distance per second).
     speed: f64,
+    /// The clock of `elapsed == 0` (for traffic-light phases).
+    now: f64,
 }
 
 impl<'a> TimeAlong<'a> {
@@ -379,6 +281,7 @@ impl<'a> TimeAlong<'a> {
         state: &VehicleState,
         times: &'a TravelTimes,
         front: f64,
+        now: f64,
     ) -> Self {
         let i = state.route_index.min(plan.edges.len().saturating_sub(1));
         let mut t = TimeAlong {
@@ -389,9 +292,13 @@ impl<'a> TimeAlong<'a> {
             at: front,
             elapsed: 0.0,
             speed: 1.0,
+            now,
         };
         t.speed = t.span_speed(i);
         t.next = i + 1;
+        if t.signal_remainder(i, front) {
+            return t;
+        }
         // Time already spent on the span tells more than the distance left: a car that queued
         // fast to a red light is near the end but still has to wait.
         if let (Some(spent), Some(&end)) = (state.span_elapsed, plan.starts.get(i + 1)) {
@@ -402,6 +309,31 @@ impl<'a> TimeAlong<'a> {
             }
         }
         t
+    }
+
+    /// On a span ending at a light with a known phase: the moving time left (pro rata of the
+    /// distance) plus the wait for green sets the speed. Returns whether it applied.
+    fn signal_remainder(&mut self, i: usize, front: f64) -> bool {
+        let (Some(&e), Some(&a), Some(&b)) = (
+            self.plan.edges.get(i),
+            self.plan.starts.get(i),
+            self.plan.starts.get(i + 1),
+        ) else {
+            return false;
+        };
+        let left = (b - front).max(0.0);
+        let fraction = if b > a { left / (b - a) } else { 0.0 };
+        let next = self.plan.edges.get(i + 1).copied();
+        match self
+            .times
+            .signal_wait(self.net, e, next, fraction, self.now)
+        {
+            Some(t) if left > 1.0 && t > 0.0 => {
+                self.speed = left / t;
+                true
+            }
+            _ => false,
+        }
     }
 
     fn span_duration(&self, i: usize) -> f64 {
@@ -421,9 +353,15 @@ impl<'a> TimeAlong<'a> {
         ) else {
             return 1.0;
         };
-        let t = self
-            .times
-            .span_time(self.net, e, self.plan.edges.get(i + 1).copied());
+        let next = self.plan.edges.get(i + 1).copied();
+        // Exact signal waits pay off for the next minute or so; further ahead the errors of
+        // the moving times compound and the learned averages (waits included) predict better.
+        let t = if self.elapsed < SIGNAL_HORIZON {
+            self.times
+                .span_time_from(self.net, e, next, self.now + self.elapsed)
+        } else {
+            self.times.span_time(self.net, e, next)
+        };
         if t > 0.0 {
             (b - a) / t
         } else {

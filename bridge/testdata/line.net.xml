@@ -1,6 +1,7 @@
 <?xml version="1.0" encoding="UTF-8"?>
 <!-- Test fixture: three edges in a straight line, a (10 m/s), b (20 m/s), c (10 m/s), with
-     10 m junction crossings; no projection. -->
+     10 m junction crossings, a traffic light between b and c; no
+     projection. -->
 <net version="1.20">
     <location netOffset="0.00,0.00" convBoundary="0.00,0.00,1020.00,0.00" origBoundary="0,0,1020,0" projParameter="!"/>
     <edge id=":J1_0" function="internal">
@@ -23,5 +24,9 @@
     <junction id="J2" type="priority" x="615.00" y="0.00"/>
     <junction id="J3" type="dead_end" x="1020.00" y="0.00"/>
     <connection from="a" to="b" fromLane="0" toLane="0" via=":J1_0_0" dir="s" state="M"/>
-    <connection from="b" to="c" fromLane="0" toLane="0" via=":J2_0_0" dir="s" state="M"/>
+    <tlLogic id="J2" type="static" programID="0" offset="0">
+        <phase duration="30" state="G"/>
+        <phase duration="30" state="r"/>
+    </tlLogic>
+    <connection from="b" to="c" fromLane="0" toLane="0" via=":J2_0_0" tl="J2" linkIndex="0" dir="s" state="O"/>
 </net>

@@ -202,6 +202,56 @@ pub struct Connection {
     pub to_lane: u32,
     /// The internal lane a vehicle drives on through the junction, if any.
     pub via: Option<String>,
+    /// The traffic light controlling it, and its index in that light's state string.
+    pub signal: Option<(String, u32)>,
+}
+
+/// A traffic light's fixed-time program (the `<tlLogic>` of the net file).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SignalProgram {
+    /// Traffic light id.
+    pub id: String,
+    /// Phases in order: duration (s) and state string (one character per link: `G`/`g` go,
+    /// `y` amber, `r` red, `o`/`O` off).
+    pub phases: Vec<(f64, String)>,
+}
+
+impl SignalProgram {
+    /// Seconds a vehicle reaching link `link` at `arrive` waits, when the light is in phase
+    /// `phase` until `switch` (both on the same clock); 0 when it is green then.
+    ///
+    /// ```
+    /// use dreamr_bridge::net::SignalProgram;
+    /// let p = SignalProgram { id: "J".into(), phases: vec![(30.0, "Gr".into()), (5.0, "yr".into()), (30.0, "rG".into())] };
+    /// // Phase 0 (link 0 green) ends at t = 10: link 1 waits for phase 2, from 15 to 45.
+    /// assert_eq!(p.wait(0, 10.0, 1, 12.0), 3.0);
+    /// assert_eq!(p.wait(0, 10.0, 0, 5.0), 0.0);
+    /// assert_eq!(p.wait(0, 10.0, 0, 20.0), 25.0); // the next green of link 0 starts at 45
+    /// ```
+    pub fn wait(&self, phase: usize, switch: f64, link: u32, arrive: f64) -> f64 {
+        let n = self.phases.len();
+        let go = |k: usize| {
+            let state = self.phases[k % n].1.as_bytes();
+            matches!(
+                state.get(link as usize),
+                Some(b'G' | b'g' | b'o' | b'O') | None
+            )
+        };
+        if n == 0 {
+            return 0.0;
+        }
+        // Walk the phases from the current one (which ends at `switch`) for up to two cycles.
+        let (mut k, mut start, mut end) = (phase % n, f64::NEG_INFINITY, switch);
+        for _ in 0..2 * n + 1 {
+            if end > arrive && go(k) {
+                return (start - arrive).max(0.0);
+            }
+            k = (k + 1) % n;
+            start = end;
+            end = start + self.phases[k].0.max(0.0);
+        }
+        0.0
+    }
 }
 
 /// A parsed network.
@@ -215,9 +265,13 @@ pub struct Network {
     pub junctions: Vec<Junction>,
     /// All connections in file order (between normal edges; internal-to-internal skipped).
     pub connections: Vec<Connection>,
+    /// Traffic light programs in file order.
+    pub signals: Vec<SignalProgram>,
     edge_ids: HashMap<String, EdgeIdx>,
     /// (from, to) -> length of the internal lanes a vehicle crosses between the two edges.
     junction_len: HashMap<(EdgeIdx, EdgeIdx), (f64, f64)>,
+    /// (from, to) -> (index in `signals`, link index) of the first connection's light.
+    signal_of: HashMap<(EdgeIdx, EdgeIdx), (usize, u32)>,
 }
 
 impl Network {
@@ -227,6 +281,7 @@ impl Network {
         edges: Vec<Edge>,
         junctions: Vec<Junction>,
         connections: Vec<Connection>,
+        signals: Vec<SignalProgram>,
     ) -> Self {
         let edge_ids = edges
             .iter()
@@ -238,10 +293,27 @@ impl Network {
             edges,
             junctions,
             connections,
+            signals,
             edge_ids,
             junction_len: HashMap::new(),
+            signal_of: HashMap::new(),
         };
         net.junction_len = net.junction_lengths();
+        let ids: HashMap<&str, usize> = net
+            .signals
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s.id.as_str(), i))
+            .collect();
+        let mut signal_of = HashMap::new();
+        for c in &net.connections {
+            if let Some((tl, link)) = &c.signal
+                && let Some(&i) = ids.get(tl.as_str())
+            {
+                signal_of.entry((c.from, c.to)).or_insert((i, *link));
+            }
+        }
+        net.signal_of = signal_of;
         net
     }
 
@@ -293,6 +365,11 @@ impl Network {
             .get(&(from, to))
             .copied()
             .unwrap_or((0.0, 0.0))
+    }
+
+    /// The traffic light (index in `signals`) and link controlling the turn `from -> to`.
+    pub fn signal(&self, from: EdgeIdx, to: EdgeIdx) -> Option<(usize, u32)> {
+        self.signal_of.get(&(from, to)).copied()
     }
 
     /// Normal edges only (what routes are made of).

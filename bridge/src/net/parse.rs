@@ -4,7 +4,8 @@
 //! the offending element; the parse itself is a single pass over borrowed events.
 
 use super::{
-    Connection, Edge, EdgeFunction, Junction, Lane, Location, NetError, Network, Polyline, XY,
+    Connection, Edge, EdgeFunction, Junction, Lane, Location, NetError, Network, Polyline,
+    SignalProgram, XY,
 };
 use quick_xml::Reader;
 use quick_xml::events::{BytesStart, Event};
@@ -58,6 +59,7 @@ struct Parts {
     junctions: Vec<Junction>,
     /// Connections with the byte offset of their element, resolved to edge indices at the end.
     connections: Vec<(RawConnection, usize)>,
+    signals: Vec<SignalProgram>,
 }
 
 struct RawConnection {
@@ -66,6 +68,7 @@ struct RawConnection {
     from_lane: u32,
     to_lane: u32,
     via: Option<String>,
+    signal: Option<(String, u32)>,
 }
 
 struct Parser<'a> {
@@ -121,6 +124,7 @@ impl<'a> Parser<'a> {
             edges,
             junctions,
             connections,
+            signals,
         } = self.parts;
         let location = location.ok_or_else(|| NetError::Syntax {
             path: self.path.to_path_buf(),
@@ -146,9 +150,10 @@ impl<'a> Parser<'a> {
                 from_lane: c.from_lane,
                 to_lane: c.to_lane,
                 via,
+                signal: c.signal,
             });
         }
-        Ok(Network::new(location, edges, junctions, resolved))
+        Ok(Network::new(location, edges, junctions, resolved, signals))
     }
 
     fn error(&self, at: usize, message: String) -> NetError {
@@ -168,6 +173,22 @@ impl<'a> Parser<'a> {
                 }
             }
             b"junction" => self.parts.junctions.push(junction(&attrs()?)?),
+            b"tlLogic" => {
+                let a = attrs()?;
+                let id = a.req("id")?.to_owned();
+                self.parts.signals.push(SignalProgram {
+                    id,
+                    phases: Vec::new(),
+                });
+            }
+            b"phase" => {
+                let a = attrs()?;
+                let phase = (a.num("duration")?, a.req("state")?.to_owned());
+                match self.parts.signals.last_mut() {
+                    Some(p) => p.phases.push(phase),
+                    None => return Err(self.error(at, "<phase> outside any <tlLogic>".into())),
+                }
+            }
             b"connection" => {
                 let a = attrs()?;
                 // Connections out of internal lanes repeat what the normal ones say.
@@ -352,5 +373,9 @@ fn connection(a: &Attrs) -> Result<RawConnection, NetError> {
         from_lane: a.num("fromLane")?,
         to_lane: a.num("toLane")?,
         via: a.opt("via").map(str::to_owned),
+        signal: match (a.opt("tl"), a.opt("linkIndex")) {
+            (Some(tl), Some(_)) => Some((tl.to_owned(), a.num("linkIndex")?)),
+            _ => None,
+        },
     })
 }

@@ -197,11 +197,48 @@ fn learned_span_times_replace_sumo_times_and_calibrate_unseen_edges() {
     let mut t = TravelTimes::free_flow(&net);
     // Free flow of a + its junction: 30 s + 1 s; a vehicle took 62 s (a red light).
     assert_eq!(t.span_time(&net, a, Some(b)), 31.0);
-    t.observe(&net, a, b, 62.0);
+    t.observe(&net, a, b, 62.0, 30.0);
     assert_eq!(t.span_time(&net, a, Some(b)), 62.0);
-    t.observe(&net, a, b, 31.0);
+    t.observe(&net, a, b, 31.0, 0.0);
     assert!((t.span_time(&net, a, Some(b)) - (0.7 * 62.0 + 0.3 * 31.0)).abs() < 1e-9);
     // b was never observed: free flow (15 s + 2 s) times the mean observed ratio (1.5).
     assert!((t.ratio() - 1.5).abs() < 1e-9);
     assert!((t.span_time(&net, b, Some(c)) - 17.0 * 1.5).abs() < 1e-9);
+}
+
+#[test]
+fn a_known_red_light_adds_its_exact_wait() {
+    let net = line_net();
+    let (b, c) = (net.edge_idx("b").unwrap(), net.edge_idx("c").unwrap());
+    assert_eq!(net.signal(b, c), Some((0, 0)));
+    let p = plan(&net);
+    let mut t = TravelTimes::free_flow(&net);
+    // Vehicles crossed b -> c in 40 s, 20 of them moving: 20 s moving plus the wait.
+    t.observe(&net, b, c, 40.0, 20.0);
+    let state = VehicleState {
+        route_index: 1,
+        lane_pos: 0.0,
+        on_internal: false,
+        speed: 20.0,
+        span_elapsed: Some(0.0),
+    };
+    let first_on_c = |t: &TravelTimes| {
+        let etas = p.etas(&net, &state, t, 0.0);
+        etas.iter()
+            .find(|(w, _)| p.edges[w.route_index] == c)
+            .map(|(_, eta)| *eta)
+            .unwrap()
+    };
+    let unknown = first_on_c(&t);
+    // Green until t = 30: no wait at the arrival after 20 s of moving.
+    t.signals[0] = Some((0, 30.0));
+    let green = first_on_c(&t);
+    // Red until t = 50 (green again from 50): a 30 s wait on arrival at 20 s.
+    t.signals[0] = Some((1, 50.0));
+    let red = first_on_c(&t);
+    assert!(
+        (red - green - 30.0).abs() < 1e-9,
+        "green {green}, red {red}"
+    );
+    assert!(green < unknown && unknown < red, "{green} {unknown} {red}");
 }

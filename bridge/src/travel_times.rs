@@ -1,0 +1,182 @@
+//! Travel times along routes: SUMO's current ones, the ones the bridge learns by watching
+//! vehicles cross each span (an edge and the junction after it), and traffic-light waits from
+//! the lights' programs and live phases.
+
+use crate::net::{EdgeIdx, Network};
+
+/// Per-edge travel times (s), indexed by [`EdgeIdx`]: SUMO's current ones and the ones the
+/// bridge learned from watching vehicles traverse each edge.
+///
+/// SUMO's current travel time is the last step's mean speed over the edge (free flow when the
+/// edge is empty), which knows nothing of the red light at its end. So the bridge measures every
+/// vehicle's entry-to-entry time over each edge (junction and waiting included) and keeps an
+/// exponential average per edge; edges nobody has crossed yet use SUMO's value, scaled by the
+/// mean observed-to-free-flow ratio over all edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TravelTimes {
+    /// SUMO's current travel time per edge; `NaN` = unknown (free flow).
+    pub current: Vec<f64>,
+    learned: Vec<f64>,
+    samples: Vec<u32>,
+    /// The same per (edge, next edge), a left turn waiting longer than going straight; a
+    /// handful per edge, scanned rather than hashed.
+    by_turn: Vec<Vec<Turn>>,
+    /// Live state of each traffic light (index as `Network::signals`): phase and the episode
+    /// time of its next switch, refreshed by the feed every epoch.
+    pub signals: Vec<Option<(usize, f64)>>,
+    ratio_sum: f64,
+    ratio_n: u64,
+}
+
+/// Weight of a new observation in the per-edge average.
+const LEARN_RATE: f64 = 0.3;
+
+impl TravelTimes {
+    /// Nothing known: every edge at free flow.
+    pub fn free_flow(net: &Network) -> Self {
+        let n = net.edges.len();
+        TravelTimes {
+            current: vec![f64::NAN; n],
+            learned: vec![0.0; n],
+            samples: vec![0; n],
+            by_turn: vec![Vec::new(); n],
+            signals: vec![None; net.signals.len()],
+            ratio_sum: 0.0,
+            ratio_n: 0,
+        }
+    }
+
+    /// SUMO's current travel time of `edge`, floored at free flow and capped where the one-step
+    /// mean speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
+    pub fn edge_time(&self, net: &Network, edge: EdgeIdx) -> f64 {
+        const MAX_SLOWDOWN: f64 = 6.0;
+        let ff = net.edge(edge).free_flow_time();
+        match self.current.get(edge.0 as usize) {
+            Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
+            _ => ff,
+        }
+    }
+
+    /// Time from entering `edge` to entering `next` (the junction between them included).
+    pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
+        let k = edge.0 as usize;
+        if let Some(t) = next.and_then(|n| self.turn(edge, n)) {
+            return t.total;
+        }
+        if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
+            return self.learned[k];
+        }
+        let crossing = next.map_or(0.0, |n| net.junction_crossing(edge, n).1);
+        let ff = net.edge(edge).free_flow_time() + crossing;
+        (self.edge_time(net, edge) + crossing).max(ff * self.ratio())
+    }
+
+    /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
+    pub fn is_learned(&self, edge: EdgeIdx) -> bool {
+        self.samples.get(edge.0 as usize).is_some_and(|&n| n > 0)
+    }
+
+    /// Mean ratio of observed to free-flow span times (1 before any observation).
+    pub fn ratio(&self) -> f64 {
+        if self.ratio_n == 0 {
+            1.0
+        } else {
+            self.ratio_sum / self.ratio_n as f64
+        }
+    }
+
+    fn turn(&self, edge: EdgeIdx, next: EdgeIdx) -> Option<&Turn> {
+        self.by_turn
+            .get(edge.0 as usize)?
+            .iter()
+            .find(|t| t.next == next)
+    }
+
+    /// Time from entering `edge` at time `enter` to entering `next`: where a traffic light with a
+    /// known phase controls the turn and vehicles were seen making it, the learned time spent
+    /// moving plus the exact wait for green at the predicted arrival; else [`Self::span_time`].
+    pub fn span_time_from(
+        &self,
+        net: &Network,
+        edge: EdgeIdx,
+        next: Option<EdgeIdx>,
+        enter: f64,
+    ) -> f64 {
+        match self.signal_wait(net, edge, next, 1.0, enter) {
+            Some(t) => t,
+            None => self.span_time(net, edge, next),
+        }
+    }
+
+    /// The remaining time on a span when `fraction` of its moving time is left at `now`
+    /// (moving part plus the light's wait), if a light with a known phase controls it.
+    pub fn signal_wait(
+        &self,
+        net: &Network,
+        edge: EdgeIdx,
+        next: Option<EdgeIdx>,
+        fraction: f64,
+        now: f64,
+    ) -> Option<f64> {
+        let n = next?;
+        let turn = self.turn(edge, n)?;
+        let (sig, link) = net.signal(edge, n)?;
+        let (phase, switch) = (*self.signals.get(sig)?)?;
+        let moving = turn.moving * fraction.clamp(0.0, 1.0);
+        Some(moving + net.signals[sig].wait(phase, switch, link, now + moving))
+    }
+
+    /// A vehicle took `seconds` from entering `edge` to entering `next`, `stopped` of them
+    /// standing still.
+    pub fn observe(
+        &mut self,
+        net: &Network,
+        edge: EdgeIdx,
+        next: EdgeIdx,
+        seconds: f64,
+        stopped: f64,
+    ) {
+        let k = edge.0 as usize;
+        let ff = net.edge(edge).free_flow_time() + net.junction_crossing(edge, next).1;
+        if k >= self.learned.len() || seconds <= 0.0 || ff <= 0.0 {
+            return;
+        }
+        let ema = |old: f64, n: u32| {
+            if n == 0 {
+                seconds
+            } else {
+                (1.0 - LEARN_RATE) * old + LEARN_RATE * seconds
+            }
+        };
+        self.learned[k] = ema(self.learned[k], self.samples[k]);
+        self.samples[k] += 1;
+        let moving = (seconds - stopped).max(0.0);
+        let turns = &mut self.by_turn[k];
+        match turns.iter_mut().find(|t| t.next == next) {
+            Some(t) => {
+                t.total = ema(t.total, t.samples);
+                t.moving = (1.0 - LEARN_RATE) * t.moving + LEARN_RATE * moving;
+                t.samples += 1;
+            }
+            None => turns.push(Turn {
+                next,
+                total: seconds,
+                moving,
+                samples: 1,
+            }),
+        }
+        self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
+        self.ratio_n += 1;
+    }
+}
+
+/// Learned times of one turn (edge -> next edge).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Turn {
+    next: EdgeIdx,
+    /// Entry-to-entry time (s), exponential average.
+    total: f64,
+    /// The part of it spent moving (s).
+    moving: f64,
+    samples: u32,
+}
