@@ -157,3 +157,54 @@ fn fidelity_changes_the_time_terms_and_feasibility() {
     assert!(!r.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
     assert!(c.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
 }
+
+#[test]
+fn reference_abort_at_horizon_one_and_no_abort_beyond_the_horizon() {
+    let p = Params {
+        fidelity: Fidelity::Reference,
+        ..small()
+    };
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    // 1 km away with one step left: every control fails, phi_beta is infinite, so only ABORT
+    // is finite and wins.
+    let far = DroneState::at_rest([1000.0, 0.0]);
+    let q = set.cf_mixture_q(&far, &TimeDist::exact(p.horizon, 1.0, 0.0), &mut rng);
+    assert!(q[..q.len() - 1].iter().all(|v| *v == f64::NEG_INFINITY));
+    assert!(q[q.len() - 1].is_finite());
+    assert_eq!(
+        set.cf_action(&far, [0.0, 0.0], 5.0, Some(0.0), &mut rng),
+        CfAction::Abort
+    );
+    // With mass beyond the horizon ABORT is impossible in the reference.
+    let beyond = TimeDist::exact(p.horizon, p.horizon as f64 - 0.5, 1.0);
+    assert!(beyond.beyond() > 0.0);
+    let q = set.cf_mixture_q(&far, &beyond, &mut rng);
+    assert_eq!(q[q.len() - 1], f64::NEG_INFINITY);
+    // Corrected: ABORT beyond the horizon costs as at K.
+    let c = PolicySet::build(&small(), 0.5, 0.75, &|_| {}).unwrap();
+    assert!(
+        c.cf_mixture_q(&far, &beyond, &mut rng)
+            .last()
+            .is_some_and(|v| v.is_finite())
+    );
+}
+
+#[test]
+fn reference_ride_follows_the_mixture_and_uf_edges_add_the_bonus() {
+    let p = Params {
+        fidelity: Fidelity::Reference,
+        car_time_std: 0.0,
+        ..small()
+    };
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    // One step (5 s) before the alight ETA, the riding MDP hops off; two steps before, it stays;
+    // beyond the horizon HEAD's policy stays.
+    assert_eq!(set.ride_action(5.0, None, &mut rng), RideAction::Alight);
+    assert_eq!(set.ride_action(10.0, None, &mut rng), RideAction::Stay);
+    assert_eq!(set.ride_action(1e4, None, &mut rng), RideAction::Stay);
+    let at_goal = DroneState::at_rest([0.0, 0.0]);
+    assert!((set.uf_edge_cost(&at_goal, [0.0, 0.0]) - 10000.0).abs() < 1e-6);
+    assert!((set.ride_value(3) + 15.0).abs() < 1e-12);
+}
