@@ -3,7 +3,7 @@
 //! State (s_c, h): the drone relative to the target waypoint and the steps left to its ETA.
 //! A control step costs alpha E + (1 - alpha) T and moves to h - 1; at h = 1 a next state outside
 //! the success set also pays the failure penalty phi (terminal cost shaping, paper eq. 8);
-//! h = 0 is terminal with value 0. ABORT costs (1 - alpha) T + abort_penalty[h] and ends the
+//! h = 0 is terminal with value 0. ABORT costs (1 - alpha) T + abort_penalty(h) and ends the
 //! episode (hhp-reference.md section 4).
 //!
 //! All the solves one alpha needs run in lock-step, one value lane each, over the same
@@ -68,7 +68,7 @@ pub struct CfSolution {
     pub out_of_horizon: Vec<f32>,
     /// V^beta_h per beta.
     pub beta: Vec<Vec<f32>>,
-    /// worst(h) = min over vertices of V^pre_h (worst[0] = 0).
+    /// worst(h) = min over vertices of V^pre_h (worst(0) = 0).
     pub worst: Vec<f64>,
     /// The best vertex value per layer of the pre-abort solve (logged by the reference).
     pub best: Vec<f64>,
