@@ -7,13 +7,17 @@
 //! [`Cost`]. The scratch arrays are kept between searches, so replanning allocates nothing.
 //!
 //! ```
-//! use dreamr_planner::global::astar::{AStar, ImplicitGraph};
+//! use dreamr_planner::global::astar::{AStar, ImplicitGraph, Successors};
 //! // A 1-D line 0..10 with unit steps, plus a costly shortcut 0 -> 9.
 //! struct Line;
 //! impl ImplicitGraph for Line {
-//!     fn successors(&mut self, v: usize, _parent: usize, _g: &[f64], out: &mut Vec<(usize, f64)>) {
-//!         if v < 9 { out.push((v + 1, 1.0)); }
-//!         if v == 0 { out.push((9, 20.0)); }
+//!     fn successors(&mut self, v: usize, _parent: usize, _g: &[f64], out: &mut Successors) {
+//!         if v < 9 { out.push(v + 1, 1.0); }
+//!         // The shortcut is only bounded (>= 5) and priced if the search gets to it.
+//!         if v == 0 { out.push_lazy(9, 5.0); }
+//!     }
+//!     fn price(&mut self, v: usize, w: usize) -> Option<f64> {
+//!         (v == 0 && w == 9).then_some(20.0)
 //!     }
 //!     fn heuristic(&self, v: usize) -> f64 { (9 - v) as f64 }
 //!     fn is_goal(&self, v: usize) -> bool { v == 9 }
@@ -45,12 +49,42 @@ impl Ord for Cost {
     }
 }
 
+/// The successors of one expanded node.
+#[derive(Debug, Default, Clone)]
+pub struct Successors {
+    exact: Vec<(usize, f64)>,
+    lazy: Vec<(usize, f64)>,
+}
+
+impl Successors {
+    /// An edge to `w` of cost `cost`.
+    pub fn push(&mut self, w: usize, cost: f64) {
+        self.exact.push((w, cost));
+    }
+
+    /// An edge to `w` whose cost is at least `lower_bound` and is only computed (by
+    /// [`ImplicitGraph::price`]) if the search reaches it: lazy edge evaluation, which prices
+    /// only the edges whose optimistic f comes to the top of the heap.
+    pub fn push_lazy(&mut self, w: usize, lower_bound: f64) {
+        self.lazy.push((w, lower_bound));
+    }
+
+    fn clear(&mut self) {
+        self.exact.clear();
+        self.lazy.clear();
+    }
+}
+
 /// A graph given implicitly by its successor function.
 pub trait ImplicitGraph {
-    /// Append the successors of `v` (reached from `parent`; the source is its own parent) with
-    /// their edge costs to `out`. `g` holds the current best costs of all nodes, so an
-    /// implementation may skip edges that cannot improve them.
-    fn successors(&mut self, v: usize, parent: usize, g: &[f64], out: &mut Vec<(usize, f64)>);
+    /// Add the successors of `v` (reached from `parent`; the source is its own parent) to `out`.
+    /// `g` holds the current best costs of all nodes, so an implementation may skip edges that
+    /// cannot improve them.
+    fn successors(&mut self, v: usize, parent: usize, g: &[f64], out: &mut Successors);
+    /// The cost of a lazy edge `v -> w` (`None`: the edge does not exist after all).
+    fn price(&mut self, _v: usize, _w: usize) -> Option<f64> {
+        None
+    }
     /// An estimate of the cost from `v` to a goal.
     fn heuristic(&self, v: usize) -> f64;
     /// Whether `v` is a goal (the search stops when one is popped).
@@ -74,9 +108,12 @@ pub struct AStar {
     g: Vec<f64>,
     parent: Vec<u32>,
     closed: Vec<bool>,
-    heap: BinaryHeap<Reverse<(Cost, u32)>>,
-    succ: Vec<(usize, f64)>,
+    /// (f, node, the parent of a lazy edge or `NONE`).
+    heap: BinaryHeap<Reverse<(Cost, u32, u32)>>,
+    succ: Successors,
 }
+
+const NONE: u32 = u32::MAX;
 
 impl AStar {
     /// Search from `source` over nodes `0..n`; `None` when no goal is reachable.
@@ -89,12 +126,19 @@ impl AStar {
         self.reset(n);
         self.g[source] = 0.0;
         self.parent[source] = source as u32;
-        self.heap
-            .push(Reverse((Cost(graph.heuristic(source)), source as u32)));
+        self.heap.push(Reverse((
+            Cost(graph.heuristic(source)),
+            source as u32,
+            NONE,
+        )));
         let mut expansions = 0;
-        while let Some(Reverse((_, v))) = self.heap.pop() {
+        while let Some(Reverse((Cost(f), v, from))) = self.heap.pop() {
             let v = v as usize;
             if self.closed[v] {
+                continue;
+            }
+            if from != NONE {
+                self.relax_lazy(from as usize, v, f, graph);
                 continue;
             }
             self.closed[v] = true;
@@ -109,17 +153,39 @@ impl AStar {
             self.succ.clear();
             graph.successors(v, self.parent[v] as usize, &self.g, &mut self.succ);
             let gv = self.g[v];
-            for &(w, c) in &self.succ {
-                let cand = gv + c;
-                if !self.closed[w] && cand < self.g[w] {
-                    self.g[w] = cand;
-                    self.parent[w] = v as u32;
-                    self.heap
-                        .push(Reverse((Cost(cand + graph.heuristic(w)), w as u32)));
+            for i in 0..self.succ.exact.len() {
+                let (w, c) = self.succ.exact[i];
+                self.relax(v, w, gv + c, graph);
+            }
+            for &(w, lb) in &self.succ.lazy {
+                if !self.closed[w] && gv + lb < self.g[w] {
+                    let f = gv + lb + graph.heuristic(w);
+                    self.heap.push(Reverse((Cost(f), w as u32, v as u32)));
                 }
             }
         }
         None
+    }
+
+    fn relax<G: ImplicitGraph + ?Sized>(&mut self, v: usize, w: usize, cand: f64, graph: &G) {
+        if !self.closed[w] && cand < self.g[w] {
+            self.g[w] = cand;
+            self.parent[w] = v as u32;
+            self.heap
+                .push(Reverse((Cost(cand + graph.heuristic(w)), w as u32, NONE)));
+        }
+    }
+
+    /// A lazy edge reached the top of the heap: price it and relax its head.
+    fn relax_lazy<G: ImplicitGraph + ?Sized>(&mut self, v: usize, w: usize, f: f64, graph: &mut G) {
+        // Its optimistic f no longer beats what w already has: no need to price it.
+        if f - graph.heuristic(w) >= self.g[w] {
+            return;
+        }
+        if let Some(c) = graph.price(v, w) {
+            let cand = self.g[v] + c;
+            self.relax(v, w, cand, graph);
+        }
     }
 
     fn reset(&mut self, n: usize) {
@@ -167,14 +233,18 @@ mod tests {
     }
 
     impl ImplicitGraph for Dense {
-        fn successors(&mut self, v: usize, _p: usize, _g: &[f64], out: &mut Vec<(usize, f64)>) {
-            out.extend(
-                self.w[v]
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, c)| c.is_finite())
-                    .map(|(i, &c)| (i, c)),
-            );
+        fn successors(&mut self, v: usize, _p: usize, _g: &[f64], out: &mut Successors) {
+            for (i, &c) in self.w[v].iter().enumerate().filter(|(_, c)| c.is_finite()) {
+                // Every other edge is lazy, with a loose lower bound.
+                if (i + v) % 2 == 0 {
+                    out.push(i, c)
+                } else {
+                    out.push_lazy(i, 0.5 * c)
+                }
+            }
+        }
+        fn price(&mut self, v: usize, w: usize) -> Option<f64> {
+            Some(self.w[v][w])
         }
         fn heuristic(&self, _v: usize) -> f64 {
             0.0

@@ -24,8 +24,11 @@ pub struct HhpBounds {
     rings: Vec<f64>,
     /// `ring_min[h * rings + j]`: least -V^beta_h over vertices in rings >= j.
     ring_min: Vec<f64>,
-    /// Least of `ring_min` over h >= 1 per ring, with the failure penalty (bin 0 off target).
+    /// Least of `ring_min` over h >= 1 per ring, with the failure penalty (bin 0 off target),
+    /// already shaved.
     any_min: Vec<f64>,
+    /// The model's success radius (bin 0 is free within it).
+    board_radius: f64,
     horizon: usize,
     /// -V^beta_h on the at-rest position slice: `rest[h * nx * ny + iy * nx + ix]`.
     rest: Vec<f64>,
@@ -62,7 +65,7 @@ impl HhpBounds {
         }
         let phi = set.phi();
         let any_min = (0..nr)
-            .map(|j| (1..=k).map(|h| ring_min[h * nr + j]).fold(phi, f64::min))
+            .map(|j| shave((1..=k).map(|h| ring_min[h * nr + j]).fold(phi, f64::min)))
             .collect();
         let rest = rest_slice(set);
         let axes = [grid.axes()[0].clone(), grid.axes()[1].clone()];
@@ -70,6 +73,7 @@ impl HhpBounds {
             rings,
             ring_min,
             any_min,
+            board_radius: set.model().board_radius,
             horizon: k,
             rest,
             axes,
@@ -242,12 +246,13 @@ impl EdgeWeights for HhpWeights<'_> {
                     .fold(f64::INFINITY, f64::min),
             );
         }
-        let bin0 = if axis_dist > self.set.model().board_radius {
-            self.set.phi()
+        // any_min already folds in the failure penalty of bin 0 off target; on target bin 0
+        // is free.
+        if axis_dist > self.bounds.board_radius {
+            self.bounds.any_min[j]
         } else {
-            0.0
-        };
-        shave(self.bounds.any_min[j].min(bin0))
+            shave(0.0)
+        }
     }
 
     fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {

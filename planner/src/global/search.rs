@@ -14,7 +14,7 @@
 //! is v0.2's behaviour; HEAD planned from that waypoint itself and so could never alight at it
 //! (hhp-reference.md section 14, item 6).
 
-use super::astar::{AStar, ImplicitGraph};
+use super::astar::{AStar, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
 use super::weights::{EdgeWeights, SearchConfig};
 use crate::dynamics::DroneState;
@@ -214,7 +214,7 @@ impl<W: EdgeWeights> Space<'_, W> {
         (next < route.end as usize && route.active).then_some(next)
     }
 
-    fn flight_edges(&mut self, v: usize, g_cost: &[f64], out: &mut Vec<(usize, f64)>) {
+    fn flight_edges(&mut self, v: usize, g_cost: &[f64], out: &mut Successors) {
         let g = self.graph;
         let (pv, tv, own) = (g.pos[v], g.time[v], g.car_of[v]);
         let from = if v == self.source {
@@ -225,7 +225,7 @@ impl<W: EdgeWeights> Space<'_, W> {
         let gv = g_cost[v];
         let goal = g.goal().0 as usize;
         let to_goal = self.weights.to_goal(&from, g.pos[goal]);
-        out.push((goal, to_goal));
+        out.push(goal, to_goal);
         // Nothing reached through an edge whose f exceeds the goal's best g is ever popped
         // before the goal, so such edges need no pricing (the result is unchanged).
         let bound = g_cost[goal].min(gv + to_goal);
@@ -261,29 +261,22 @@ impl<W: EdgeWeights> Space<'_, W> {
                 if lb >= g_cost[w] || lb + self.s.h[w] >= bound {
                     continue;
                 }
-                let cost = self.weights.flight(&from, pw, dt, std);
-                let reach = gv + cost;
-                if reach >= g_cost[w]
-                    || reach + self.s.h[w] >= bound
-                    || self.weights.rejected(&from, pw, dt)
-                {
-                    continue;
-                }
-                out.push((w, cost));
+                // Priced only if the search reaches it (lazy edge evaluation).
+                out.push_lazy(w, lb - gv);
             }
         }
     }
 }
 
 impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
-    fn successors(&mut self, v: usize, u: usize, g_cost: &[f64], out: &mut Vec<(usize, f64)>) {
+    fn successors(&mut self, v: usize, u: usize, g_cost: &[f64], out: &mut Successors) {
         self.inherit_exclusions(v, u);
         let g = self.graph;
         let cv = g.car_of[v];
         if cv != NO_CAR {
             let next = self.ride_next(v);
             if let Some(w) = next {
-                out.push((w, self.weights.ride(g.time[w] - g.time[v])));
+                out.push(w, self.weights.ride(g.time[w] - g.time[v]));
             }
             let route = &g.cars[cv as usize];
             let is_waypoint = (route.first as usize..route.end as usize).contains(&v);
@@ -296,12 +289,22 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
         self.flight_edges(v, g_cost, out);
     }
 
+    fn price(&mut self, v: usize, w: usize) -> Option<f64> {
+        let g = self.graph;
+        let from = if v == self.source {
+            self.source_state
+        } else {
+            DroneState::at_rest(g.pos[v])
+        };
+        let (pw, dt) = (g.pos[w], g.time[w] - g.time[v]);
+        if self.weights.rejected(&from, pw, dt) {
+            return None;
+        }
+        Some(self.weights.flight(&from, pw, dt, g.eta_stats[w].std()))
+    }
+
     fn heuristic(&self, v: usize) -> f64 {
-        let (p, goal) = (
-            self.graph.pos[v],
-            self.graph.pos[self.graph.goal().0 as usize],
-        );
-        self.cfg.heuristic_per_metre * (p[0] - goal[0]).hypot(p[1] - goal[1])
+        self.s.h[v]
     }
 
     fn is_goal(&self, v: usize) -> bool {
