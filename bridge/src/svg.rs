@@ -184,7 +184,7 @@ mod tests {
     fn net() -> Network {
         let xml = std::fs::read(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/testdata/line.net.xml"
+            "/testdata/line-net.xml"
         ));
         parse_net_bytes(&xml.unwrap(), "line".as_ref()).unwrap()
     }

@@ -5,7 +5,7 @@ use crate::net::read_net;
 use std::sync::Arc;
 
 fn fleet() -> Fleet {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/line.net.xml");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/line-net.xml");
     let net = read_net(&path).unwrap();
     let frames = Frames::new(&net.location).unwrap();
     Fleet::new(Arc::new(net), frames, WaypointConfig::default())

@@ -13,7 +13,7 @@ fn testdata(name: &str) -> std::path::PathBuf {
 }
 
 fn line_net() -> Network {
-    read_net(&testdata("line.net.xml")).unwrap()
+    read_net(&testdata("line-net.xml")).unwrap()
 }
 
 fn route(net: &Network) -> Vec<EdgeIdx> {

@@ -1,5 +1,6 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<!-- Test fixture: three edges in a straight line, a (10 m/s), b (20 m/s), c (10 m/s), with
+<!-- Hand-written test fixture (a SUMO net file; named without .net.xml so no tracked file
+     looks like built OSM data): three edges in a straight line, a (10 m/s), b (20 m/s), c (10 m/s), with
      10 m junction crossings, a traffic light between b and c; no
      projection. -->
 <net version="1.20">
