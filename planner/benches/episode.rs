@@ -3,7 +3,7 @@
 //! Goal: at most 2 s per episode.
 //!
 //! Run: `cargo bench -p dreamr-planner --bench episode` (env: `EPISODE_RUNS`, default 10;
-//! `DREAMR_POLICY_CACHE`).
+//! `DREAMR_POLICY_CACHE`, else `$DREAMR_CACHE_DIR/policies`, else `.dreamr/policies`).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -25,6 +25,10 @@ fn main() {
         .unwrap_or(10);
     let dir = std::env::var_os("DREAMR_POLICY_CACHE")
         .map(std::path::PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("DREAMR_CACHE_DIR")
+                .map(|d| std::path::PathBuf::from(d).join("policies"))
+        })
         .unwrap_or_else(|| {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
         });

@@ -11,7 +11,7 @@
 //! `TABLE1_WALL=1` uses the wall clock instead.
 //!
 //! Run: `cargo bench -p dreamr-planner --bench table1` (env: `TABLE1_RUNS`, default 100;
-//! `TABLE1_SIZES`, e.g. `1000,10000`; `DREAMR_POLICY_CACHE`).
+//! `TABLE1_SIZES`, e.g. `1000,10000`; `DREAMR_POLICY_CACHE`, else `$DREAMR_CACHE_DIR/policies`, else `.dreamr/policies`).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -82,6 +82,10 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
 fn policies() -> Arc<PolicySet> {
     let dir = std::env::var_os("DREAMR_POLICY_CACHE")
         .map(std::path::PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("DREAMR_CACHE_DIR")
+                .map(|d| std::path::PathBuf::from(d).join("policies"))
+        })
         .unwrap_or_else(|| {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
         });

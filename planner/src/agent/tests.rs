@@ -1,5 +1,5 @@
 //! Hand-made one- and two-car episodes with known best plans, run with the full-size policies
-//! (solved once into the policy cache, `.dreamr/policies` or `$DREAMR_POLICY_CACHE`).
+//! (solved once into the policy cache, `$DREAMR_POLICY_CACHE`, else `$DREAMR_CACHE_DIR/policies`, else `.dreamr/policies`, as the CLI).
 
 use std::sync::{Arc, Mutex};
 
@@ -23,6 +23,10 @@ fn policies(alpha: f64) -> Arc<PolicySet> {
     }
     let dir = std::env::var_os("DREAMR_POLICY_CACHE")
         .map(std::path::PathBuf::from)
+        .or_else(|| {
+            std::env::var_os("DREAMR_CACHE_DIR")
+                .map(|d| std::path::PathBuf::from(d).join("policies"))
+        })
         .unwrap_or_else(|| {
             std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
         });

@@ -6,6 +6,12 @@
 //! nodes in the same order as decrease-key. Costs are `f64` wrapped in the totally ordered
 //! [`Cost`]. The scratch arrays are kept between searches, so replanning allocates nothing.
 //!
+//! Lazy edge evaluation: a successor may be given with only a lower bound on its cost
+//! ([`Successors::push_lazy`]); it enters the heap keyed by that bound and is priced
+//! ([`ImplicitGraph::price`]) only when it reaches the top. With valid bounds the goal is popped
+//! with the same cost as when every edge is priced up front, while most expensive edges (value
+//! function lookups) are never computed.
+//!
 //! ```
 //! use dreamr_planner::global::astar::{AStar, ImplicitGraph, Successors};
 //! // A 1-D line 0..10 with unit steps, plus a costly shortcut 0 -> 9.
