@@ -205,9 +205,19 @@ fn a_car_that_speeds_up_makes_the_agent_abort_and_replan() {
     let m = r.metrics;
     assert_eq!(r.trace[0].mode, "cf", "the first plan boards the car");
     // The constrained flight ends early (ABORT, or a missed connection) and a new plan flies on.
-    let cf_steps = r.trace.iter().take_while(|row| row.mode == "cf").count();
-    assert!(cf_steps < 12, "{cf_steps} steps of constrained flight");
-    assert!(m.replans >= 2 && m.hops_attempted == 0, "{m:?}");
+    let first_cf: Vec<_> = r.trace.iter().take_while(|row| row.mode == "cf").collect();
+    assert!(
+        first_cf.len() < 12,
+        "{} steps of constrained flight",
+        first_cf.len()
+    );
+    assert!(
+        first_cf
+            .iter()
+            .all(|row| !matches!(row.action, crate::sim::Action::Board(_))),
+        "no BOARD at the waypoint the car sped past"
+    );
+    assert!(m.replans >= 2, "{m:?}");
     assert!(m.success, "{m:?}");
     // Without the speed-up the same agent rides.
     let unshifted = run(&mut hhp(0.5, goal), &mut episode(&one_car().0, 360), goal);
