@@ -114,6 +114,10 @@ fn main() {
         let (s, tau) = states[i];
         std::hint::black_box(set.cf_edge_cost(&s, [0.0, 0.0], tau, Some(2.5)));
     });
+    let expected = time_each(reps, |i| {
+        let (s, tau) = states[i];
+        std::hint::black_box(set.cf_expected_cost(&s, [0.0, 0.0], tau, Some(2.5)));
+    });
 
     println!(
         "local layer benchmark: full-size policies (19x19x9x9 grid, K = 100, 49 controls, 20 samples), alpha {alpha}, {threads} threads, load average {}",
@@ -154,7 +158,8 @@ fn main() {
         ("CF action, out of horizon", cf_far),
         ("UF action", uf),
         ("ride action", ride),
-        ("CF edge cost", edge),
+        ("CF edge cost (-V)", edge),
+        ("CF expected cost", expected),
     ] {
         println!(
             "| {name} ({reps} runs) | {:.1} us | {:.1} us | 100 us | {:.1}x | 5 ms: {:.0}x faster |",

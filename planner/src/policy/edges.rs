@@ -56,7 +56,8 @@ impl PolicySet {
     /// Reference: h = round(tau / dt); -V^beta_h, and beyond K, -V^beta_K + T (h - K)
     /// unweighted. Corrected: the expectation over the exact D of tau: -V^beta_h per bin, the
     /// failure penalty phi in bin 0 unless the state is already boardable, and beyond the
-    /// horizon -V^beta_K + (1 - alpha) T for the time past K.
+    /// horizon -V^beta_K + (1 - alpha) T for the time past K. This over-estimates successful
+    /// flights 2x to 12x (planner/README.md); [`PolicySet::cf_expected_cost`] does not.
     pub fn cf_edge_cost(
         &self,
         from: &DroneState,
@@ -97,6 +98,73 @@ impl PolicySet {
             let extra =
                 (1.0 - self.alpha) * self.model.time_cost((tau - k as f64 * p.timestep).max(0.0));
             cost += dist.beyond() * (-corners.dot_f32(self.layer(&self.cf, k)) + extra);
+        }
+        cost
+    }
+
+    /// The expected cost of flying a CF edge (same arguments as [`PolicySet::cf_edge_cost`]),
+    /// accurate where -V is pessimistic: within 10% of executed successful flights.
+    ///
+    /// Unlike `cf_edge_cost` it is not a convex combination of stored vertex values, so bounds
+    /// built from the stored layers do not bound it; per bin h, a valid floor is the least of
+    /// the layer-h vertex costs and [`PolicySet::reachable_cost_floor`]`(axis_dist, h dt)`.
+    ///
+    ///
+    /// Reference: h = round(tau / dt); -V^beta_h, and beyond K, -V^beta_K + T (h - K)
+    /// unweighted. Corrected: the expectation over the exact D of tau of the cost of boarding
+    /// after h steps: the failure penalty phi in bin 0 unless the state is already boardable;
+    /// for h >= 1, when the state can still come to rest on the waypoint in h steps (per-axis
+    /// minimum time, the test the solved values agree with at 99% of the vertices), the
+    /// analytic flight cost alpha E(shortest path) + (1 - alpha) T h dt, else -V^beta_h
+    /// interpolated over the corners that cannot reach it either; beyond the horizon the same
+    /// at K plus (1 - alpha) T for the time past K. The analytic part replaces -V for
+    /// reachable states because the 19-cut grid smears V's phi cliff into the stored values
+    /// themselves (planner/README.md), which the online policy keeps using unchanged.
+    pub fn cf_expected_cost(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta_std: Option<f64>,
+    ) -> f64 {
+        let rel = self.edge_state(from, target);
+        let p = &self.params;
+        let k = p.horizon;
+        if self.reference() {
+            let h = (tau / p.timestep).round().max(0.0) as usize;
+            return if h <= k {
+                -self.cf_value(&rel, h)
+            } else {
+                -self.cf_value(&rel, k) + self.model.step_time_cost() * (h - k) as f64
+            };
+        }
+        let sigma = eta_std
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(p.car_time_std);
+        let dist = TimeDist::exact(k, tau / p.timestep, sigma / p.timestep);
+        let corners = self.grid.corners(&rel.to_point());
+        let mut cost = 0.0;
+        for &(h, prob) in dist.bins() {
+            cost += prob
+                * if h == 0 {
+                    if self.model.in_success_set(&rel) {
+                        0.0
+                    } else {
+                        self.phi
+                    }
+                } else {
+                    self.cf_bin_cost(&rel, &corners, h)
+                };
+        }
+        if dist.beyond() > 0.0 {
+            let beyond_k = (tau - k as f64 * p.timestep).max(0.0);
+            cost += dist.beyond()
+                * if self.can_reach(&rel, k as f64 * p.timestep) {
+                    self.reachable_cost(&rel, k as f64 * p.timestep + beyond_k)
+                } else {
+                    let extra = (1.0 - self.alpha) * self.model.time_cost(beyond_k);
+                    self.cf_bin_cost(&rel, &corners, k) + extra
+                };
         }
         cost
     }

@@ -32,6 +32,8 @@ fn set(beta: f64) -> PolicySet {
 struct Outcome {
     action: CfAction,
     predicted: f64,
+    /// -V, `cf_edge_cost`.
+    plain: f64,
     executed: f64,
 }
 
@@ -43,7 +45,8 @@ fn trial(set: &PolicySet, dist: f64, slack: f64, seed: u64) -> Outcome {
     let far_axis = target[0].abs().max(target[1].abs());
     let mut tau = slack * min_axis_time(far_axis, p.speed_limit, p.accel_limit);
     let mut drone = DroneState::at_rest([0.0, 0.0]);
-    let predicted = set.cf_edge_cost(&drone, target, tau, None);
+    let predicted = set.cf_expected_cost(&drone, target, tau, None);
+    let plain = set.cf_edge_cost(&drone, target, tau, None);
     let m = *set.model();
     let mut executed = 0.0;
     loop {
@@ -58,6 +61,7 @@ fn trial(set: &PolicySet, dist: f64, slack: f64, seed: u64) -> Outcome {
                 return Outcome {
                     action,
                     predicted,
+                    plain,
                     executed,
                 };
             }
@@ -109,30 +113,41 @@ fn aborts_grow_as_beta_falls() {
 }
 
 #[test]
-fn predicted_cf_cost_bounds_the_executed_cost() {
-    // -V over-estimates CF costs: the 19-cut grid smears the phi cliff of V_h between
-    // reachable and unreachable states (see planner/README.md); it must stay an upper
-    // estimate of what successful flights cost, and the gap must shrink with slack.
+fn predicted_cf_cost_matches_the_executed_cost() {
+    // Issue 4: the expected edge cost is within 10% of what successful flights cost, 1 to 3 km away,
+    // from a tight (1.2x the minimum time) to a loose (2x) ETA.
     let set = set(0.75);
-    let mut ratios = Vec::new();
-    for slack in [1.5, 2.0] {
-        let ok: Vec<Outcome> = (0..40)
-            .map(|s| trial(&set, 2000.0, slack, s))
-            .filter(|o| o.action == CfAction::Board)
-            .collect();
-        let pred = ok.iter().map(|o| o.predicted).sum::<f64>() / ok.len() as f64;
-        let exec = ok.iter().map(|o| o.executed).sum::<f64>() / ok.len() as f64;
-        eprintln!(
-            "slack {slack}: predicted {pred:.0}, executed {exec:.0} over {} successes",
-            ok.len()
-        );
-        assert!(
-            pred >= exec,
-            "slack {slack}: predicted {pred} below executed {exec}"
-        );
-        ratios.push(pred / exec);
+    for dist in [1000.0, 2000.0, 3000.0] {
+        for slack in [1.2, 1.5, 2.0] {
+            let ok: Vec<Outcome> = (0..40)
+                .map(|s| trial(&set, dist, slack, s))
+                .filter(|o| o.action == CfAction::Board)
+                .collect();
+            assert!(
+                ok.len() >= 38,
+                "{dist} m, slack {slack}: {} boarded",
+                ok.len()
+            );
+            let pred = ok.iter().map(|o| o.predicted).sum::<f64>() / ok.len() as f64;
+            let exec = ok.iter().map(|o| o.executed).sum::<f64>() / ok.len() as f64;
+            let plain = ok.iter().map(|o| o.plain).sum::<f64>() / ok.len() as f64;
+            let worst = ok
+                .iter()
+                .map(|o| (o.predicted / o.executed - 1.0).abs())
+                .fold(0.0, f64::max);
+            eprintln!(
+                "{dist} m, slack {slack}: predicted {pred:.0} (-V {plain:.0}), executed {exec:.0} ({:+.1}%), \
+                 worst trial {:.1}% over {} successes",
+                100.0 * (pred / exec - 1.0),
+                100.0 * worst,
+                ok.len()
+            );
+            assert!(
+                (pred - exec).abs() <= 0.1 * exec,
+                "{dist} m, slack {slack}: predicted {pred} executed {exec}"
+            );
+        }
     }
-    assert!(ratios[1] < ratios[0], "{ratios:?}");
 }
 
 #[test]

@@ -36,7 +36,11 @@
 //!      (divergence 13.19). `eta_std` is the std of the ETAs observed so far for w (keep an
 //!      [`EtaStats`] per waypoint) or `None`. Optionally drop edges for which
 //!      [`PolicySet::cf_edge_rejected`] is true (the paper's beta test in the successor
-//!      function; always false in the reference fidelity, which has no such test);
+//!      function; always false in the reference fidelity, which has no such test).
+//!      [`PolicySet::cf_expected_cost`] takes the same arguments and is accurate (within 10% of
+//!      executed successful flights, where -V is 2x to 12x high) but is not a convex
+//!      combination of stored values: bound it per bin with
+//!      [`PolicySet::reachable_cost_floor`] as its doc says;
 //!    * unconstrained flight (u -> goal): [`PolicySet::uf_edge_cost`]`(&from, goal)`;
 //!    * ride (u -> w of the same car): [`PolicySet::ride_edge_cost`]`(w.t - u.t)`;
 //!    * A* heuristic of a vertex at distance d from the goal: [`PolicySet::heuristic`]`(d)`.
@@ -77,11 +81,13 @@ mod build;
 mod edges;
 mod file;
 mod online;
+mod reach;
 mod time_dist;
 
 pub use build::PolicyCache;
 pub use edges::min_axis_time;
 pub use online::{CfAction, RideAction};
+pub use reach::axis_time_to_rest;
 pub use time_dist::{EtaStats, TimeDist};
 
 use crate::dynamics::DroneModel;
