@@ -403,7 +403,14 @@ pub fn install(log: &mut dyn std::io::Write) -> Result<Sumo, SumoError> {
     let venv = local_venv();
     let cache = project_cache_dir();
     std::fs::create_dir_all(&cache).map_err(io_err(format!("creating {}", cache.display())))?;
-    let _lock = InstallLock::acquire(&cache.join("install.lock"))?;
+    let lock_path = cache.join("install.lock");
+    let _lock = FileLock::acquire(&lock_path, Duration::from_secs(30 * 60)).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::TimedOut {
+            SumoError::LockTimeout(lock_path.clone())
+        } else {
+            io_err(format!("creating {}", lock_path.display()))(e)
+        }
+    })?;
     if venv.join(INSTALLED_MARKER).exists() {
         let _ = writeln!(
             log,
@@ -512,13 +519,21 @@ fn run_captured(cmd: &mut Command, show: bool) -> std::io::Result<(bool, String)
     Ok((out.status.success(), tail))
 }
 
-/// An exclusive lock file; removed on drop. A lock left by a dead process is taken over.
+/// An exclusive lock file holding this process's id; removed on drop.
+///
+/// Used for the SUMO install and by the network builder, so parallel tests and two terminals
+/// take turns instead of overwriting each other's files. A lock whose process is gone (or whose
+/// content is unreadable and older than a minute) is taken over.
 #[derive(Debug)]
-struct InstallLock(PathBuf);
+pub struct FileLock(PathBuf);
 
-impl InstallLock {
-    fn acquire(path: &Path) -> Result<Self, SumoError> {
-        let deadline = Instant::now() + Duration::from_secs(30 * 60);
+impl FileLock {
+    /// Waits up to `wait` until `path` can be created; `ErrorKind::TimedOut` after that.
+    pub fn acquire(path: &Path, wait: Duration) -> std::io::Result<Self> {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir)?;
+        }
+        let deadline = Instant::now() + wait;
         loop {
             match std::fs::OpenOptions::new()
                 .write(true)
@@ -535,11 +550,14 @@ impl InstallLock {
                         continue;
                     }
                     if Instant::now() > deadline {
-                        return Err(SumoError::LockTimeout(path.to_path_buf()));
+                        return Err(std::io::Error::new(
+                            std::io::ErrorKind::TimedOut,
+                            format!("lock {} still held", path.display()),
+                        ));
                     }
-                    std::thread::sleep(Duration::from_millis(500));
+                    std::thread::sleep(Duration::from_millis(200));
                 }
-                Err(e) => return Err(io_err(format!("creating {}", path.display()))(e)),
+                Err(e) => return Err(e),
             }
         }
     }
@@ -550,7 +568,7 @@ fn lock_holder_dead(path: &Path) -> bool {
         return false;
     };
     match text.trim().parse::<u32>() {
-        Ok(pid) => !Path::new(&format!("/proc/{pid}")).exists(),
+        Ok(pid) => Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists(),
         // Being written right now, or garbage: treat garbage older than a minute as stale.
         Err(_) => std::fs::metadata(path)
             .and_then(|m| m.modified())
@@ -558,7 +576,7 @@ fn lock_holder_dead(path: &Path) -> bool {
     }
 }
 
-impl Drop for InstallLock {
+impl Drop for FileLock {
     fn drop(&mut self) {
         let _ = std::fs::remove_file(&self.0);
     }
@@ -567,6 +585,34 @@ impl Drop for InstallLock {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn second_holder_waits_and_a_dead_holder_is_taken_over() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("n.lock");
+        let wait = Duration::from_secs(60);
+        let first = FileLock::acquire(&path, wait).unwrap();
+        let p2 = path.clone();
+        let waiter =
+            std::thread::spawn(move || FileLock::acquire(&p2, wait).map(|_| Instant::now()));
+        std::thread::sleep(Duration::from_millis(300));
+        let released = Instant::now();
+        drop(first);
+        let got = waiter.join().unwrap().unwrap();
+        assert!(
+            got >= released,
+            "the second holder did not wait for the first"
+        );
+        // No process has pid u32::MAX: the lock is stale and taken over at once.
+        std::fs::write(&path, u32::MAX.to_string()).unwrap();
+        drop(FileLock::acquire(&path, wait).unwrap());
+        assert!(!path.exists());
+        // A live holder (this process) makes a short wait time out.
+        let held = FileLock::acquire(&path, wait).unwrap();
+        let err = FileLock::acquire(&path, Duration::from_millis(300)).unwrap_err();
+        assert_eq!(err.kind(), std::io::ErrorKind::TimedOut);
+        drop(held);
+    }
 
     #[test]
     fn parses_version_lines_of_several_releases() {
