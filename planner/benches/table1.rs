@@ -11,7 +11,7 @@
 //! `TABLE1_WALL=1` uses the wall clock instead.
 //!
 //! Run: `cargo bench -p dreamr-planner --bench table1` (env: `TABLE1_RUNS`, default 100;
-//! `TABLE1_SIZES`, e.g. `1000,10000`; `DREAMR_POLICY_CACHE`, else `$DREAMR_CACHE_DIR/policies`, else `.dreamr/policies`).
+//! `TABLE1_SIZES`, e.g. `1000,10000`; `TABLE1_EPOCHS`, default all of the first 25%; `DREAMR_POLICY_CACHE`, else `$DREAMR_CACHE_DIR/policies`, else `.dreamr/policies`).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -124,7 +124,8 @@ fn one_run(set: &Arc<PolicySet>, bounds: &Arc<HhpBounds>, size: u32, seed: u64) 
     let (model, rules) = (DroneModel::new(p), SimRules::new(p).with_goal(header.goal));
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let mut drone = Drone::at_rest(header.start);
-    let quarter = header.num_epochs / 4;
+    // TABLE1_EPOCHS caps the epochs driven (1 = first search only, for profiling).
+    let quarter = (header.num_epochs / 4).min(env_or("TABLE1_EPOCHS", u32::MAX).max(1));
     for _ in 0..quarter {
         let action = agent.act(&drone.state, drone.riding.as_deref());
         let Some(cur) = feed.next_epoch().unwrap() else {

@@ -22,6 +22,13 @@ use crate::policy::PolicySet;
 pub struct HhpBounds {
     /// Distinct |position cut| values, ascending (rings).
     rings: Vec<f64>,
+    /// `ring_start[b]`: the ring of distance `b / ring_scale`, where a lookup starts (it runs
+    /// for every candidate edge, so it replaces a binary search by a table and a short scan).
+    ring_start: Vec<u16>,
+    ring_scale: f64,
+    /// `any_floor[b]`: the any-time bound at distance `b / ring_scale`, which bounds it over
+    /// the whole bucket since it never decreases (one load per candidate instead of a lookup).
+    any_floor: Vec<f64>,
     /// `ring_min[h * rings + j]`: least -V^beta_h over vertices in rings >= j.
     ring_min: Vec<f64>,
     /// Least of `ring_min` over h >= 1 per ring, with the failure penalty (bin 0 off target),
@@ -30,7 +37,8 @@ pub struct HhpBounds {
     /// The model's success radius (bin 0 is free within it).
     board_radius: f64,
     horizon: usize,
-    /// -V^beta_h on the at-rest position slice: `rest[h * nx * ny + iy * nx + ix]`.
+    /// -V^beta_h on the at-rest position slice, horizons contiguous per cell corner (the bound
+    /// scans a window of horizons): `rest[(iy * nx + ix) * (horizon + 1) + h]`.
     rest: Vec<f64>,
     axes: [crate::grid::Axis; 2],
 }
@@ -69,22 +77,48 @@ impl HhpBounds {
             .collect();
         let rest = rest_slice(set);
         let axes = [grid.axes()[0].clone(), grid.axes()[1].clone()];
-        Self {
+        let (ring_start, ring_scale) = ring_table(&rings);
+        let mut bounds = Self {
             rings,
+            ring_start,
+            ring_scale,
+            any_floor: Vec::new(),
             ring_min,
             any_min,
             board_radius: set.model().board_radius,
             horizon: k,
             rest,
             axes,
-        }
+        };
+        let scale = bounds.ring_scale;
+        let floor: Vec<f64> = if scale > 0.0 {
+            let w = HhpWeights::new(set, &bounds);
+            (0..RING_BUCKETS)
+                .map(|b| w.any_exact(b as f64 / scale))
+                .collect()
+        } else {
+            Vec::new()
+        };
+        bounds.any_floor = floor;
+        bounds
     }
 
-    /// -V^beta_h at rest in a rest-slice cell (the 4-D interpolation at zero velocity).
-    fn rest_cost(&self, h: usize, c: &RestCell) -> f64 {
-        let nxy = self.axes[0].len() * self.axes[1].len();
-        let row = &self.rest[h.min(self.horizon) * nxy..];
-        c.idx.iter().zip(c.w).map(|(&i, w)| w * row[i]).sum()
+    /// -V^beta_h at rest in a rest-slice cell (h <= K).
+    fn rest_at(&self, h: usize, c: &RestCell) -> f64 {
+        let k1 = self.horizon + 1;
+        (0..4).map(|j| c.w[j] * self.rest[c.idx[j] * k1 + h]).sum()
+    }
+
+    /// -V^beta_h at rest in a rest-slice cell for h = lo, lo + 1, ... into `out` (h <= K).
+    fn rest_fill(&self, c: &RestCell, lo: usize, out: &mut [f64]) {
+        let k1 = self.horizon + 1;
+        let n = out.len();
+        let row = |j: usize| &self.rest[c.idx[j] * k1 + lo..][..n];
+        let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
+        let [w0, w1, w2, w3] = c.w;
+        for i in 0..n {
+            out[i] = w0 * r0[i] + w1 * r1[i] + w2 * r2[i] + w3 * r3[i];
+        }
     }
 
     fn rest_cell(&self, rel: Vec2) -> RestCell {
@@ -103,10 +137,26 @@ impl HhpBounds {
         }
     }
 
+    /// The largest ring <= `axis_dist` (0 below the first).
     fn ring(&self, axis_dist: f64) -> usize {
-        self.rings
-            .partition_point(|&a| a <= axis_dist)
-            .saturating_sub(1)
+        let (r, n) = (&self.rings, self.rings.len());
+        // Most candidates are farther than the grid reaches: test that first.
+        if n > 1 && axis_dist >= r[n - 1] {
+            return n - 1;
+        }
+        if n <= 1 || axis_dist.is_nan() || axis_dist < r[1] {
+            return 0;
+        }
+        let b = fast_index(axis_dist * self.ring_scale).min(self.ring_start.len() - 1);
+        let mut j = usize::from(self.ring_start[b]);
+        while j + 1 < n && r[j + 1] <= axis_dist {
+            j += 1;
+        }
+        // Rounding at a bucket edge can leave the start one ring too far.
+        while j > 0 && r[j] > axis_dist {
+            j -= 1;
+        }
+        j
     }
 
     fn at(&self, h: usize, j: usize) -> f64 {
@@ -119,6 +169,27 @@ impl HhpBounds {
 struct RestCell {
     idx: [usize; 4],
     w: [f64; 4],
+}
+
+/// Buckets of the ring lookup table, over distances 0 to the largest ring.
+const RING_BUCKETS: usize = 512;
+
+/// The ring lookup table (see `HhpBounds::ring_start`) and its scale, buckets per metre.
+fn ring_table(rings: &[f64]) -> (Vec<u16>, f64) {
+    let top = rings.last().copied().unwrap_or(0.0);
+    let scale = if top > 0.0 {
+        RING_BUCKETS as f64 / top
+    } else {
+        0.0
+    };
+    let start = (0..RING_BUCKETS)
+        .map(|b| {
+            let d = if scale > 0.0 { b as f64 / scale } else { 0.0 };
+            let j = rings.partition_point(|&a| a <= d).saturating_sub(1);
+            u16::try_from(j).unwrap_or(u16::MAX)
+        })
+        .collect();
+    (start, scale)
 }
 
 /// The at-rest slice of the CF layers: vertices whose velocity cuts are both zero.
@@ -134,11 +205,18 @@ fn rest_slice(set: &PolicySet) -> Vec<f64> {
         let vel = (2..grid.dims()).all(|a| grid.axes()[a].cuts()[m[a]] == 0.0);
         if vel {
             for h in 0..=k {
-                out[h * nx * ny + m[1] * nx + m[0]] = -f64::from(cf[h * n + v]);
+                out[(m[1] * nx + m[0]) * (k + 1) + h] = -f64::from(cf[h * n + v]);
             }
         }
     }
     out
+}
+
+/// floor(x) for x >= 0 and 0 below (NaN: 0), through i64: a float-to-usize cast costs several
+/// times more on x86-64, and these run for every candidate edge.
+#[inline]
+fn fast_index(x: f64) -> usize {
+    (x as i64).max(0) as usize
 }
 
 /// Shave a bound so rounding in the exact computation can never put it above the true cost.
@@ -170,6 +248,82 @@ impl<'a> HhpWeights<'a> {
     }
 }
 
+/// Guaranteed masses of D within `SHELLS[i].0` sigma of the mean: erf(a / sqrt 2), less a
+/// margin for D's dropped tails, renormalisation and its erfc approximation (error < 1e-6).
+const SHELLS: [(f64, f64); 4] = [
+    (0.5, 0.382_92 - 1e-5),
+    (1.0, 0.682_68 - 1e-5),
+    (2.0, 0.954_49 - 1e-5),
+    (3.0, 0.997_30 - 1e-5),
+];
+
+impl HhpWeights<'_> {
+    /// The corrected-fidelity bound: the CF cost is an expectation over D's bins (all within
+    /// 9 sigma of the mean, policy::TimeDist::exact) of per-bin costs at least `layer(h)`, bin 0
+    /// the failure penalty off target, the beyond-horizon mass at least `layer(K)`. A time u
+    /// within a sigma of the mean puts its mass on bins floor(mean - a sigma) to
+    /// floor(mean + a sigma) + 1, at least `SHELLS` of it; with nested windows whose least costs
+    /// m_1 >= m_2 >= ... >= m_all, the expectation is at least
+    /// sum_i q_i (m_i - m_(i+1)) + m_all. Much tighter than the window's least cost alone.
+    fn corrected_bound(
+        &self,
+        fill: impl Fn(usize, &mut [f64]) -> f64,
+        axis_dist: f64,
+        dt: f64,
+        eta_std: Option<f64>,
+    ) -> f64 {
+        let (p, k) = (self.set.params(), self.bounds.horizon);
+        let sigma = eta_std
+            .filter(|s| s.is_finite() && *s >= 0.0)
+            .unwrap_or(p.car_time_std)
+            / p.timestep;
+        let mean = dt / p.timestep;
+        // Truncation is floor for x >= 0 (and 0 below): f64::floor is a library call without
+        // SSE4.1, and this runs for every candidate edge. The upper end of a window rounds up
+        // by one whole bin, which only widens it.
+        let bin = fast_index;
+        let lo = bin(mean - 9.0 * sigma).min(k);
+        let hi = (bin(mean + 9.0 * sigma) + 1).min(k);
+        if hi - lo >= WINDOW {
+            return self.flight_lower_bound_any(axis_dist);
+        }
+        let mut buf = [f64::INFINITY; WINDOW];
+        let cost = &mut buf[..=hi - lo];
+        let at_k = fill(lo, cost);
+        if lo == 0 {
+            cost[0] = if axis_dist > self.bounds.board_radius {
+                self.set.phi()
+            } else {
+                0.0
+            };
+        }
+        // Comparisons rather than f64::min: cheaper, and a NaN corner is skipped all the same.
+        let least = |a: usize, z: usize| {
+            let mut m = f64::INFINITY;
+            for &c in &cost[a - lo..=z - lo] {
+                if c < m {
+                    m = c;
+                }
+            }
+            m
+        };
+        let m_all = least(lo, hi).min(at_k);
+        let (mut bound, mut prev_q, mut prev_m) = (0.0, 0.0, f64::INFINITY);
+        for (a, q) in SHELLS {
+            let l = bin(mean - a * sigma).max(lo).min(hi);
+            let z = (bin(mean + a * sigma) + 1).max(lo).min(hi);
+            // Nested windows: m never rises outward (max and min only keep a NaN corner out).
+            let m = least(l, z).max(m_all).min(prev_m);
+            bound += (q - prev_q) * m;
+            (prev_q, prev_m) = (q, m);
+        }
+        shave(bound + (1.0 - prev_q) * m_all)
+    }
+}
+
+/// Widest bin window the shelled bound handles (wider ones fall back to the any-time bound).
+const WINDOW: usize = 48;
+
 impl EdgeWeights for HhpWeights<'_> {
     fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64 {
         self.set.cf_edge_cost(from, to, dt, eta_std)
@@ -191,49 +345,60 @@ impl EdgeWeights for HhpWeights<'_> {
         eta_std: Option<f64>,
     ) -> f64 {
         let p = self.set.params();
-        let (b, j, k) = (
-            self.bounds,
-            self.bounds.ring(axis_dist),
-            self.bounds.horizon,
-        );
+        let (b, k) = (self.bounds, self.bounds.horizon);
         // At rest the layer values are exact bilinear interpolations of the rest slice;
         // otherwise the ring bounds hold for any velocity.
         let cell = rest_offset.map(|rel| b.rest_cell(rel));
-        let layer = |h: usize| {
-            cell.as_ref()
-                .map_or_else(|| b.at(h, j), |c| b.rest_cost(h, c))
-        };
+        let j = if cell.is_none() { b.ring(axis_dist) } else { 0 };
         if self.reference() {
             let h = (dt / p.timestep).round().max(0.0) as usize;
             let extra = self.set.model().step_time_cost() * h.saturating_sub(k) as f64;
-            return shave(layer(h) + extra);
-        }
-        // Corrected: an expectation over D's bins, which lie within 9 sigma of the mean
-        // (policy::TimeDist::exact); bin 0 costs the failure penalty off target, and the
-        // beyond-horizon mass at least the layer-K cost.
-        let sigma = eta_std
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .unwrap_or(p.car_time_std)
-            / p.timestep;
-        let mean = dt / p.timestep;
-        let lo = ((mean - 9.0 * sigma).floor().max(0.0) as usize).min(k);
-        let hi = ((mean + 9.0 * sigma).ceil().max(0.0) as usize).min(k);
-        if hi - lo > 64 {
-            return self.flight_lower_bound_any(axis_dist);
-        }
-        let mut m = (lo.max(1)..=hi.max(1)).map(layer).fold(layer(k), f64::min);
-        if lo == 0 {
-            let bin0 = if axis_dist > self.set.model().board_radius {
-                self.set.phi()
-            } else {
-                0.0
+            let layer = match &cell {
+                Some(c) => b.rest_at(h.min(k), c),
+                None => b.at(h, j),
             };
-            m = m.min(bin0);
+            return shave(layer + extra);
         }
-        shave(m)
+        let fill = |lo: usize, out: &mut [f64]| match &cell {
+            Some(c) => {
+                b.rest_fill(c, lo, out);
+                b.rest_at(k, c)
+            }
+            None => {
+                for (h, o) in (lo..).zip(out.iter_mut()) {
+                    *o = b.at(h, j);
+                }
+                b.at(k, j)
+            }
+        };
+        self.corrected_bound(fill, axis_dist, dt, eta_std)
     }
 
     fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
+        let b = self.bounds;
+        if axis_dist >= 0.0 && b.ring_scale > 0.0 {
+            let i = fast_index(axis_dist * b.ring_scale);
+            if i < b.any_floor.len() {
+                // Rounding can put the bucket's start a hair past the distance.
+                let i = if i as f64 / b.ring_scale > axis_dist {
+                    i.saturating_sub(1)
+                } else {
+                    i
+                };
+                return b.any_floor[i];
+            }
+        }
+        self.any_exact(axis_dist)
+    }
+
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
+        self.beta_test && self.set.cf_edge_rejected(from, to, dt)
+    }
+}
+
+impl HhpWeights<'_> {
+    /// `flight_lower_bound_any` without the table (which is built from it).
+    fn any_exact(&self, axis_dist: f64) -> f64 {
         let j = self.bounds.ring(axis_dist);
         if self.reference() {
             // h = round(dt / step) and a feasible edge has dt > ratio d / top speed.
@@ -247,16 +412,13 @@ impl EdgeWeights for HhpWeights<'_> {
             );
         }
         // any_min already folds in the failure penalty of bin 0 off target; on target bin 0
-        // is free.
+        // is free. The min with ring 0 keeps the bound non-decreasing in the distance, which
+        // the search relies on (a car's bound at its box covers all its waypoints).
         if axis_dist > self.bounds.board_radius {
             self.bounds.any_min[j]
         } else {
-            shave(0.0)
+            shave(0.0).min(self.bounds.any_min[0])
         }
-    }
-
-    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
-        self.beta_test && self.set.cf_edge_rejected(from, to, dt)
     }
 }
 

@@ -236,7 +236,8 @@ impl<W: EdgeWeights> Space<'_, W> {
             }
             let (lo, hi) = (self.s.lo[ci], self.s.hi[ci]);
             let gap = SearchConfig::axis_gap(pv, lo, hi);
-            if gv + self.weights.flight_lower_bound_any(gap) + self.s.hmin[ci] >= bound
+            let car_lb = gv + self.weights.flight_lower_bound_any(gap);
+            if car_lb + self.s.hmin[ci] >= bound
                 || !self.cfg.box_feasible(pv, lo, hi, self.s.last_eta[ci] - tv)
             {
                 continue;
@@ -247,6 +248,11 @@ impl<W: EdgeWeights> Space<'_, W> {
             for w in r.remaining as usize..r.end as usize {
                 let (pw, dt) = (g.pos[w], g.time[w] - tv);
                 if dt <= 0.0 {
+                    continue;
+                }
+                // The car's bound holds for each of its waypoints (the bound is monotone in
+                // the distance and the box's gap is the least), so test it before the finer one.
+                if car_lb + self.s.h[w] >= bound {
                     continue;
                 }
                 let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());

@@ -34,7 +34,8 @@ pub trait EdgeWeights {
         0.0
     }
     /// A lower bound on `flight` for any `dt` and `eta_std` (see `flight_lower_bound`); lets the
-    /// search skip a whole car. Zero is always valid.
+    /// search skip a whole car. It must not decrease as `axis_dist` grows (the search bounds
+    /// all of a car's waypoints by its value at the car's box). Zero is always valid.
     fn flight_lower_bound_any(&self, _axis_dist: f64) -> f64 {
         0.0
     }

@@ -83,6 +83,75 @@ fn bounds_never_exceed_edge_costs() {
     }
 }
 
+/// Near edges with dues close to the flight time, where the shelled expectation bound is
+/// tight: at rest (the at-rest slice) and moving (the ring bounds), all kinds of spread.
+#[test]
+fn shelled_bounds_hold_on_tight_edges() {
+    for set in sets() {
+        let bounds = HhpBounds::new(&set);
+        let w = HhpWeights::new(&set, &bounds);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let k_time = set.horizon() as f64 * set.params().timestep;
+        for i in 0..6000 {
+            let to = [
+                rng.random_range(-500.0..500.0),
+                rng.random_range(-500.0..500.0),
+            ];
+            let span = if i % 3 == 0 { 1500.0 } else { 300.0 };
+            let rel = [rng.random_range(-span..span), rng.random_range(-span..span)];
+            let vel = if i % 2 == 0 {
+                [0.0, 0.0]
+            } else {
+                [rng.random_range(-8.0..8.0), rng.random_range(-8.0..8.0)]
+            };
+            let from = DroneState {
+                pos: [to[0] + rel[0], to[1] + rel[1]],
+                vel,
+            };
+            let dt = rng.random_range(0.0..1.3 * k_time);
+            let std = match i % 4 {
+                0 => None,
+                1 => Some(0.0),
+                2 => Some(rng.random_range(0.0..2.0)),
+                _ => Some(rng.random_range(2.0..40.0)),
+            };
+            let axis = rel[0].abs().max(rel[1].abs());
+            let cost = w.flight(&from, to, dt, std);
+            let at_rest = (vel == [0.0, 0.0]).then_some(rel);
+            let lb = w.flight_lower_bound(at_rest, axis, dt, std);
+            assert!(lb <= cost, "{lb} > {cost}: {from:?} {to:?} {dt} {std:?}");
+        }
+    }
+}
+
+#[test]
+fn ring_lookup_matches_a_binary_search_and_bounds_are_monotone() {
+    for set in sets() {
+        let bounds = HhpBounds::new(&set);
+        let w = HhpWeights::new(&set, &bounds);
+        let slow = |d: f64| bounds.rings.partition_point(|&a| a <= d).saturating_sub(1);
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let top = bounds.rings.last().copied().unwrap_or(1.0);
+        let mut ds: Vec<f64> = (0..5000)
+            .map(|_| rng.random_range(-10.0..1.2 * top))
+            .collect();
+        // Exactly on a ring, and a hair either side, is where a table lookup can go wrong.
+        for &r in &bounds.rings {
+            ds.extend([r, r.next_up(), r.next_down(), 0.0, top * 2.0]);
+        }
+        for &d in &ds {
+            assert_eq!(bounds.ring(d), slow(d), "{d}");
+        }
+        ds.sort_by(f64::total_cmp);
+        for pair in ds.windows(2) {
+            assert!(
+                w.flight_lower_bound_any(pair[0]) <= w.flight_lower_bound_any(pair[1]),
+                "{pair:?}"
+            );
+        }
+    }
+}
+
 #[test]
 fn feasibility_matches_the_policy_set() {
     for set in sets() {
