@@ -60,6 +60,7 @@ impl Ord for Cost {
 pub struct Successors {
     exact: Vec<(usize, f64)>,
     lazy: Vec<(usize, f64)>,
+    coarse: Vec<(usize, f64)>,
 }
 
 impl Successors {
@@ -75,9 +76,18 @@ impl Successors {
         self.lazy.push((w, lower_bound));
     }
 
+    /// Like [`Successors::push_lazy`] with a cheaper, looser bound: when the edge reaches the
+    /// top of the heap, [`ImplicitGraph::refine`] gives the tighter bound it is pushed again
+    /// with, and only when that reaches the top is the edge priced (two-level lazy evaluation:
+    /// most edges never need even the tighter bound).
+    pub fn push_coarse(&mut self, w: usize, lower_bound: f64) {
+        self.coarse.push((w, lower_bound));
+    }
+
     fn clear(&mut self) {
         self.exact.clear();
         self.lazy.clear();
+        self.coarse.clear();
     }
 }
 
@@ -90,6 +100,11 @@ pub trait ImplicitGraph {
     /// The cost of a lazy edge `v -> w` (`None`: the edge does not exist after all).
     fn price(&mut self, _v: usize, _w: usize) -> Option<f64> {
         None
+    }
+    /// A tighter lower bound on the cost of a coarse edge `v -> w` whose bound was `coarse`
+    /// (`None`: the edge cannot help after all). The default keeps the coarse bound.
+    fn refine(&mut self, _v: usize, _w: usize, coarse: f64) -> Option<f64> {
+        Some(coarse)
     }
     /// An estimate of the cost from `v` to a goal.
     fn heuristic(&self, v: usize) -> f64;
@@ -120,6 +135,8 @@ pub struct AStar {
 }
 
 const NONE: u32 = u32::MAX;
+/// Marks the parent of a coarse heap entry (node ids are below 2^31).
+const COARSE: u32 = 1 << 31;
 
 impl AStar {
     /// Search from `source` over nodes `0..n`; `None` when no goal is reachable.
@@ -129,6 +146,8 @@ impl AStar {
         source: usize,
         graph: &mut G,
     ) -> Option<Found> {
+        // Node ids must leave the top bit free for the coarse-entry mark.
+        debug_assert!(n < COARSE as usize, "at most 2^31 - 1 nodes");
         self.reset(n);
         self.g[source] = 0.0;
         self.parent[source] = source as u32;
@@ -144,7 +163,11 @@ impl AStar {
                 continue;
             }
             if from != NONE {
-                self.relax_lazy(from as usize, v, f, graph);
+                if from & COARSE != 0 {
+                    self.refine_lazy((from & !COARSE) as usize, v, f, graph);
+                } else {
+                    self.relax_lazy(from as usize, v, f, graph);
+                }
                 continue;
             }
             self.closed[v] = true;
@@ -163,10 +186,12 @@ impl AStar {
                 let (w, c) = self.succ.exact[i];
                 self.relax(v, w, gv + c, graph);
             }
-            for &(w, lb) in &self.succ.lazy {
-                if !self.closed[w] && gv + lb < self.g[w] {
-                    let f = gv + lb + graph.heuristic(w);
-                    self.heap.push(Reverse((Cost(f), w as u32, v as u32)));
+            for (list, tag) in [(&self.succ.lazy, 0), (&self.succ.coarse, COARSE)] {
+                for &(w, lb) in list {
+                    if !self.closed[w] && gv + lb < self.g[w] {
+                        let f = gv + lb + graph.heuristic(w);
+                        self.heap.push(Reverse((Cost(f), w as u32, v as u32 | tag)));
+                    }
                 }
             }
         }
@@ -191,6 +216,27 @@ impl AStar {
         if let Some(c) = graph.price(v, w) {
             let cand = self.g[v] + c;
             self.relax(v, w, cand, graph);
+        }
+    }
+
+    /// A coarse edge reached the top of the heap: push it again with its tighter bound.
+    fn refine_lazy<G: ImplicitGraph + ?Sized>(
+        &mut self,
+        v: usize,
+        w: usize,
+        f: f64,
+        graph: &mut G,
+    ) {
+        let gv = self.g[v];
+        let coarse = f - graph.heuristic(w) - gv;
+        if gv + coarse >= self.g[w] {
+            return;
+        }
+        if let Some(lb) = graph.refine(v, w, coarse)
+            && gv + lb < self.g[w]
+        {
+            let f = gv + lb + graph.heuristic(w);
+            self.heap.push(Reverse((Cost(f), w as u32, v as u32)));
         }
     }
 
@@ -241,16 +287,20 @@ mod tests {
     impl ImplicitGraph for Dense {
         fn successors(&mut self, v: usize, _p: usize, _g: &[f64], out: &mut Successors) {
             for (i, &c) in self.w[v].iter().enumerate().filter(|(_, c)| c.is_finite()) {
-                // Every other edge is lazy, with a loose lower bound.
-                if (i + v) % 2 == 0 {
-                    out.push(i, c)
-                } else {
-                    out.push_lazy(i, 0.5 * c)
+                // Exact, lazy with a loose bound, or coarse (an even looser one, refined).
+                match (i + v) % 3 {
+                    0 => out.push(i, c),
+                    1 => out.push_lazy(i, 0.5 * c),
+                    _ => out.push_coarse(i, 0.25 * c),
                 }
             }
         }
         fn price(&mut self, v: usize, w: usize) -> Option<f64> {
             Some(self.w[v][w])
+        }
+        fn refine(&mut self, v: usize, w: usize, coarse: f64) -> Option<f64> {
+            assert!(coarse <= 0.25 * self.w[v][w] + 1e-9);
+            Some(0.5 * self.w[v][w])
         }
         fn heuristic(&self, _v: usize) -> f64 {
             0.0

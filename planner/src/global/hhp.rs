@@ -26,8 +26,9 @@ pub struct HhpBounds {
     /// for every candidate edge, so it replaces a binary search by a table and a short scan).
     ring_start: Vec<u16>,
     ring_scale: f64,
-    /// `any_floor[b]`: the any-time bound at distance `b / ring_scale`, which bounds it over
-    /// the whole bucket since it never decreases (one load per candidate instead of a lookup).
+    /// `any_floor[b]`: the any-time bound at distance `(b - 1) / ring_scale`, which bounds it
+    /// over the whole bucket b since it never decreases (one load per candidate instead of a
+    /// lookup).
     any_floor: Vec<f64>,
     /// `ring_min[h * rings + j]`: least -V^beta_h over vertices in rings >= j.
     ring_min: Vec<f64>,
@@ -93,8 +94,11 @@ impl HhpBounds {
         let scale = bounds.ring_scale;
         let floor: Vec<f64> = if scale > 0.0 {
             let w = HhpWeights::new(set, &bounds);
+            // Each bucket takes the bound at the previous bucket's start, so that rounding in
+            // the lookup's `d * scale` can never pick a bucket starting past d (no division
+            // per lookup to check); the bound is one bucket (a 512th of the grid) looser.
             (0..RING_BUCKETS)
-                .map(|b| w.any_exact(b as f64 / scale))
+                .map(|b| w.any_exact(b.saturating_sub(1) as f64 / scale))
                 .collect()
         } else {
             Vec::new()
@@ -379,12 +383,6 @@ impl EdgeWeights for HhpWeights<'_> {
         if axis_dist >= 0.0 && b.ring_scale > 0.0 {
             let i = fast_index(axis_dist * b.ring_scale);
             if i < b.any_floor.len() {
-                // Rounding can put the bucket's start a hair past the distance.
-                let i = if i as f64 / b.ring_scale > axis_dist {
-                    i.saturating_sub(1)
-                } else {
-                    i
-                };
                 return b.any_floor[i];
             }
         }

@@ -256,19 +256,12 @@ impl<W: EdgeWeights> Space<'_, W> {
                     continue;
                 }
                 let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());
-                if gv + self.weights.flight_lower_bound_any(axis) + self.s.h[w] >= bound
-                    || !self.cfg.feasible(pv, pw, dt)
-                {
+                let lb = gv + self.weights.flight_lower_bound_any(axis);
+                if lb + self.s.h[w] >= bound || lb >= g_cost[w] || !self.cfg.feasible(pv, pw, dt) {
                     continue;
                 }
-                let std = g.eta_stats[w].std();
-                let at_rest = (from.vel == [0.0, 0.0]).then(|| [pv[0] - pw[0], pv[1] - pw[1]]);
-                let lb = gv + self.weights.flight_lower_bound(at_rest, axis, dt, std);
-                if lb >= g_cost[w] || lb + self.s.h[w] >= bound {
-                    continue;
-                }
-                // Priced only if the search reaches it (lazy edge evaluation).
-                out.push_lazy(w, lb - gv);
+                // Bounded tighter (`refine`), then priced, only if the search reaches it.
+                out.push_coarse(w, lb - gv);
             }
         }
     }
@@ -307,6 +300,16 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
             return None;
         }
         Some(self.weights.flight(&from, pw, dt, g.eta_stats[w].std()))
+    }
+
+    fn refine(&mut self, v: usize, w: usize, _coarse: f64) -> Option<f64> {
+        let g = self.graph;
+        let (pv, pw) = (g.pos[v], g.pos[w]);
+        let at_rest = v != self.source || self.source_state.vel == [0.0, 0.0];
+        let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());
+        let rel = at_rest.then(|| [pv[0] - pw[0], pv[1] - pw[1]]);
+        let (dt, std) = (g.time[w] - g.time[v], g.eta_stats[w].std());
+        Some(self.weights.flight_lower_bound(rel, axis, dt, std))
     }
 
     fn heuristic(&self, v: usize) -> f64 {
