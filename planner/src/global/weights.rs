@@ -145,7 +145,9 @@ impl SearchConfig {
         self.feasible_offsets((to[0] - from[0]).abs(), (to[1] - from[1]).abs(), dt)
     }
 
-    /// The filter on axis offsets, written without square roots (it runs for every candidate).
+    /// The filter on axis offsets, written without square roots or divisions (it runs for
+    /// every candidate; the ratio, speed and acceleration are positive, so multiplying the
+    /// inequalities through by them keeps them).
     #[inline]
     fn feasible_offsets(&self, dx: f64, dy: f64, dt: f64) -> bool {
         if dt <= 0.0 {
@@ -156,12 +158,13 @@ impl SearchConfig {
             Feasibility::PerAxis { speed } => speed * dt > r * dx.max(dy),
             Feasibility::Euclidean { speed } => (speed * dt).powi(2) > r * r * (dx * dx + dy * dy),
             Feasibility::MinTime { speed, accel } => {
-                let (d, t) = (dx.max(dy), dt / r);
-                if d <= speed * speed / accel {
-                    // t > 2 sqrt(d / a)
-                    t * t * accel > 4.0 * d
+                let d = dx.max(dy);
+                if d * accel <= speed * speed {
+                    // dt / r > 2 sqrt(d / a)
+                    dt * dt * accel > 4.0 * d * r * r
                 } else {
-                    t > d / speed + speed / accel
+                    // dt / r > d / v + v / a
+                    dt * speed * accel > r * (d * accel + speed * speed)
                 }
             }
         }
