@@ -126,7 +126,7 @@ pub struct SimulateArgs {
     #[arg(long, value_enum, default_value_t = AgentKind::Hhp)]
     agent: AgentKind,
     /// Energy weight alpha of the paper's cost, in [0, 1].
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
     alpha: f64,
     /// Abort risk factor beta, in [0, 1].
     #[arg(long, default_value_t = 0.75)]

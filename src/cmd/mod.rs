@@ -5,3 +5,16 @@ pub mod networks;
 pub mod policies;
 pub mod run;
 pub mod sumo;
+
+/// Parses a value in [0, 1] (alpha), so a bad flag fails before SUMO or a solver starts.
+pub fn unit_interval(s: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("expected a number in [0, 1], found {s:?}"))?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("must be in [0, 1], found {v}"))
+    }
+}

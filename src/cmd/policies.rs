@@ -18,7 +18,7 @@ pub enum PoliciesCommand {
 #[derive(Debug, Args)]
 pub struct BuildArgs {
     /// Energy weight alpha of the paper's cost, in [0, 1].
-    #[arg(long)]
+    #[arg(long, value_parser = super::unit_interval)]
     alpha: f64,
     /// Abort risk factor(s) beta in [0, 1]; several solve together (`--beta 0.35,0.95`).
     #[arg(long, value_delimiter = ',', num_args = 1.., required = true)]

@@ -60,7 +60,7 @@ pub struct RunArgs {
     #[command(flatten)]
     traffic: TrafficArgs,
     /// Energy weight alpha of the cost (paper eq. 3).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
     alpha: f64,
     /// Abort risk factor beta (paper eq. 9; one of the parameters' `betas`).
     #[arg(long, default_value_t = 0.75)]

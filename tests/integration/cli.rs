@@ -174,3 +174,20 @@ fn missing_python_is_a_one_line_error() {
     assert!(last.contains("no python 3 found"), "{stderr}");
     assert!(last.contains("python3-venv"), "{last}");
 }
+
+#[test]
+fn out_of_range_alpha_is_refused_before_any_work() {
+    for args in [
+        &["run", "--alpha", "2"][..],
+        &["policies", "build", "--alpha=-0.1", "--beta", "0.75"],
+        &["simulate", "--alpha", "nan"],
+    ] {
+        let out = dreamr().args(args).output().expect("run dreamr");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("invalid value") && stderr.contains("--alpha"),
+            "{args:?}: {stderr}"
+        );
+    }
+}
