@@ -257,7 +257,8 @@ fn summary(r: &SessionReport, out: &std::path::Path) {
         m.time,
         m.steps,
         r.rides.len(),
-        r.rides.iter().map(|x| x.distance).sum::<f64>(),
+        // fold from +0.0: an empty f64 sum is -0.0 and would print "-0 m"
+        r.rides.iter().fold(0.0, |a, x| a + x.distance),
         m.distance_flown,
         m.cost
     );
