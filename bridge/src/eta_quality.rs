@@ -3,7 +3,7 @@
 //!
 //! The paper assumes ETAs are good and their changes bounded; this measures both on real traffic.
 
-use std::collections::HashMap;
+use crate::fast_hash::FastMap;
 
 /// Look-ahead buckets (seconds from the prediction to the predicted ETA).
 pub const BUCKETS: [(&str, f64, f64); 3] = [
@@ -74,7 +74,7 @@ struct Prediction {
 pub struct EtaTracker {
     /// Per car (feed id), per waypoint id (sorted; a car has at most a few dozen), the
     /// predictions not yet resolved.
-    pending: HashMap<String, Vec<(u32, Vec<Prediction>)>>,
+    pending: FastMap<String, Vec<(u32, Vec<Prediction>)>>,
     errors: [Vec<f64>; 3],
     changes: Vec<f64>,
     dropped: usize,

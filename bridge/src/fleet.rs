@@ -11,11 +11,11 @@
 //! `None` route and then dropped from later epochs.
 
 use crate::eta_quality::EtaTracker;
+use crate::fast_hash::FastMap;
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
 use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
-use std::collections::HashMap;
 
 /// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
 /// the step's reply so a step allocates nothing per vehicle.
@@ -145,13 +145,16 @@ pub struct Fleet {
     frames: Frames,
     cfg: WaypointConfig,
     cars: Vec<Car>,
-    by_sumo: HashMap<String, usize>,
+    by_sumo: FastMap<String, usize>,
     eta: EtaTracker,
     times: TravelTimes,
     events: Vec<FleetEvent>,
     epoch_index: u32,
     /// Steps observed so far.
     step: u64,
+    /// Number of cars with `active` set (so a step where every one was seen skips the scan
+    /// for vanished cars, which would touch every car that ever drove).
+    n_active: usize,
 }
 
 /// Below this speed (m/s) a vehicle counts as standing (queued or at a red light).
@@ -183,11 +186,12 @@ impl Fleet {
             frames,
             cfg,
             cars: Vec::new(),
-            by_sumo: HashMap::new(),
+            by_sumo: FastMap::default(),
             eta: EtaTracker::new(),
             events: Vec::new(),
             epoch_index: 0,
             step: 0,
+            n_active: 0,
         }
     }
 
@@ -243,6 +247,7 @@ impl Fleet {
             self.finish_id(id, time, FleetEvent::Teleported);
         }
         let mut needed = Vec::new();
+        let mut seen_active = 0;
         for o in obs {
             let k = match self.by_sumo.get(o.id).copied() {
                 Some(k) => k,
@@ -258,11 +263,15 @@ impl Fleet {
                 o.route_id.clone_into(&mut car.pending_route_id);
             }
             car.last = Some(Seen::from(&o));
+            // Counted once per car: SUMO reports each vehicle once per step.
+            seen_active += usize::from(car.active);
             if car.active && same_route {
                 self.advance(k, time);
             }
         }
-        self.vanish_unseen(time);
+        if seen_active != self.n_active {
+            self.vanish_unseen(time);
+        }
         needed
     }
 
@@ -290,6 +299,7 @@ impl Fleet {
             return;
         }
         car.active = false;
+        self.n_active -= 1;
         self.eta.forget_car(&car.feed_id);
         let info = CarInfo {
             id: car.feed_id.clone(),
@@ -347,6 +357,7 @@ impl Fleet {
         car.plan = Some(plan);
         car.route_id = std::mem::take(&mut car.pending_route_id);
         car.length = length;
+        self.n_active += usize::from(!car.active);
         car.active = true;
         car.last_centre_dist = None;
         car.entered = None;

@@ -6,6 +6,7 @@
 
 pub mod cosim;
 pub mod eta_quality;
+pub mod fast_hash;
 pub mod fleet;
 pub mod frames;
 pub mod net;

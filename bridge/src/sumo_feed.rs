@@ -280,7 +280,9 @@ impl SumoFeed {
         self.timings.sumo_step += stepped - clock;
         let mut obs = Vec::new();
         if let Some(sub) = self.all.find(res) {
-            for v in sub.objects() {
+            let objects = sub.objects();
+            obs.reserve_exact(objects.len());
+            for v in objects {
                 match decode_obs(&v) {
                     Ok(o) => obs.push(o),
                     Err(e) => tracing::warn!("vehicle {}: {e}", v.id()),

@@ -222,15 +222,25 @@ impl RoutePlan {
 
     /// The waypoints whose centre distance the vehicle's centre crossed between two SUMO steps,
     /// with the interpolated crossing time.
-    pub fn passed_between(&self, c0: f64, t0: f64, c1: f64, t1: f64) -> Vec<(u32, f64)> {
-        if c1 <= c0 {
-            return Vec::new();
-        }
-        self.waypoints
+    pub fn passed_between(
+        &self,
+        c0: f64,
+        t0: f64,
+        c1: f64,
+        t1: f64,
+    ) -> impl Iterator<Item = (u32, f64)> + '_ {
+        // Waypoints are sorted by centre distance: skip those behind c0, stop past c1. An
+        // iterator, not a Vec: this runs for every moving car at every SUMO step.
+        let from = self.waypoints.partition_point(|w| w.centre_dist <= c0);
+        let ahead = if c1 <= c0 {
+            &[][..]
+        } else {
+            &self.waypoints[from..]
+        };
+        ahead
             .iter()
-            .filter(|w| w.centre_dist > c0 && w.centre_dist <= c1)
-            .map(|w| (w.id, t0 + (w.centre_dist - c0) / (c1 - c0) * (t1 - t0)))
-            .collect()
+            .take_while(move |w| w.centre_dist <= c1)
+            .map(move |w| (w.id, t0 + (w.centre_dist - c0) / (c1 - c0) * (t1 - t0)))
     }
 
     /// Route distance of the start of route edge `i` (front terms).

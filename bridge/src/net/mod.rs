@@ -8,6 +8,7 @@ mod parse;
 
 pub use parse::{parse_net_bytes, read_net};
 
+use crate::fast_hash::FastMap;
 use std::collections::HashMap;
 use std::path::PathBuf;
 
@@ -267,11 +268,11 @@ pub struct Network {
     pub connections: Vec<Connection>,
     /// Traffic light programs in file order.
     pub signals: Vec<SignalProgram>,
-    edge_ids: HashMap<String, EdgeIdx>,
+    edge_ids: FastMap<String, EdgeIdx>,
     /// (from, to) -> length of the internal lanes a vehicle crosses between the two edges.
-    junction_len: HashMap<(EdgeIdx, EdgeIdx), (f64, f64)>,
+    junction_len: FastMap<(EdgeIdx, EdgeIdx), (f64, f64)>,
     /// (from, to) -> (index in `signals`, link index) of the first connection's light.
-    signal_of: HashMap<(EdgeIdx, EdgeIdx), (usize, u32)>,
+    signal_of: FastMap<(EdgeIdx, EdgeIdx), (usize, u32)>,
 }
 
 impl Network {
@@ -295,8 +296,8 @@ impl Network {
             connections,
             signals,
             edge_ids,
-            junction_len: HashMap::new(),
-            signal_of: HashMap::new(),
+            junction_len: FastMap::default(),
+            signal_of: FastMap::default(),
         };
         net.junction_len = net.junction_lengths();
         let ids: HashMap<&str, usize> = net
@@ -305,7 +306,7 @@ impl Network {
             .enumerate()
             .map(|(i, s)| (s.id.as_str(), i))
             .collect();
-        let mut signal_of = HashMap::new();
+        let mut signal_of = FastMap::default();
         for c in &net.connections {
             if let Some((tl, link)) = &c.signal
                 && let Some(&i) = ids.get(tl.as_str())
@@ -318,8 +319,8 @@ impl Network {
     }
 
     /// Length and free-flow time of the internal lane chain of the first connection per pair.
-    fn junction_lengths(&self) -> HashMap<(EdgeIdx, EdgeIdx), (f64, f64)> {
-        let mut out = HashMap::new();
+    fn junction_lengths(&self) -> FastMap<(EdgeIdx, EdgeIdx), (f64, f64)> {
+        let mut out = FastMap::default();
         for c in &self.connections {
             if out.contains_key(&(c.from, c.to)) {
                 continue;

@@ -104,9 +104,13 @@ fn passing_times_are_interpolated() {
     let net = line_net();
     let p = plan(&net);
     let d = p.waypoints[1].centre_dist;
-    let got = p.passed_between(d - 5.0, 10.0, d + 5.0, 11.0);
+    let got: Vec<_> = p.passed_between(d - 5.0, 10.0, d + 5.0, 11.0).collect();
     assert_eq!(got, vec![(2, 10.5)]);
-    assert!(p.passed_between(d + 1.0, 10.0, d + 5.0, 11.0).is_empty());
+    assert!(
+        p.passed_between(d + 1.0, 10.0, d + 5.0, 11.0)
+            .next()
+            .is_none()
+    );
 }
 
 fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> VehicleState {
