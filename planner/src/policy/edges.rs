@@ -6,6 +6,7 @@
 use super::{PolicySet, TimeDist};
 use crate::dynamics::{DroneState, distance};
 use crate::feed::Vec2;
+use crate::grid::Corners;
 use crate::params::Fidelity;
 
 impl PolicySet {
@@ -65,41 +66,17 @@ impl PolicySet {
         tau: f64,
         eta_std: Option<f64>,
     ) -> f64 {
-        let rel = self.edge_state(from, target);
-        let p = &self.params;
-        let k = p.horizon;
-        if self.reference() {
-            let h = (tau / p.timestep).round().max(0.0) as usize;
-            return if h <= k {
-                -self.cf_value(&rel, h)
-            } else {
-                -self.cf_value(&rel, k) + self.model.step_time_cost() * (h - k) as f64
-            };
-        }
-        let sigma = eta_std
-            .filter(|s| s.is_finite() && *s >= 0.0)
-            .unwrap_or(p.car_time_std);
-        let dist = TimeDist::exact(k, tau / p.timestep, sigma / p.timestep);
-        let corners = self.grid.corners(&rel.to_point());
-        let mut cost = 0.0;
-        for &(h, prob) in dist.bins() {
-            cost += prob
-                * if h == 0 {
-                    if self.model.in_success_set(&rel) {
-                        0.0
-                    } else {
-                        self.phi
-                    }
-                } else {
-                    -corners.dot_f32(self.layer(&self.cf, h))
-                };
-        }
-        if dist.beyond() > 0.0 {
-            let extra =
-                (1.0 - self.alpha) * self.model.time_cost((tau - k as f64 * p.timestep).max(0.0));
-            cost += dist.beyond() * (-corners.dot_f32(self.layer(&self.cf, k)) + extra);
-        }
-        cost
+        self.cf_mixture(
+            from,
+            target,
+            tau,
+            eta_std,
+            |_, corners, h| -corners.dot_f32(self.layer(&self.cf, h)),
+            |_, corners, past_k| {
+                let extra = (1.0 - self.alpha) * self.model.time_cost(past_k);
+                -corners.dot_f32(self.layer(&self.cf, self.params.horizon)) + extra
+            },
+        )
     }
 
     /// The expected cost of flying a CF edge (same arguments as [`PolicySet::cf_edge_cost`]),
@@ -108,7 +85,6 @@ impl PolicySet {
     /// Unlike `cf_edge_cost` it is not a convex combination of stored vertex values, so bounds
     /// built from the stored layers do not bound it; per bin h, a valid floor is the least of
     /// the layer-h vertex costs and [`PolicySet::reachable_cost_floor`]`(axis_dist, h dt)`.
-    ///
     ///
     /// Reference: h = round(tau / dt); -V^beta_h, and beyond K, -V^beta_K + T (h - K)
     /// unweighted. Corrected: the expectation over the exact D of tau of the cost of boarding
@@ -126,6 +102,38 @@ impl PolicySet {
         target: Vec2,
         tau: f64,
         eta_std: Option<f64>,
+    ) -> f64 {
+        let horizon_s = self.params.horizon as f64 * self.params.timestep;
+        self.cf_mixture(
+            from,
+            target,
+            tau,
+            eta_std,
+            |rel, corners, h| self.cf_bin_cost(rel, corners, h),
+            |rel, corners, past_k| {
+                if self.can_reach(rel, horizon_s) {
+                    self.reachable_cost(rel, horizon_s + past_k)
+                } else {
+                    let extra = (1.0 - self.alpha) * self.model.time_cost(past_k);
+                    self.cf_bin_cost(rel, corners, self.params.horizon) + extra
+                }
+            },
+        )
+    }
+
+    /// The skeleton both CF edge costs share: in the reference fidelity -V^beta at
+    /// h = round(tau / dt) (beyond K: -V^beta_K + T (h - K), unweighted); corrected, the
+    /// expectation over the exact D of tau with phi in bin 0 unless the state is already
+    /// boardable, `bin(rel, corners, h)` for each bin h >= 1 and `beyond(rel, corners, s)` for
+    /// the mass past the horizon, `s` the seconds of tau past K.
+    fn cf_mixture(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta_std: Option<f64>,
+        bin: impl Fn(&DroneState, &Corners, usize) -> f64,
+        beyond: impl Fn(&DroneState, &Corners, f64) -> f64,
     ) -> f64 {
         let rel = self.edge_state(from, target);
         let p = &self.params;
@@ -153,18 +161,12 @@ impl PolicySet {
                         self.phi
                     }
                 } else {
-                    self.cf_bin_cost(&rel, &corners, h)
+                    bin(&rel, &corners, h)
                 };
         }
         if dist.beyond() > 0.0 {
-            let beyond_k = (tau - k as f64 * p.timestep).max(0.0);
-            cost += dist.beyond()
-                * if self.can_reach(&rel, k as f64 * p.timestep) {
-                    self.reachable_cost(&rel, k as f64 * p.timestep + beyond_k)
-                } else {
-                    let extra = (1.0 - self.alpha) * self.model.time_cost(beyond_k);
-                    self.cf_bin_cost(&rel, &corners, k) + extra
-                };
+            let past_k = (tau - k as f64 * p.timestep).max(0.0);
+            cost += dist.beyond() * beyond(&rel, &corners, past_k);
         }
         cost
     }
