@@ -7,10 +7,10 @@ use crate::proto::constants as c;
 use crate::proto::frame::{self, DEFAULT_MAX_MESSAGE, payload_len};
 use crate::proto::response::{read_status, read_version};
 use crate::proto::typed::{Domain, Var, VarError, VarType};
-use crate::proto::{ProtoError, Reader, SubscriptionResults, request};
+use crate::proto::{Column, ProtoError, Reader, SubscriptionResults, TableView, request};
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// Connection settings.
 #[derive(Debug, Clone)]
@@ -87,6 +87,12 @@ impl SubscriptionKey {
     ) -> Option<crate::proto::SubscriptionView<'r>> {
         results.find(self.response, &self.object)
     }
+
+    /// This subscription's fast-path table in `results` (see
+    /// [`Client::subscribe_all_vehicles_table`]), if SUMO sent it and it decoded.
+    pub fn table<'r>(&self, results: &'r SubscriptionResults) -> Option<TableView<'r>> {
+        results.table(self.response, &self.object)
+    }
 }
 
 /// The answer to [`Client::step_with`]: the batch's results and the step's subscription results.
@@ -110,6 +116,8 @@ pub struct Client {
     results: SubscriptionResults,
     broken: bool,
     server: String,
+    /// Time spent writing requests and waiting for and reading replies.
+    io_wait: Duration,
 }
 
 impl Client {
@@ -134,6 +142,7 @@ impl Client {
             results: SubscriptionResults::new(),
             broken: false,
             server: String::new(),
+            io_wait: Duration::ZERO,
         };
         let (api, server) = client.version()?;
         if api != c::TRACI_VERSION {
@@ -152,12 +161,21 @@ impl Client {
         &self.server
     }
 
+    /// Total time this client spent in socket writes and reads (sending requests, waiting for
+    /// SUMO's answers, receiving them) since it connected. What a caller measures around a call
+    /// minus the growth of this is the client's own CPU time (encoding and decoding).
+    pub fn io_wait(&self) -> Duration {
+        self.io_wait
+    }
+
     /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
     fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
         if self.broken {
             return Err(ClientError::Broken);
         }
+        let clock = Instant::now();
         let res = self.exchange(msg);
+        self.io_wait += clock.elapsed();
         if res.is_err() {
             self.broken = true;
         }
@@ -389,6 +407,41 @@ impl Client {
     /// Subscribes to `vars` of every vehicle in the network (a simulation context subscription).
     pub fn subscribe_all_vehicles(&mut self, vars: &[u8]) -> Result<SubscriptionKey, ClientError> {
         self.subscribe_context(Domain::SIMULATION, "", Domain::VEHICLE, ALL_RANGE, vars)
+    }
+
+    /// Subscribes to `columns` of every vehicle in the network and decodes each step's result
+    /// through the typed fast path (columns of values, strings as unvalidated byte ranges):
+    /// read it with [`SubscriptionKey::table`] after [`Self::simulation_step`].
+    ///
+    /// ```no_run
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// use traci_client::proto::Column;
+    /// use traci_client::vars::vehicle;
+    /// let sumo = traci_client::sumo::locate(&Default::default())?;
+    /// let opts = traci_client::LaunchOptions::config("scenario.sumocfg");
+    /// let mut sim = traci_client::launch(&sumo, &opts)?;
+    /// let client = sim.client();
+    /// let key = client.subscribe_all_vehicles_table(&[Column::of(vehicle::SPEED)])?;
+    /// let res = client.simulation_step(0.0)?;
+    /// if let Some(t) = key.table(res) {
+    ///     let speeds = t.doubles(vehicle::SPEED).unwrap_or(&[]);
+    ///     for (row, v) in speeds.iter().enumerate() {
+    ///         println!("{:?}: {v} m/s", t.ids().str(row));
+    ///     }
+    /// }
+    /// # Ok(()) }
+    /// ```
+    pub fn subscribe_all_vehicles_table(
+        &mut self,
+        columns: &[Column],
+    ) -> Result<SubscriptionKey, ClientError> {
+        let vars: Vec<u8> = columns.iter().map(|k| k.var).collect();
+        let key = self.subscribe_all_vehicles(&vars)?;
+        if !vars.is_empty() {
+            self.results
+                .register_table(key.response, &key.object, columns);
+        }
+        Ok(key)
     }
 
     fn subscribe_raw(

@@ -10,6 +10,7 @@ pub mod reader;
 pub mod request;
 pub mod response;
 pub mod subscription;
+pub mod table;
 pub mod typed;
 pub mod value;
 pub mod writer;
@@ -18,6 +19,7 @@ pub use frame::{Command, Decoder};
 pub use reader::Reader;
 pub use response::Status;
 pub use subscription::{ObjectView, SubscriptionResults, SubscriptionView};
+pub use table::{Column, ColumnType, ColumnValue, StrColumn, Table, TableView};
 pub use typed::{Domain, LonLat, RoadPosition, Stage, Var, VarError, VarType};
 pub use value::{Color, Compound, DoubleList, OwnedValue, Pos2D, Pos3D, Shape, StrList, Value};
 

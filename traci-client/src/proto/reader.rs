@@ -45,6 +45,11 @@ impl<'a> Reader<'a> {
         &self.buf[self.pos..]
     }
 
+    /// The whole buffer, read or not (positions are offsets into it).
+    pub fn whole(&self) -> &'a [u8] {
+        self.buf
+    }
+
     /// Takes the next `n` bytes.
     pub fn bytes(&mut self, n: usize) -> Result<&'a [u8], ProtoError> {
         if n > self.remaining() {

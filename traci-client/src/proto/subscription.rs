@@ -1,11 +1,14 @@
 //! Subscription results of a simulation step, decoded in one pass into a compact index over the
 //! reply bytes: no allocation per value, typed access afterwards. A malformed or foreign result
-//! is skipped by its command length and never desynchronises the stream.
+//! is skipped by its command length and never desynchronises the stream. A context
+//! subscription registered with [`SubscriptionResults::register_table`] takes the typed fast
+//! path instead ([`super::table`]): its objects go straight into columns.
 
 use super::ProtoError;
 use super::constants as c;
 use super::frame::read_command;
 use super::reader::Reader;
+use super::table::{Column, Table, TableView};
 use super::typed::{Var, VarError, VarType};
 use super::value::Value;
 use std::ops::Range;
@@ -37,6 +40,16 @@ struct Sub {
     error: Option<ProtoError>,
 }
 
+/// A context subscription decoded by the typed fast path.
+#[derive(Debug, Clone)]
+struct Registered {
+    response: u8,
+    object: String,
+    table: Table,
+    /// Whether this step's reply carried the result (and it decoded).
+    present: bool,
+}
+
 #[derive(Debug, Clone, Copy)]
 struct Obj {
     id: (u32, u32),
@@ -59,6 +72,7 @@ pub struct SubscriptionResults {
     vars: Vec<VarEntry>,
     own_index: Vec<u32>,
     registry: Vec<(u8, String)>,
+    tables: Vec<Registered>,
 }
 
 impl SubscriptionResults {
@@ -75,12 +89,39 @@ impl SubscriptionResults {
         }
     }
 
-    /// Forgets a subscription registered with [`Self::register`].
+    /// Forgets a subscription registered with [`Self::register`] or [`Self::register_table`].
     pub fn unregister(&mut self, response: u8, object: &str) {
         let key = (response, object.to_owned());
         if let Ok(pos) = self.registry.binary_search(&key) {
             self.registry.remove(pos);
         }
+        self.tables
+            .retain(|t| (t.response, t.object.as_str()) != (response, object));
+    }
+
+    /// Marks the context subscription `(response id, object id)` as ours and decodes its
+    /// results through the typed fast path into a [`Table`] of `columns` (read them with
+    /// [`Self::table`]; the generic view of that result then has no objects).
+    pub fn register_table(&mut self, response: u8, object: &str, columns: &[Column]) {
+        self.register(response, object);
+        self.tables
+            .retain(|t| (t.response, t.object.as_str()) != (response, object));
+        self.tables.push(Registered {
+            response,
+            object: object.to_owned(),
+            table: Table::new(columns),
+            present: false,
+        });
+    }
+
+    /// This step's table of the fast-path subscription `(response id, object id)`, if the
+    /// reply carried it and it decoded (a result that failed to decode is reported by
+    /// [`SubscriptionView::error`] in [`Self::iter_all`]).
+    pub fn table(&self, response: u8, object: &str) -> Option<TableView<'_>> {
+        self.tables
+            .iter()
+            .find(|t| t.present && t.response == response && t.object == object)
+            .map(|t| t.table.view(&self.buf))
     }
 
     /// Decodes a simulation step reply's results: `buf[at..]` holds `i32 count` and the results.
@@ -94,6 +135,10 @@ impl SubscriptionResults {
         self.objects.clear();
         self.vars.clear();
         self.own_index.clear();
+        for t in &mut self.tables {
+            t.present = false;
+            t.table.clear();
+        }
         let data = std::mem::take(&mut self.buf);
         let res = self.decode_all(&data, at);
         self.buf = data;
@@ -110,6 +155,10 @@ impl SubscriptionResults {
             let start = end - cmd.content.len();
             let (objs, vars) = (self.objects.len(), self.vars.len());
             let mut cr = Reader::at(&data[..end], start);
+            if let Some(t) = self.table_for(cmd.id, cr) {
+                self.decode_table(t, cmd.id, &mut cr);
+                continue;
+            }
             if let Err(e) = self.decode_one(cmd.id, &mut cr) {
                 self.objects.truncate(objs);
                 self.vars.truncate(vars);
@@ -124,6 +173,61 @@ impl SubscriptionResults {
             }
         }
         Ok(())
+    }
+
+    /// The fast-path table this result belongs to, judged from its response id and object id.
+    fn table_for(&self, response: u8, mut r: Reader<'_>) -> Option<usize> {
+        if self.tables.is_empty() || !is_context_response(response) {
+            return None;
+        }
+        let n = r.count("string", 1).ok()?;
+        let id = r.bytes(n).ok()?;
+        self.tables
+            .iter()
+            .position(|t| t.response == response && t.object.as_bytes() == id)
+    }
+
+    fn decode_table(&mut self, t: usize, response: u8, r: &mut Reader<'_>) {
+        let mut header = || -> Result<(Range<u32>, u8, usize), ProtoError> {
+            let id = string_range(r)?;
+            Ok((id.0..id.1, r.u8()?, usize::from(r.u8()?)))
+        };
+        let decoded = header().and_then(|(id, domain, nvars)| {
+            self.tables[t].table.decode_objects(r, nvars)?;
+            if !r.is_empty() {
+                return Err(ProtoError::TrailingBytes {
+                    cmd: response,
+                    extra: r.remaining(),
+                });
+            }
+            Ok((id, domain))
+        });
+        let objects = self.objects.len() as u32..self.objects.len() as u32;
+        let sub = match decoded {
+            Ok((id, domain)) => {
+                self.tables[t].present = true;
+                Sub {
+                    response,
+                    id,
+                    context_domain: Some(domain),
+                    objects,
+                    own: false,
+                    error: None,
+                }
+            }
+            Err(e) => {
+                self.tables[t].table.clear();
+                Sub {
+                    response,
+                    id: 0..0,
+                    context_domain: None,
+                    objects,
+                    own: false,
+                    error: Some(e),
+                }
+            }
+        };
+        self.subs.push(sub);
     }
 
     fn decode_one(&mut self, response: u8, r: &mut Reader<'_>) -> Result<(), ProtoError> {
