@@ -1,9 +1,11 @@
 //! Bridge benchmarks (a program, not timed tests): prints Markdown tables with medians.
 //!
 //! - `cargo bench -p dreamr-bridge --bench bridge -- net <file.net.xml[.gz]>...`: network parse.
-//! - `cargo bench -p dreamr-bridge --bench bridge -- feed <name.sumocfg> <name.net.xml> [minutes]`:
-//!   a whole episode of the SUMO feed (default 30 minutes after a 120 s warm-up), no agent: wall
-//!   time against real time, where it went per epoch, and the ETA error table.
+//! - `cargo bench -p dreamr-bridge --bench bridge -- feed <name.sumocfg> <name.net.xml> [minutes]
+//!   [warm-up s]`: a whole episode of the SUMO feed (default 30 minutes after a 120 s warm-up),
+//!   no agent: wall time against real time, where it went per epoch, the bridge's own cost per
+//!   epoch (wall time of `next_epoch` minus its waits on the socket) by number of vehicles, and
+//!   the ETA error table.
 //! - `cargo bench -p dreamr-bridge --bench bridge -- fleet <name.net.xml> [vehicles]`: the bridge's
 //!   own cost per epoch (five 1 s steps of observations plus the epoch), no SUMO, at a fixed
 //!   number of vehicles (default 500) driving seeded random routes of the network.
@@ -21,9 +23,42 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-fn median(mut v: Vec<f64>) -> f64 {
+fn median(v: Vec<f64>) -> f64 {
+    quantile(v, 0.5)
+}
+
+/// The `q` quantile (nearest rank) of `v`; NaN when empty.
+fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// The bridge's own cost per epoch by number of vehicles: per 100-vehicle bin, the 450-550
+/// band the goal names, and all epochs. `epochs` holds (vehicles, ms).
+fn cost_by_vehicles(epochs: &[(usize, f64)]) {
+    println!("| vehicles in the epoch | epochs | median ms | p90 ms | median / 2 ms goal |");
+    println!("|---|---|---|---|---|");
+    let row = |name: String, lo: usize, hi: usize| {
+        let v: Vec<f64> = epochs
+            .iter()
+            .filter(|(n, _)| (lo..hi).contains(n))
+            .map(|e| e.1)
+            .collect();
+        if v.is_empty() {
+            return;
+        }
+        let (n, med, p90) = (v.len(), median(v.clone()), quantile(v, 0.9));
+        println!("| {name} | {n} | {med:.3} | {p90:.3} | {:.2} |", med / 2.0);
+    };
+    let top = epochs.iter().map(|e| e.0).max().unwrap_or(0);
+    for lo in (0..=top).step_by(100) {
+        row(format!("{lo}-{}", lo + 99), lo, lo + 100);
+    }
+    row("**450-550**".into(), 450, 551);
+    row("all".into(), 0, usize::MAX);
 }
 
 /// User + system CPU seconds of process `pid` so far (Linux /proc; 0 elsewhere).
@@ -59,11 +94,12 @@ fn bench_net(path: &Path) {
     );
 }
 
-fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
+fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64) {
     let sumo = traci_client::sumo::locate(&Default::default()).expect("SUMO is installed");
     let net = Arc::new(read_net(net).expect("net parses"));
     let config = FeedConfig {
         horizon: minutes * 60.0,
+        warmup,
         ..FeedConfig::default()
     };
     let wall = Instant::now();
@@ -71,6 +107,7 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
     let warm = wall.elapsed().as_secs_f64();
     let run = Instant::now();
     let mut per_epoch = Vec::new();
+    let mut own = Vec::new();
     let mut max_cars = 0;
     loop {
         let t = Instant::now();
@@ -78,6 +115,7 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
             break;
         };
         per_epoch.push(t.elapsed().as_secs_f64() * 1e3);
+        own.push((e.cars.len(), feed.timings().last_bridge.as_secs_f64() * 1e3));
         max_cars = max_cars.max(e.cars.len());
     }
     let episode = run.elapsed().as_secs_f64();
@@ -85,11 +123,11 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
     let n = f64::from(t.epochs.max(1));
     let mean_cars = t.vehicle_epochs as f64 / n;
     println!(
-        "| network | sim minutes | epochs | mean / max cars | warm-up s | episode wall s | x real time | epoch median ms |"
+        "| network | sim minutes | from s | epochs | mean / max cars | warm-up wall s | episode wall s | x real time | epoch median ms |"
     );
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|");
     println!(
-        "| {} | {minutes} | {} | {mean_cars:.0} / {max_cars} | {warm:.2} | {episode:.2} | {:.0} | {:.2} |",
+        "| {} | {minutes} | {warmup} | {} | {mean_cars:.0} / {max_cars} | {warm:.2} | {episode:.2} | {:.0} | {:.2} |",
         cfg.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
@@ -102,20 +140,16 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
     println!("| per epoch | ms |");
     println!("|---|---|");
     println!(
-        "| SUMO steps (simulationStep round trips) | {:.3} |",
+        "| waiting for SUMO steps (simulationStep round trips) | {:.3} |",
         ms(t.sumo_step)
     );
     println!(
-        "| bridge CPU (decode + fleet + epoch) | {:.3} |",
-        ms(t.bridge)
-    );
-    println!(
-        "| other round trips (routes, travel times, requests) | {:.3} |",
+        "| waiting for the other round trips (routes, travel times, requests) | {:.3} |",
         ms(t.queries)
     );
     println!(
-        "| bridge CPU per 500 vehicles | {:.3} |",
-        ms(t.bridge) * 500.0 / mean_cars.max(1.0)
+        "| bridge own cost, mean (decoding, fleet, epoch, batches; no waits) | {:.3} |",
+        ms(t.bridge)
     );
     let (sumo_cpu, own_cpu) = (
         cpu_seconds(feed.sumo_pid()),
@@ -126,6 +160,8 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64) {
         sumo_cpu + own_cpu,
         minutes * 60.0 / (sumo_cpu + own_cpu)
     );
+    println!();
+    cost_by_vehicles(&own);
     println!();
     println!("{}", feed.fleet().eta().report().table());
     feed.close().expect("sumo closes");
@@ -238,14 +274,15 @@ fn main() {
         Some("net") => args[1..].iter().for_each(|p| bench_net(Path::new(p))),
         Some("feed") if args.len() >= 3 => {
             let minutes = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(30.0);
-            bench_feed(Path::new(&args[1]), Path::new(&args[2]), minutes);
+            let warmup = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(120.0);
+            bench_feed(Path::new(&args[1]), Path::new(&args[2]), minutes, warmup);
         }
         Some("fleet") if args.len() >= 2 => {
             let n = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(500);
             bench_fleet(Path::new(&args[1]), n);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] | fleet <net.xml> [vehicles]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] | fleet <net.xml> [vehicles]"
         ),
     }
 }

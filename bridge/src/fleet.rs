@@ -40,6 +40,44 @@ pub struct StepObs<'a> {
     pub route_id: &'a str,
 }
 
+/// One vehicle of a step as the SUMO shell's fast path reads it: its id and route id are the
+/// reply's raw bytes, checked for UTF-8 only when the fleet has not seen them before (a new
+/// vehicle, a changed route), which is rare: every other step compares bytes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RawObs<'a> {
+    /// SUMO vehicle id (bytes).
+    pub id: &'a [u8],
+    /// Route id (bytes); a change means the vehicle was rerouted.
+    pub route_id: &'a [u8],
+    /// Front-bumper position (SUMO x/y).
+    pub front: XY,
+    /// Heading, degrees clockwise from north.
+    pub angle: f64,
+    /// Speed (m/s).
+    pub speed: f64,
+    /// Whether the vehicle is on an internal lane.
+    pub on_internal: bool,
+    /// Front position on the current lane (m).
+    pub lane_pos: f64,
+    /// Index of the current edge in the route.
+    pub route_index: i32,
+}
+
+impl<'a> From<StepObs<'a>> for RawObs<'a> {
+    fn from(o: StepObs<'a>) -> Self {
+        RawObs {
+            id: o.id.as_bytes(),
+            route_id: o.route_id.as_bytes(),
+            front: o.front,
+            angle: o.angle,
+            speed: o.speed,
+            on_internal: o.on_internal,
+            lane_pos: o.lane_pos,
+            route_index: o.route_index,
+        }
+    }
+}
+
 /// The numeric part of a vehicle's last observation (what the fleet keeps).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Seen {
@@ -51,8 +89,8 @@ struct Seen {
     route_index: i32,
 }
 
-impl From<&StepObs<'_>> for Seen {
-    fn from(o: &StepObs<'_>) -> Self {
+impl From<&RawObs<'_>> for Seen {
+    fn from(o: &RawObs<'_>) -> Self {
         Seen {
             front: o.front,
             angle: o.angle,
@@ -122,6 +160,8 @@ struct Car {
     span_stopped: f64,
     /// The step at which the vehicle was last observed.
     seen_step: u64,
+    /// Its row in that step's observations (to find it in the next step without hashing).
+    row: usize,
     /// Sub-step centre positions since the last epoch.
     track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
@@ -145,7 +185,14 @@ pub struct Fleet {
     frames: Frames,
     cfg: WaypointConfig,
     cars: Vec<Car>,
-    by_sumo: FastMap<String, usize>,
+    /// Car index by SUMO id bytes (a new or reordered vehicle; see `rows`).
+    by_sumo: FastMap<Vec<u8>, usize>,
+    /// Car index of each row of the last step's observations: SUMO reports vehicles in the
+    /// same order every step, so the next step finds nearly every car here by comparing its
+    /// id bytes with the expected one, without hashing.
+    rows: Vec<usize>,
+    /// The buffer for the next step's `rows`.
+    spare_rows: Vec<usize>,
     eta: EtaTracker,
     times: TravelTimes,
     events: Vec<FleetEvent>,
@@ -187,6 +234,8 @@ impl Fleet {
             cfg,
             cars: Vec::new(),
             by_sumo: FastMap::default(),
+            rows: Vec::new(),
+            spare_rows: Vec::new(),
             eta: EtaTracker::new(),
             events: Vec::new(),
             epoch_index: 0,
@@ -239,6 +288,17 @@ impl Fleet {
         obs: Vec<StepObs<'_>>,
         ev: &StepEvents,
     ) -> Vec<RouteNeeded> {
+        self.observe_raw(time, obs.into_iter().map(RawObs::from), ev)
+    }
+
+    /// [`Fleet::observe_step`] on the fast path's raw observations (ids as bytes). A new id
+    /// or a changed route id that is not UTF-8 is logged and its observation skipped.
+    pub fn observe_raw<'a>(
+        &mut self,
+        time: f64,
+        obs: impl IntoIterator<Item = RawObs<'a>>,
+        ev: &StepEvents,
+    ) -> Vec<RouteNeeded> {
         self.step += 1;
         for id in &ev.arrived {
             self.finish_id(id, time, FleetEvent::Arrived);
@@ -248,20 +308,29 @@ impl Fleet {
         }
         let mut needed = Vec::new();
         let mut seen_active = 0;
+        let prev = std::mem::take(&mut self.rows);
+        let mut rows = std::mem::take(&mut self.spare_rows);
+        rows.clear();
+        let mut cursor = 0;
         for o in obs {
-            let k = match self.by_sumo.get(o.id).copied() {
-                Some(k) => k,
-                None => self.add_car(o.id),
+            let Some(k) = self.car_of(o.id, &prev, &mut cursor) else {
+                continue;
             };
             let car = &mut self.cars[k];
-            car.seen_step = self.step;
-            let same_route = car.route_id == o.route_id;
+            let same_route = car.route_id.as_bytes() == o.route_id;
             if !car.active || !same_route {
+                let Ok(route_id) = std::str::from_utf8(o.route_id) else {
+                    tracing::warn!("vehicle {}: route id is not utf-8", car.sumo_id);
+                    continue;
+                };
                 needed.push(RouteNeeded {
-                    id: o.id.to_owned(),
+                    id: car.sumo_id.clone(),
                 });
-                o.route_id.clone_into(&mut car.pending_route_id);
+                route_id.clone_into(&mut car.pending_route_id);
             }
+            car.seen_step = self.step;
+            car.row = rows.len();
+            rows.push(k);
             car.last = Some(Seen::from(&o));
             // Counted once per car: SUMO reports each vehicle once per step.
             seen_active += usize::from(car.active);
@@ -269,10 +338,41 @@ impl Fleet {
                 self.advance(k, time);
             }
         }
+        self.rows = rows;
+        self.spare_rows = prev;
         if seen_active != self.n_active {
             self.vanish_unseen(time);
         }
         needed
+    }
+
+    /// The car observed as `id`: the one expected at the cursor in the last step's order
+    /// (or the one after, when a vehicle left), else by hash, else a new car.
+    fn car_of(&mut self, id: &[u8], prev: &[usize], cursor: &mut usize) -> Option<usize> {
+        for skip in 0..2 {
+            if let Some(&k) = prev.get(*cursor + skip)
+                && self.cars[k].sumo_id.as_bytes() == id
+            {
+                *cursor += skip + 1;
+                return Some(k);
+            }
+        }
+        if let Some(&k) = self.by_sumo.get(id) {
+            // Resynchronise the cursor after this car's row of the last step.
+            let r = self.cars[k].row;
+            if prev.get(r) == Some(&k) {
+                *cursor = r + 1;
+            }
+            return Some(k);
+        }
+        match std::str::from_utf8(id) {
+            Ok(s) => Some(self.add_car(s)),
+            Err(_) => {
+                let lossy = String::from_utf8_lossy(id);
+                tracing::warn!("vehicle id {lossy:?} is not utf-8; observation skipped");
+                None
+            }
+        }
     }
 
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
@@ -287,7 +387,7 @@ impl Fleet {
     }
 
     fn finish_id(&mut self, sumo_id: &str, time: f64, event: fn(String) -> FleetEvent) {
-        if let Some(&k) = self.by_sumo.get(sumo_id) {
+        if let Some(&k) = self.by_sumo.get(sumo_id.as_bytes()) {
             self.finish(k, time, event);
         }
     }
@@ -327,7 +427,7 @@ impl Fleet {
                     .ok_or_else(|| format!("vehicle {id}: route edge {e} is not in the network"))
             })
             .collect::<Result<Vec<EdgeIdx>, String>>()?;
-        let k = match self.by_sumo.get(id).copied() {
+        let k = match self.by_sumo.get(id.as_bytes()).copied() {
             Some(k) => k,
             None => self.add_car(id),
         };
@@ -402,13 +502,14 @@ impl Fleet {
             last_centre_dist: None,
             entered: None,
             seen_step: 0,
+            row: usize::MAX,
             span_stopped: 0.0,
             track: Vec::new(),
             active: false,
             finished: Vec::new(),
             next_wp_id: 1,
         });
-        self.by_sumo.insert(id.to_owned(), k);
+        self.by_sumo.insert(id.as_bytes().to_vec(), k);
         self.events.push(FleetEvent::Departed(id.to_owned()));
         k
     }
@@ -454,17 +555,24 @@ impl Fleet {
 
     /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
     pub fn edges_ahead(&self) -> Vec<EdgeIdx> {
-        let mut out: Vec<EdgeIdx> = Vec::new();
+        // One flag per network edge instead of sorting every car's remaining route (tens of
+        // thousands of entries at 500 cars): same sorted, unique list, in linear time.
+        let mut ahead = vec![false; self.net.edges.len()];
         for car in self.cars.iter().filter(|c| c.active) {
             let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
                 continue;
             };
             let i = o.route_index.max(0) as usize;
-            out.extend(plan.edges.iter().skip(i + 1).copied());
+            for e in plan.edges.iter().skip(i + 1) {
+                if let Some(flag) = ahead.get_mut(e.0 as usize) {
+                    *flag = true;
+                }
+            }
         }
-        out.sort_unstable();
-        out.dedup();
-        out
+        (0..ahead.len())
+            .filter(|&i| ahead[i])
+            .map(|i| EdgeIdx(i as u32))
+            .collect()
     }
 
     /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every

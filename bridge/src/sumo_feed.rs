@@ -6,8 +6,12 @@
 //! rerouted vehicles cost one batched round trip for their routes, and the epoch one more for the
 //! travel times of every edge ahead; requests (cooperative pickup stops, the drone POI) go in one
 //! batch before the next step. Everything else is the pure [`Fleet`].
+//!
+//! The all-vehicles result takes traci-client's typed fast path (`subscribe_all_vehicles_table`):
+//! one pass over the reply into columns, ids and route ids left as bytes that the fleet compares
+//! with what it knows, so a step validates no string it has seen before.
 
-use crate::fleet::{Fleet, FleetEvent, StepEvents, StepObs};
+use crate::fleet::{Fleet, FleetEvent, RawObs, StepEvents};
 use crate::frames::Frames;
 use crate::net::Network;
 use crate::waypoints::WaypointConfig;
@@ -17,7 +21,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 use traci_client::proto::constants as c;
-use traci_client::proto::{Color, ObjectView, Pos2D, VarError};
+use traci_client::proto::{Color, Column, Pos2D, StrColumn, TableView};
 use traci_client::vars::{edge, simulation, vehicle};
 use traci_client::{
     Batch, ClientError, Domain, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
@@ -39,16 +43,18 @@ const TL_PHASE: traci_client::Var<i32> = traci_client::Var::new(TRAFFIC_LIGHT, c
 const TL_NEXT_SWITCH: traci_client::Var<f64> =
     traci_client::Var::new(TRAFFIC_LIGHT, c::TL_NEXT_SWITCH);
 
-/// Vehicle variables subscribed for every vehicle at every step.
-pub const OBS_VARS: [u8; 7] = [
-    c::VAR_POSITION,
-    c::VAR_ANGLE,
-    c::VAR_SPEED,
-    c::VAR_ROAD_ID,
-    c::VAR_LANEPOSITION,
-    c::VAR_ROUTE_INDEX,
-    c::VAR_ROUTE_ID,
-];
+/// Vehicle variables subscribed for every vehicle at every step (the fast-path table's columns).
+pub fn obs_columns() -> [Column; 7] {
+    [
+        Column::of(vehicle::POSITION),
+        Column::of(vehicle::ANGLE),
+        Column::of(vehicle::SPEED),
+        Column::of(vehicle::ROAD_ID),
+        Column::of(vehicle::LANE_POSITION),
+        Column::of(vehicle::ROUTE_INDEX),
+        Column::of(vehicle::ROUTE_ID),
+    ]
+}
 
 /// How the SUMO feed runs.
 #[derive(Debug, Clone)]
@@ -121,12 +127,16 @@ impl From<BridgeError> for FeedError {
 /// Where the feed's wall time went (for the benchmark).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct FeedTimings {
-    /// In `simulationStep` round trips (SUMO stepping, plus the subscription results' bytes).
+    /// Waiting for `simulationStep` round trips (SUMO stepping and serving the subscriptions,
+    /// the reply's bytes on the socket).
     pub sumo_step: Duration,
-    /// Decoding the step replies and updating the fleet (pure bridge CPU).
+    /// The bridge's own cost in epochs: the wall time of `next_epoch` minus every wait on the
+    /// socket (decoding the replies, the fleet, the epoch, encoding and decoding the batches).
     pub bridge: Duration,
-    /// The other round trips: routes of new vehicles, travel times, requests.
+    /// Waiting for the other round trips: routes of new vehicles, travel times, requests.
     pub queries: Duration,
+    /// The bridge's own cost in the last epoch (as `bridge`).
+    pub last_bridge: Duration,
     /// Epochs produced.
     pub epochs: u32,
     /// Sum over epochs of the number of active vehicles.
@@ -178,7 +188,7 @@ impl SumoFeed {
         let client = sim.client();
         let step_length = client.get(simulation::DELTA_T, "").map_err(client_err)?;
         let all = client
-            .subscribe_all_vehicles(&OBS_VARS)
+            .subscribe_all_vehicles_table(&obs_columns())
             .map_err(client_err)?;
         let sim_vars = [
             c::VAR_TIME,
@@ -271,24 +281,12 @@ impl SumoFeed {
 
     /// One SUMO step to `target` (0 = one step), with the observations fed to the fleet.
     fn step_to(&mut self, target: f64) -> Result<(), BridgeError> {
-        let clock = Instant::now();
+        let waited = self.sim.client().io_wait();
         let res = match self.sim.client().simulation_step(target) {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
         };
-        let stepped = Instant::now();
-        self.timings.sumo_step += stepped - clock;
-        let mut obs = Vec::new();
-        if let Some(sub) = self.all.find(res) {
-            let objects = sub.objects();
-            obs.reserve_exact(objects.len());
-            for v in objects {
-                match decode_obs(&v) {
-                    Ok(o) => obs.push(o),
-                    Err(e) => tracing::warn!("vehicle {}: {e}", v.id()),
-                }
-            }
-        }
+        let table = self.all.table(res).and_then(ObsColumns::new);
         let mut ev = StepEvents::default();
         if let Some(s) = self.simsub.find(res).and_then(|s| s.object()) {
             self.sumo_time = s
@@ -304,12 +302,11 @@ impl SumoFeed {
                 .unwrap_or_default();
         }
         let t = self.sumo_time - self.t0;
-        let needed = self.fleet.observe_step(t, obs, &ev);
-        self.timings.bridge += stepped.elapsed();
+        let obs = table.iter().flat_map(ObsColumns::rows);
+        let needed = self.fleet.observe_raw(t, obs, &ev);
+        self.timings.sumo_step += self.sim.client().io_wait() - waited;
         if !needed.is_empty() {
-            let clock = Instant::now();
             self.fetch_routes(&needed.iter().map(|n| n.id.clone()).collect::<Vec<_>>(), t)?;
-            self.timings.queries += clock.elapsed();
         }
         for e in self.fleet.take_events() {
             self.events.push((t, e));
@@ -446,18 +443,59 @@ impl SumoFeed {
     }
 }
 
-fn decode_obs<'r>(v: &ObjectView<'r>) -> Result<StepObs<'r>, VarError> {
-    let p = v.get(vehicle::POSITION)?;
-    Ok(StepObs {
-        id: v.id(),
-        front: [p.x, p.y],
-        angle: v.get(vehicle::ANGLE)?,
-        speed: v.get(vehicle::SPEED)?,
-        on_internal: v.get(vehicle::ROAD_ID)?.starts_with(':'),
-        lane_pos: v.get(vehicle::LANE_POSITION)?,
-        route_index: v.get(vehicle::ROUTE_INDEX)?,
-        route_id: v.get(vehicle::ROUTE_ID)?,
-    })
+/// The columns of one step's all-vehicles table.
+struct ObsColumns<'r> {
+    table: TableView<'r>,
+    ids: StrColumn<'r>,
+    pos: &'r [Pos2D],
+    angle: &'r [f64],
+    speed: &'r [f64],
+    road: StrColumn<'r>,
+    lane_pos: &'r [f64],
+    index: &'r [i32],
+    route: StrColumn<'r>,
+}
+
+impl<'r> ObsColumns<'r> {
+    fn new(table: TableView<'r>) -> Option<Self> {
+        Some(ObsColumns {
+            ids: table.ids(),
+            pos: table.positions(vehicle::POSITION)?,
+            angle: table.doubles(vehicle::ANGLE)?,
+            speed: table.doubles(vehicle::SPEED)?,
+            road: table.strings(vehicle::ROAD_ID)?,
+            lane_pos: table.doubles(vehicle::LANE_POSITION)?,
+            index: table.ints(vehicle::ROUTE_INDEX)?,
+            route: table.strings(vehicle::ROUTE_ID)?,
+            table,
+        })
+    }
+
+    /// The readable rows as observations; a row SUMO answered with an error is logged.
+    fn rows(&self) -> impl Iterator<Item = RawObs<'r>> + '_ {
+        let cols = self.pos.iter().zip(self.angle).zip(self.speed);
+        let more = self.lane_pos.iter().zip(self.index);
+        cols.zip(more).enumerate().filter_map(
+            move |(k, (((p, &angle), &speed), (&lane_pos, &route_index)))| {
+                if let Some(e) = self.table.row_error(k) {
+                    let id = String::from_utf8_lossy(self.ids.bytes(k));
+                    tracing::warn!("vehicle {id}: {e}");
+                    return None;
+                }
+                Some(RawObs {
+                    id: self.ids.bytes(k),
+                    route_id: self.route.bytes(k),
+                    front: [p.x, p.y],
+                    angle,
+                    speed,
+                    // Internal (junction) edges are the ids starting with ':'.
+                    on_internal: self.road.bytes(k).first() == Some(&b':'),
+                    lane_pos,
+                    route_index,
+                })
+            },
+        )
+    }
 }
 
 impl TransitFeed for SumoFeed {
@@ -469,27 +507,30 @@ impl TransitFeed for SumoFeed {
         if self.ended {
             return Ok(None);
         }
+        let clock = Instant::now();
+        let waited = self.sim.client().io_wait();
+        let stepping = self.timings.sumo_step;
         if self.started {
-            let clock = Instant::now();
             self.apply_requests()?;
-            self.timings.queries += clock.elapsed();
             let target = self.sumo_time + self.cfg.epoch_duration;
             while self.sumo_time + 1e-6 < target {
                 self.step_to(0.0)?;
             }
         }
         self.started = true;
-        let clock = Instant::now();
         self.fetch_times()?;
-        let built = Instant::now();
-        self.timings.queries += built - clock;
         let t = self.sumo_time - self.t0;
         // The drone's episode runs to the horizon even after SUMO's demand is done.
         if t + 1e-6 >= self.cfg.horizon {
             self.ended = true;
         }
         let epoch = self.fleet.epoch(t);
-        self.timings.bridge += built.elapsed();
+        let waits = self.sim.client().io_wait() - waited;
+        let own = clock.elapsed().saturating_sub(waits);
+        // Waits outside the steps are the other round trips (requests, routes, travel times).
+        self.timings.queries += waits.saturating_sub(self.timings.sumo_step - stepping);
+        self.timings.bridge += own;
+        self.timings.last_bridge = own;
         self.timings.epochs += 1;
         self.timings.vehicle_epochs += epoch.cars.len() as u64;
         Ok(Some(epoch))
