@@ -487,12 +487,15 @@ fn check_get(
         });
     }
     let got_var = r.u8()?;
-    let got_id = r.string()?;
-    if got_var != var || got_id.as_bytes() != id {
+    // The echoed id is compared as bytes with the one asked (valid UTF-8 already), so a
+    // batch of a thousand GETs validates no string; only a mismatch is decoded, for the error.
+    let n = r.count("string", 1)?;
+    let got_id = r.bytes(n)?;
+    if got_var != var || got_id != id {
         return Err(ProtoError::WrongAnswer {
             var,
             found_var: got_var,
-            object: got_id.to_owned(),
+            object: String::from_utf8_lossy(got_id).into_owned(),
         });
     }
     let at = r.position() as u32;
