@@ -151,6 +151,22 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64) {
         "| bridge own cost, mean (decoding, fleet, epoch, batches; no waits) | {:.3} |",
         ms(t.bridge)
     );
+    println!(
+        "| - of which decoding the step replies | {:.3} |",
+        ms(t.decode)
+    );
+    println!(
+        "| - of which the fleet's step updates | {:.3} |",
+        ms(t.observe)
+    );
+    println!(
+        "| - of which building the epoch (ETAs) | {:.3} |",
+        ms(t.epoch)
+    );
+    println!(
+        "| - of which the rest (batches' encoding and decoding, edges ahead, routes) | {:.3} |",
+        ms(t.bridge.saturating_sub(t.decode + t.observe + t.epoch))
+    );
     let (sumo_cpu, own_cpu) = (
         cpu_seconds(feed.sumo_pid()),
         cpu_seconds(std::process::id()),

@@ -204,6 +204,9 @@ pub struct Fleet {
     n_active: usize,
 }
 
+/// Track points kept room for per epoch (5 steps of 1 s by default, and a spare).
+const TRACK_CAPACITY: usize = 8;
+
 /// Below this speed (m/s) a vehicle counts as standing (queued or at a red light).
 const STOPPED: f64 = 0.5;
 
@@ -604,11 +607,13 @@ impl Fleet {
                     eta,
                 });
             }
+            // The next epoch's track is allocated once at its usual size, not grown per step.
+            let track = std::mem::replace(&mut car.track, Vec::with_capacity(TRACK_CAPACITY));
             cars.push(CarInfo {
                 id: car.feed_id.clone(),
                 pos: self.frames.sumo_to_planner(car.centre),
                 route: (!route.is_empty()).then_some(route),
-                track: std::mem::take(&mut car.track),
+                track,
             });
         }
         let epoch = Epoch {

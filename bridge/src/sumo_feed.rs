@@ -137,6 +137,12 @@ pub struct FeedTimings {
     pub queries: Duration,
     /// The bridge's own cost in the last epoch (as `bridge`).
     pub last_bridge: Duration,
+    /// Part of `bridge`: decoding the step replies (the fast-path table, the event lists).
+    pub decode: Duration,
+    /// Part of `bridge`: the fleet's per-step update (`observe_raw`, new routes' waypoints).
+    pub observe: Duration,
+    /// Part of `bridge`: building the epoch (ETAs along every route, the ETA tracker).
+    pub epoch: Duration,
     /// Epochs produced.
     pub epochs: u32,
     /// Sum over epochs of the number of active vehicles.
@@ -281,6 +287,7 @@ impl SumoFeed {
 
     /// One SUMO step to `target` (0 = one step), with the observations fed to the fleet.
     fn step_to(&mut self, target: f64) -> Result<(), BridgeError> {
+        let clock = Instant::now();
         let waited = self.sim.client().io_wait();
         let res = match self.sim.client().simulation_step(target) {
             Ok(r) => r,
@@ -302,9 +309,13 @@ impl SumoFeed {
                 .unwrap_or_default();
         }
         let t = self.sumo_time - self.t0;
+        let decoded = Instant::now();
         let obs = table.iter().flat_map(ObsColumns::rows);
         let needed = self.fleet.observe_raw(t, obs, &ev);
-        self.timings.sumo_step += self.sim.client().io_wait() - waited;
+        let step_wait = self.sim.client().io_wait() - waited;
+        self.timings.sumo_step += step_wait;
+        self.timings.decode += (decoded - clock).saturating_sub(step_wait);
+        self.timings.observe += decoded.elapsed();
         if !needed.is_empty() {
             self.fetch_routes(&needed.iter().map(|n| n.id.clone()).collect::<Vec<_>>(), t)?;
         }
@@ -524,7 +535,9 @@ impl TransitFeed for SumoFeed {
         if t + 1e-6 >= self.cfg.horizon {
             self.ended = true;
         }
+        let built = Instant::now();
         let epoch = self.fleet.epoch(t);
+        self.timings.epoch += built.elapsed();
         let waits = self.sim.client().io_wait() - waited;
         let own = clock.elapsed().saturating_sub(waits);
         // Waits outside the steps are the other round trips (requests, routes, travel times).
