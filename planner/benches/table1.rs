@@ -39,6 +39,7 @@ struct Run {
     first: f64,
     later: Vec<f64>,
     expansions: usize,
+    counts: dreamr_planner::global::astar::Counts,
 }
 
 /// This thread's CPU time in seconds (Linux schedstat, nanoseconds), so that a loaded machine
@@ -155,6 +156,7 @@ fn one_run(set: &Arc<PolicySet>, bounds: &Arc<HhpBounds>, size: u32, seed: u64) 
         first: s[0].seconds,
         later: s[1..].iter().map(|r| r.seconds).collect(),
         expansions: s[0].expansions,
+        counts: s[0].counts,
     }
 }
 
@@ -236,5 +238,16 @@ fn main() {
             prange,
             results.iter().map(|r| r.expansions as f64).sum::<f64>() / results.len() as f64,
         );
+        if std::env::var_os("TABLE1_COUNTS").is_some() {
+            let avg = |f: &dyn Fn(&Run) -> usize| {
+                results.iter().map(f).sum::<usize>() as f64 / results.len() as f64
+            };
+            println!(
+                "        first search work: {:.0} pushes, {:.0} refined, {:.0} priced",
+                avg(&|r| r.counts.pushes),
+                avg(&|r| r.counts.refined),
+                avg(&|r| r.counts.priced)
+            );
+        }
     }
 }

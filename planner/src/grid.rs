@@ -207,6 +207,19 @@ impl Corners {
             .map(|k| self.weight[k] * f64::from(values[self.index[k] as usize]))
             .sum()
     }
+
+    /// [`Corners::dot_f32`] of column `col` of vertex-major `values` (vertex v's row at
+    /// `v * row_len`): the same numbers, summed in the same order, as `dot_f32` of the
+    /// layer-major table's layer `col`, but a few consecutive columns of one corner share a
+    /// cache line.
+    pub fn dot_f32_column(&self, values: &[f32], row_len: usize, col: usize) -> f64 {
+        (0..self.len)
+            .map(|k| {
+                let i = self.index[k] as usize * row_len + col;
+                self.weight[k] * f64::from(values[i])
+            })
+            .sum()
+    }
 }
 
 /// A rectilinear grid of up to [`MAX_DIMS`] axes.

@@ -8,6 +8,7 @@ use rand_chacha::ChaCha8Rng;
 
 use crate::dynamics::DroneState;
 use crate::feed::{Epoch, Vec2};
+use crate::global::astar::Counts;
 use crate::global::{
     Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig,
 };
@@ -46,6 +47,9 @@ pub struct SearchRecord {
     pub seconds: f64,
     /// Vertices expanded.
     pub expansions: usize,
+    /// Heap pushes, refined bounds and priced edges.
+    #[serde(default)]
+    pub counts: Counts,
     /// Remaining waypoint vertices of active cars (the searchable |V|).
     pub vertices: usize,
     /// Whether a plan was found.
@@ -206,6 +210,7 @@ impl HhpAgent {
             time: self.now,
             seconds: (self.clock)() - t,
             expansions: self.plan.as_ref().map_or(0, |p| p.expansions),
+            counts: self.plan.as_ref().map_or(Counts::default(), |p| p.counts),
             vertices: self.graph.num_remaining(),
             found: self.plan.is_some(),
         });

@@ -121,6 +121,19 @@ pub struct Found {
     pub cost: f64,
     /// Number of nodes expanded.
     pub expansions: usize,
+    /// Heap pushes, coarse bounds refined and lazy edges priced (where the work went).
+    pub counts: Counts,
+}
+
+/// Work counters of one search.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Counts {
+    /// Entries pushed on the heap.
+    pub pushes: usize,
+    /// Coarse edges given their tighter bound.
+    pub refined: usize,
+    /// Lazy edges priced.
+    pub priced: usize,
 }
 
 /// Reusable A* scratch space.
@@ -132,6 +145,7 @@ pub struct AStar {
     /// (f, node, the parent of a lazy edge or `NONE`).
     heap: BinaryHeap<Reverse<(Cost, u32, u32)>>,
     succ: Successors,
+    counts: Counts,
 }
 
 const NONE: u32 = u32::MAX;
@@ -176,6 +190,7 @@ impl AStar {
                     goal: v,
                     cost: self.g[v],
                     expansions,
+                    counts: self.counts,
                 });
             }
             expansions += 1;
@@ -191,6 +206,7 @@ impl AStar {
                     if !self.closed[w] && gv + lb < self.g[w] {
                         let f = gv + lb + graph.heuristic(w);
                         self.heap.push(Reverse((Cost(f), w as u32, v as u32 | tag)));
+                        self.counts.pushes += 1;
                     }
                 }
             }
@@ -204,6 +220,7 @@ impl AStar {
             self.parent[w] = v as u32;
             self.heap
                 .push(Reverse((Cost(cand + graph.heuristic(w)), w as u32, NONE)));
+            self.counts.pushes += 1;
         }
     }
 
@@ -213,6 +230,7 @@ impl AStar {
         if f - graph.heuristic(w) >= self.g[w] {
             return;
         }
+        self.counts.priced += 1;
         if let Some(c) = graph.price(v, w) {
             let cand = self.g[v] + c;
             self.relax(v, w, cand, graph);
@@ -232,11 +250,13 @@ impl AStar {
         if gv + coarse >= self.g[w] {
             return;
         }
+        self.counts.refined += 1;
         if let Some(lb) = graph.refine(v, w, coarse)
             && gv + lb < self.g[w]
         {
             let f = gv + lb + graph.heuristic(w);
             self.heap.push(Reverse((Cost(f), w as u32, v as u32)));
+            self.counts.pushes += 1;
         }
     }
 
@@ -248,6 +268,7 @@ impl AStar {
         self.closed.clear();
         self.closed.resize(n, false);
         self.heap.clear();
+        self.counts = Counts::default();
     }
 
     /// The cost of the best path found so far to `v` (infinite if never reached).

@@ -38,9 +38,10 @@ pub struct HhpBounds {
     /// The model's success radius (bin 0 is free within it).
     board_radius: f64,
     horizon: usize,
-    /// -V^beta_h on the at-rest position slice, horizons contiguous per cell corner (the bound
-    /// scans a window of horizons): `rest[(iy * nx + ix) * (horizon + 1) + h]`.
-    rest: Vec<f64>,
+    /// The at-rest vertex of each position cell `iy * nx + ix` (both velocity cuts zero),
+    /// whose horizons are contiguous in the set's vertex-major V^beta (the bound scans a
+    /// window of horizons); empty when a velocity axis has no zero cut.
+    rest: Vec<u32>,
     axes: [crate::grid::Axis; 2],
 }
 
@@ -76,7 +77,7 @@ impl HhpBounds {
         let any_min = (0..nr)
             .map(|j| shave((1..=k).map(|h| ring_min[h * nr + j]).fold(phi, f64::min)))
             .collect();
-        let rest = rest_slice(set);
+        let rest = rest_vertices(set);
         let axes = [grid.axes()[0].clone(), grid.axes()[1].clone()];
         let (ring_start, ring_scale) = ring_table(&rings);
         let mut bounds = Self {
@@ -107,38 +108,52 @@ impl HhpBounds {
         bounds
     }
 
-    /// -V^beta_h at rest in a rest-slice cell (h <= K).
-    fn rest_at(&self, h: usize, c: &RestCell) -> f64 {
+    /// -V^beta_h at rest in a rest-slice cell (h <= K); `values` is the set's vertex-major
+    /// V^beta.
+    fn rest_at(&self, values: &[f32], h: usize, c: &RestCell) -> f64 {
         let k1 = self.horizon + 1;
-        (0..4).map(|j| c.w[j] * self.rest[c.idx[j] * k1 + h]).sum()
+        (0..4)
+            .map(|j| c.w[j] * -f64::from(values[c.idx[j] * k1 + h]))
+            .sum()
     }
 
     /// -V^beta_h at rest in a rest-slice cell for h = lo, lo + 1, ... into `out` (h <= K).
-    fn rest_fill(&self, c: &RestCell, lo: usize, out: &mut [f64]) {
+    fn rest_fill(&self, values: &[f32], c: &RestCell, lo: usize, out: &mut [f64]) {
         let k1 = self.horizon + 1;
         let n = out.len();
-        let row = |j: usize| &self.rest[c.idx[j] * k1 + lo..][..n];
+        let row = |j: usize| &values[c.idx[j] * k1 + lo..][..n];
         let (r0, r1, r2, r3) = (row(0), row(1), row(2), row(3));
         let [w0, w1, w2, w3] = c.w;
-        for i in 0..n {
-            out[i] = w0 * r0[i] + w1 * r1[i] + w2 * r2[i] + w3 * r3[i];
+        let v = |r: &[f32], i: usize| -f64::from(r[i]);
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = w0 * v(r0, i) + w1 * v(r1, i) + w2 * v(r2, i) + w3 * v(r3, i);
         }
     }
 
-    fn rest_cell(&self, rel: Vec2) -> RestCell {
+    /// The rest-slice cell of an offset, `None` when the grid has no at-rest vertices.
+    fn rest_cell(&self, rel: Vec2) -> Option<RestCell> {
+        if self.rest.is_empty() {
+            return None;
+        }
         let (nx, ny) = (self.axes[0].len(), self.axes[1].len());
         let (ix, fx) = self.axes[0].bracket(rel[0]);
         let (iy, fy) = self.axes[1].bracket(rel[1]);
         let (ix1, iy1) = ((ix + 1).min(nx - 1), (iy + 1).min(ny - 1));
-        RestCell {
-            idx: [iy * nx + ix, iy * nx + ix1, iy1 * nx + ix, iy1 * nx + ix1],
+        let v = |i: usize| self.rest[i] as usize;
+        Some(RestCell {
+            idx: [
+                v(iy * nx + ix),
+                v(iy * nx + ix1),
+                v(iy1 * nx + ix),
+                v(iy1 * nx + ix1),
+            ],
             w: [
                 (1.0 - fx) * (1.0 - fy),
                 fx * (1.0 - fy),
                 (1.0 - fx) * fy,
                 fx * fy,
             ],
-        }
+        })
     }
 
     /// The largest ring <= `axis_dist` (0 below the first).
@@ -196,22 +211,20 @@ fn ring_table(rings: &[f64]) -> (Vec<u16>, f64) {
     (start, scale)
 }
 
-/// The at-rest slice of the CF layers: vertices whose velocity cuts are both zero.
-fn rest_slice(set: &PolicySet) -> Vec<f64> {
+/// The at-rest vertex of every position cell (`iy * nx + ix`): the one whose velocity cuts
+/// are both zero; empty when a velocity axis has no zero cut (then no at-rest bounds).
+fn rest_vertices(set: &PolicySet) -> Vec<u32> {
     let grid = set.grid();
     let (nx, ny) = (grid.axes()[0].len(), grid.axes()[1].len());
-    let n = grid.num_vertices();
-    let cf = set.raw_values().0;
-    let k = set.horizon();
-    let mut out = vec![f64::INFINITY; (k + 1) * nx * ny];
-    for v in 0..n {
+    let mut out = vec![u32::MAX; nx * ny];
+    for v in 0..grid.num_vertices() {
         let m = grid.multi_index(v);
-        let vel = (2..grid.dims()).all(|a| grid.axes()[a].cuts()[m[a]] == 0.0);
-        if vel {
-            for h in 0..=k {
-                out[(m[1] * nx + m[0]) * (k + 1) + h] = -f64::from(cf[h * n + v]);
-            }
+        if (2..grid.dims()).all(|a| grid.axes()[a].cuts()[m[a]] == 0.0) {
+            out[m[1] * nx + m[0]] = v as u32;
         }
+    }
+    if out.contains(&u32::MAX) {
+        out.clear();
     }
     out
 }
@@ -352,21 +365,22 @@ impl EdgeWeights for HhpWeights<'_> {
         let (b, k) = (self.bounds, self.bounds.horizon);
         // At rest the layer values are exact bilinear interpolations of the rest slice;
         // otherwise the ring bounds hold for any velocity.
-        let cell = rest_offset.map(|rel| b.rest_cell(rel));
+        let cell = rest_offset.and_then(|rel| b.rest_cell(rel));
+        let values = self.set.cf_by_vertex();
         let j = if cell.is_none() { b.ring(axis_dist) } else { 0 };
         if self.reference() {
             let h = (dt / p.timestep).round().max(0.0) as usize;
             let extra = self.set.model().step_time_cost() * h.saturating_sub(k) as f64;
             let layer = match &cell {
-                Some(c) => b.rest_at(h.min(k), c),
+                Some(c) => b.rest_at(values, h.min(k), c),
                 None => b.at(h, j),
             };
             return shave(layer + extra);
         }
         let fill = |lo: usize, out: &mut [f64]| match &cell {
             Some(c) => {
-                b.rest_fill(c, lo, out);
-                b.rest_at(k, c)
+                b.rest_fill(values, c, lo, out);
+                b.rest_at(values, k, c)
             }
             None => {
                 for (h, o) in (lo..).zip(out.iter_mut()) {

@@ -14,7 +14,7 @@
 //! is v0.2's behaviour; HEAD planned from that waypoint itself and so could never alight at it
 //! (hhp-reference.md section 14, item 6).
 
-use super::astar::{AStar, ImplicitGraph, Successors};
+use super::astar::{AStar, Counts, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
 use super::weights::{EdgeWeights, SearchConfig};
 use crate::dynamics::DroneState;
@@ -58,6 +58,8 @@ pub struct Plan {
     pub cost: f64,
     /// Vertices expanded by the search.
     pub expansions: usize,
+    /// The search's heap pushes, refined bounds and priced edges.
+    pub counts: Counts,
 }
 
 /// A reusable planner (keeps the search's scratch memory between calls).
@@ -121,6 +123,7 @@ impl Planner {
             path,
             cost: found.cost,
             expansions: found.expansions,
+            counts: found.counts,
         })
     }
 }

@@ -66,15 +66,19 @@ impl PolicySet {
         tau: f64,
         eta_std: Option<f64>,
     ) -> f64 {
+        // The vertex-major copy holds the same values as the layers; a flight's bins are a
+        // few consecutive horizons of each corner, so it reads a cache line per corner
+        // instead of one per corner and bin (searches run with the tables mostly out of cache).
+        let (values, k1) = (&self.cf_by_vertex, self.params.horizon + 1);
         self.cf_mixture(
             from,
             target,
             tau,
             eta_std,
-            |_, corners, h| -corners.dot_f32(self.layer(&self.cf, h)),
+            |_, corners, h| -corners.dot_f32_column(values, k1, h),
             |_, corners, past_k| {
                 let extra = (1.0 - self.alpha) * self.model.time_cost(past_k);
-                -corners.dot_f32(self.layer(&self.cf, self.params.horizon)) + extra
+                -corners.dot_f32_column(values, k1, self.params.horizon) + extra
             },
         )
     }

@@ -305,6 +305,11 @@ impl PolicySet {
         (&self.cf, &self.pre, &self.out_of_horizon, &self.uf)
     }
 
+    /// V^beta vertex-major: vertex v's horizons 0..=K at `v * (K + 1)..`.
+    pub fn cf_by_vertex(&self) -> &[f32] {
+        &self.cf_by_vertex
+    }
+
     fn layer<'a>(&self, values: &'a [f32], h: usize) -> &'a [f32] {
         &values[h * self.n..(h + 1) * self.n]
     }
