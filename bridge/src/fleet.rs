@@ -16,6 +16,7 @@ use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
 use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
+use rows::StepRows;
 
 /// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
 /// the step's reply so a step allocates nothing per vehicle.
@@ -162,6 +163,11 @@ struct Car {
     seen_step: u64,
     /// Its row in that step's observations (to find it in the next step without hashing).
     row: usize,
+    /// Whether `route_id` equals the route id of the last observation (`None`: not known,
+    /// the route was set since).
+    route_same: Option<bool>,
+    /// Index of the first waypoint ahead of the centre at the last observation (a hint).
+    wp_ahead: usize,
     /// Sub-step centre positions since the last epoch.
     track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
@@ -187,12 +193,12 @@ pub struct Fleet {
     cars: Vec<Car>,
     /// Car index by SUMO id bytes (a new or reordered vehicle; see `rows`).
     by_sumo: FastMap<Vec<u8>, usize>,
-    /// Car index of each row of the last step's observations: SUMO reports vehicles in the
-    /// same order every step, so the next step finds nearly every car here by comparing its
-    /// id bytes with the expected one, without hashing.
-    rows: Vec<usize>,
-    /// The buffer for the next step's `rows`.
-    spare_rows: Vec<usize>,
+    /// The last step's observations in order: SUMO reports vehicles in the same order every
+    /// step, so the next step finds nearly every car here by comparing its id bytes with the
+    /// expected row's, without hashing.
+    rows: StepRows,
+    /// The buffers for the next step's `rows`.
+    spare_rows: StepRows,
     eta: EtaTracker,
     times: TravelTimes,
     events: Vec<FleetEvent>,
@@ -237,8 +243,8 @@ impl Fleet {
             cfg,
             cars: Vec::new(),
             by_sumo: FastMap::default(),
-            rows: Vec::new(),
-            spare_rows: Vec::new(),
+            rows: StepRows::default(),
+            spare_rows: StepRows::default(),
             eta: EtaTracker::new(),
             events: Vec::new(),
             epoch_index: 0,
@@ -316,11 +322,16 @@ impl Fleet {
         rows.clear();
         let mut cursor = 0;
         for o in obs {
-            let Some(k) = self.car_of(o.id, &prev, &mut cursor) else {
+            let Some((k, prev_row)) = self.car_of(o.id, &prev, &mut cursor) else {
                 continue;
             };
             let car = &mut self.cars[k];
-            let same_route = car.route_id.as_bytes() == o.route_id;
+            // The route id bytes equal to the last step's: the comparison with the car's route
+            // id is the one made then (unless the route was set since).
+            let same_route = match (prev_row, car.route_same) {
+                (Some(j), Some(same)) if prev.route(j) == o.route_id => same,
+                _ => car.route_id.as_bytes() == o.route_id,
+            };
             if !car.active || !same_route {
                 let Ok(route_id) = std::str::from_utf8(o.route_id) else {
                     tracing::warn!("vehicle {}: route id is not utf-8", car.sumo_id);
@@ -331,9 +342,9 @@ impl Fleet {
                 });
                 route_id.clone_into(&mut car.pending_route_id);
             }
+            car.route_same = Some(same_route);
             car.seen_step = self.step;
-            car.row = rows.len();
-            rows.push(k);
+            car.row = rows.push(k, o.id, o.route_id);
             car.last = Some(Seen::from(&o));
             // Counted once per car: SUMO reports each vehicle once per step.
             seen_active += usize::from(car.active);
@@ -351,25 +362,32 @@ impl Fleet {
 
     /// The car observed as `id`: the one expected at the cursor in the last step's order
     /// (or the one after, when a vehicle left), else by hash, else a new car.
-    fn car_of(&mut self, id: &[u8], prev: &[usize], cursor: &mut usize) -> Option<usize> {
-        for skip in 0..2 {
-            if let Some(&k) = prev.get(*cursor + skip)
-                && self.cars[k].sumo_id.as_bytes() == id
+    /// Also returns the car's row in the last step, if it was observed then.
+    fn car_of(
+        &mut self,
+        id: &[u8],
+        prev: &StepRows,
+        cursor: &mut usize,
+    ) -> Option<(usize, Option<usize>)> {
+        for j in [*cursor, *cursor + 1] {
+            if let Some(k) = prev.car(j)
+                && prev.id(j) == id
             {
-                *cursor += skip + 1;
-                return Some(k);
+                *cursor = j + 1;
+                return Some((k, Some(j)));
             }
         }
         if let Some(&k) = self.by_sumo.get(id) {
             // Resynchronise the cursor after this car's row of the last step.
             let r = self.cars[k].row;
-            if prev.get(r) == Some(&k) {
+            if prev.car(r) == Some(k) {
                 *cursor = r + 1;
+                return Some((k, Some(r)));
             }
-            return Some(k);
+            return Some((k, None));
         }
         match std::str::from_utf8(id) {
-            Ok(s) => Some(self.add_car(s)),
+            Ok(s) => Some((self.add_car(s), None)),
             Err(_) => {
                 let lossy = String::from_utf8_lossy(id);
                 tracing::warn!("vehicle id {lossy:?} is not utf-8; observation skipped");
@@ -459,6 +477,7 @@ impl Fleet {
         car.next_wp_id += plan.waypoints.len() as u32;
         car.plan = Some(plan);
         car.route_id = std::mem::take(&mut car.pending_route_id);
+        car.route_same = None;
         car.length = length;
         self.n_active += usize::from(!car.active);
         car.active = true;
@@ -506,6 +525,8 @@ impl Fleet {
             entered: None,
             seen_step: 0,
             row: usize::MAX,
+            route_same: None,
+            wp_ahead: 0,
             span_stopped: 0.0,
             track: Vec::new(),
             active: false,
@@ -535,9 +556,13 @@ impl Fleet {
             car.span_stopped += time - t0;
         }
         if let Some((c0, t0)) = car.last_centre_dist {
-            for (wp, t) in plan.passed_between(c0, t0, c, time) {
+            let from = plan.first_ahead(c0, car.wp_ahead);
+            let mut passed = 0;
+            for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
                 self.eta.passed(&car.feed_id, wp, t);
+                passed += 1;
             }
+            car.wp_ahead = from + passed;
         }
         car.last_centre_dist = Some((c, time));
         let ri = o.route_index.max(0) as usize;
@@ -651,5 +676,6 @@ impl Fleet {
     }
 }
 
+mod rows;
 #[cfg(test)]
 mod tests;

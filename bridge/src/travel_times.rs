@@ -4,6 +4,35 @@
 
 use crate::net::{EdgeIdx, Network};
 
+/// What the ETA model needs of one span (a route edge and the junction after it), looked up
+/// once when a route is planned instead of hashed for every span of every route at every epoch.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpanLink {
+    /// The edge.
+    pub edge: EdgeIdx,
+    /// The next route edge (`None` on the last edge).
+    pub next: Option<EdgeIdx>,
+    /// Free-flow time over the edge (s).
+    pub free_flow: f64,
+    /// Free-flow time through the junction into `next` (s; 0 without one).
+    pub crossing: f64,
+    /// The traffic light (index in `Network::signals`) and link controlling the turn.
+    pub signal: Option<(usize, u32)>,
+}
+
+impl SpanLink {
+    /// The span of `edge` followed by `next` on `net`.
+    pub fn new(net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> SpanLink {
+        SpanLink {
+            edge,
+            next,
+            free_flow: net.edge(edge).free_flow_time(),
+            crossing: next.map_or(0.0, |n| net.junction_crossing(edge, n).1),
+            signal: next.and_then(|n| net.signal(edge, n)),
+        }
+    }
+}
+
 /// Per-edge travel times (s), indexed by [`EdgeIdx`]: SUMO's current ones and the ones the
 /// bridge learned from watching vehicles traverse each edge.
 ///
@@ -49,8 +78,12 @@ impl TravelTimes {
     /// SUMO's current travel time of `edge`, floored at free flow and capped where the one-step
     /// mean speed collapses near a red light (#8438) to at most `MAX_SLOWDOWN` times free flow.
     pub fn edge_time(&self, net: &Network, edge: EdgeIdx) -> f64 {
+        self.edge_time_ff(edge, net.edge(edge).free_flow_time())
+    }
+
+    /// [`Self::edge_time`] given the edge's free-flow time `ff`.
+    fn edge_time_ff(&self, edge: EdgeIdx, ff: f64) -> f64 {
         const MAX_SLOWDOWN: f64 = 6.0;
-        let ff = net.edge(edge).free_flow_time();
         match self.current.get(edge.0 as usize) {
             Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
             _ => ff,
@@ -59,6 +92,12 @@ impl TravelTimes {
 
     /// Time from entering `edge` to entering `next` (the junction between them included).
     pub fn span_time(&self, net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> f64 {
+        self.span_time_of(&SpanLink::new(net, edge, next))
+    }
+
+    /// [`Self::span_time`] of a span looked up in advance.
+    pub fn span_time_of(&self, span: &SpanLink) -> f64 {
+        let (edge, next) = (span.edge, span.next);
         let k = edge.0 as usize;
         if let Some(t) = next.and_then(|n| self.turn(edge, n)) {
             return t.total;
@@ -66,9 +105,8 @@ impl TravelTimes {
         if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
             return self.learned[k];
         }
-        let crossing = next.map_or(0.0, |n| net.junction_crossing(edge, n).1);
-        let ff = net.edge(edge).free_flow_time() + crossing;
-        (self.edge_time(net, edge) + crossing).max(ff * self.ratio())
+        let ff = span.free_flow + span.crossing;
+        (self.edge_time_ff(edge, span.free_flow) + span.crossing).max(ff * self.ratio())
     }
 
     /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
@@ -102,9 +140,14 @@ impl TravelTimes {
         next: Option<EdgeIdx>,
         enter: f64,
     ) -> f64 {
-        match self.signal_wait(net, edge, next, 1.0, enter) {
+        self.span_time_from_of(net, &SpanLink::new(net, edge, next), enter)
+    }
+
+    /// [`Self::span_time_from`] of a span looked up in advance.
+    pub fn span_time_from_of(&self, net: &Network, span: &SpanLink, enter: f64) -> f64 {
+        match self.signal_wait_of(net, span, 1.0, enter) {
             Some(t) => t,
-            None => self.span_time(net, edge, next),
+            None => self.span_time_of(span),
         }
     }
 
@@ -118,9 +161,20 @@ impl TravelTimes {
         fraction: f64,
         now: f64,
     ) -> Option<f64> {
-        let n = next?;
-        let turn = self.turn(edge, n)?;
-        let (sig, link) = net.signal(edge, n)?;
+        self.signal_wait_of(net, &SpanLink::new(net, edge, next), fraction, now)
+    }
+
+    /// [`Self::signal_wait`] of a span looked up in advance.
+    pub fn signal_wait_of(
+        &self,
+        net: &Network,
+        span: &SpanLink,
+        fraction: f64,
+        now: f64,
+    ) -> Option<f64> {
+        let n = span.next?;
+        let turn = self.turn(span.edge, n)?;
+        let (sig, link) = span.signal?;
         let (phase, switch) = (*self.signals.get(sig)?)?;
         let moving = turn.moving * fraction.clamp(0.0, 1.0);
         Some(moving + net.signals[sig].wait(phase, switch, link, now + moving))

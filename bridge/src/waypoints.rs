@@ -10,6 +10,7 @@
 //! for waypoints.
 
 use crate::net::{EdgeIdx, Network, XY};
+use crate::travel_times::SpanLink;
 pub use crate::travel_times::TravelTimes;
 
 /// How waypoints are placed along a route.
@@ -74,6 +75,8 @@ pub struct RoutePlan {
     pub length: f64,
     /// Waypoints in route order.
     pub waypoints: Vec<PlannedWaypoint>,
+    /// Per route edge, its span's junction, light and free-flow time (for the ETAs).
+    links: Vec<SpanLink>,
 }
 
 impl RoutePlan {
@@ -103,11 +106,15 @@ impl RoutePlan {
         cfg: &WaypointConfig,
     ) -> Self {
         let starts = route_starts(net, &edges);
+        let links = (0..edges.len())
+            .map(|k| SpanLink::new(net, edges[k], edges.get(k + 1).copied()))
+            .collect();
         let mut plan = RoutePlan {
             edges,
             starts,
             length,
             waypoints: Vec::new(),
+            links,
         };
         plan.waypoints = plan.place(net, front_now, first_id, cfg);
         plan
@@ -229,9 +236,36 @@ impl RoutePlan {
         c1: f64,
         t1: f64,
     ) -> impl Iterator<Item = (u32, f64)> + '_ {
+        self.passed_from(self.first_ahead(c0, usize::MAX), c0, t0, c1, t1)
+    }
+
+    /// The index of the first waypoint whose centre distance exceeds `c`; `hint` (e.g. last
+    /// step's answer) is checked first, which reads one or two waypoints where the binary
+    /// search reads several (this runs for every car at every SUMO step).
+    pub fn first_ahead(&self, c: f64, hint: usize) -> usize {
+        let w = &self.waypoints;
+        let fits = hint <= w.len()
+            && (hint == 0 || w[hint - 1].centre_dist <= c)
+            && (hint == w.len() || w[hint].centre_dist > c);
+        if fits {
+            hint
+        } else {
+            w.partition_point(|w| w.centre_dist <= c)
+        }
+    }
+
+    /// [`Self::passed_between`] given `from`, the [`Self::first_ahead`] of `c0`.
+    pub fn passed_from(
+        &self,
+        from: usize,
+        c0: f64,
+        t0: f64,
+        c1: f64,
+        t1: f64,
+    ) -> impl Iterator<Item = (u32, f64)> + '_ {
         // Waypoints are sorted by centre distance: skip those behind c0, stop past c1. An
         // iterator, not a Vec: this runs for every moving car at every SUMO step.
-        let from = self.waypoints.partition_point(|w| w.centre_dist <= c0);
+        let from = from.min(self.waypoints.len());
         let ahead = if c1 <= c0 {
             &[][..]
         } else {
@@ -324,8 +358,8 @@ impl<'a> TimeAlong<'a> {
     /// On a span ending at a light with a known phase: the moving time left (pro rata of the
     /// distance) plus the wait for green sets the speed. Returns whether it applied.
     fn signal_remainder(&mut self, i: usize, front: f64) -> bool {
-        let (Some(&e), Some(&a), Some(&b)) = (
-            self.plan.edges.get(i),
+        let (Some(span), Some(&a), Some(&b)) = (
+            self.plan.links.get(i),
             self.plan.starts.get(i),
             self.plan.starts.get(i + 1),
         ) else {
@@ -333,10 +367,9 @@ impl<'a> TimeAlong<'a> {
         };
         let left = (b - front).max(0.0);
         let fraction = if b > a { left / (b - a) } else { 0.0 };
-        let next = self.plan.edges.get(i + 1).copied();
         match self
             .times
-            .signal_wait(self.net, e, next, fraction, self.now)
+            .signal_wait_of(self.net, span, fraction, self.now)
         {
             Some(t) if left > 1.0 && t > 0.0 => {
                 self.speed = left / t;
@@ -347,35 +380,32 @@ impl<'a> TimeAlong<'a> {
     }
 
     fn span_duration(&self, i: usize) -> f64 {
-        match self.plan.edges.get(i) {
-            Some(&e) => self
-                .times
-                .span_time(self.net, e, self.plan.edges.get(i + 1).copied()),
+        match self.plan.links.get(i) {
+            Some(span) => self.times.span_time_of(span),
             None => 0.0,
         }
     }
 
     fn span_speed(&self, i: usize) -> f64 {
-        let (Some(&e), Some(&a), Some(&b)) = (
-            self.plan.edges.get(i),
+        let (Some(span), Some(&a), Some(&b)) = (
+            self.plan.links.get(i),
             self.plan.starts.get(i),
             self.plan.starts.get(i + 1),
         ) else {
             return 1.0;
         };
-        let next = self.plan.edges.get(i + 1).copied();
         // Exact signal waits pay off for the next minute or so; further ahead the errors of
         // the moving times compound and the learned averages (waits included) predict better.
         let t = if self.elapsed < SIGNAL_HORIZON {
             self.times
-                .span_time_from(self.net, e, next, self.now + self.elapsed)
+                .span_time_from_of(self.net, span, self.now + self.elapsed)
         } else {
-            self.times.span_time(self.net, e, next)
+            self.times.span_time_of(span)
         };
         if t > 0.0 {
             (b - a) / t
         } else {
-            self.net.edge(e).speed().max(0.5)
+            self.net.edge(span.edge).speed().max(0.5)
         }
     }
 

@@ -1,0 +1,83 @@
+//! The last step's observations in their order: the car of each row with its id and route id
+//! bytes, side by side in two buffers.
+//!
+//! Why: SUMO reports the vehicles in the same order step after step, and between two steps of
+//! ours SUMO's own step has evicted the fleet from the CPU caches. Comparing a row's id with
+//! the row expected at the same position of the last step reads these buffers front to back,
+//! where looking the car up (hashing, or reading its id and route id through the `Car`) costs a
+//! cache miss or two per vehicle and step.
+
+/// One step's rows.
+#[derive(Debug, Default)]
+pub(super) struct StepRows {
+    cars: Vec<usize>,
+    /// Per row: id bytes `ids[a..b]`, route id bytes `routes[c..d]`.
+    spans: Vec<(u32, u32, u32, u32)>,
+    ids: Vec<u8>,
+    routes: Vec<u8>,
+}
+
+impl StepRows {
+    /// Empties the rows (keeps the buffers).
+    pub(super) fn clear(&mut self) {
+        self.cars.clear();
+        self.spans.clear();
+        self.ids.clear();
+        self.routes.clear();
+    }
+
+    /// Appends a row; returns its index.
+    pub(super) fn push(&mut self, car: usize, id: &[u8], route: &[u8]) -> usize {
+        let (a, c) = (self.ids.len() as u32, self.routes.len() as u32);
+        self.ids.extend_from_slice(id);
+        self.routes.extend_from_slice(route);
+        let (b, d) = (self.ids.len() as u32, self.routes.len() as u32);
+        self.spans.push((a, b, c, d));
+        self.cars.push(car);
+        self.cars.len() - 1
+    }
+
+    /// The car of row `row`.
+    pub(super) fn car(&self, row: usize) -> Option<usize> {
+        self.cars.get(row).copied()
+    }
+
+    /// The id bytes of row `row` (empty out of range).
+    pub(super) fn id(&self, row: usize) -> &[u8] {
+        self.spans
+            .get(row)
+            .and_then(|&(a, b, _, _)| self.ids.get(a as usize..b as usize))
+            .unwrap_or(&[])
+    }
+
+    /// The route id bytes of row `row` (empty out of range).
+    pub(super) fn route(&self, row: usize) -> &[u8] {
+        self.spans
+            .get(row)
+            .and_then(|&(_, _, c, d)| self.routes.get(c as usize..d as usize))
+            .unwrap_or(&[])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rows_keep_ids_and_routes_apart() {
+        let mut r = StepRows::default();
+        assert_eq!(r.push(7, b"veh1", b"r1"), 0);
+        assert_eq!(r.push(3, b"veh10", b""), 1);
+        assert_eq!(
+            (r.car(1), r.id(1), r.route(1)),
+            (Some(3), &b"veh10"[..], &b""[..])
+        );
+        assert_eq!(
+            (r.car(0), r.id(0), r.route(0)),
+            (Some(7), &b"veh1"[..], &b"r1"[..])
+        );
+        assert_eq!((r.car(2), r.id(2)), (None, &b""[..]));
+        r.clear();
+        assert_eq!(r.car(0), None);
+    }
+}
