@@ -36,22 +36,39 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// CPU time this thread has run so far (ns; Linux `/proc/thread-self/schedstat`, 0 elsewhere):
+/// time blocked on the socket and time other processes had the core are not in it.
+fn thread_cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse().ok())
+        .unwrap_or(0)
+}
+
+/// One epoch of the feed bench: vehicles, own cost (wall minus socket waits, ms), CPU time of
+/// the thread in `next_epoch` (ms).
+type EpochCost = (usize, f64, f64);
+
 /// The bridge's own cost per epoch by number of vehicles: per 100-vehicle bin, the 450-550
-/// band the goal names, and all epochs. `epochs` holds (vehicles, ms).
-fn cost_by_vehicles(epochs: &[(usize, f64)]) {
-    println!("| vehicles in the epoch | epochs | median ms | p90 ms | median / 2 ms goal |");
-    println!("|---|---|---|---|---|");
+/// band the goal names, and all epochs.
+fn cost_by_vehicles(epochs: &[EpochCost]) {
+    println!(
+        "| vehicles in the epoch | epochs | own cost median ms | p90 ms | median / 2 ms goal | thread CPU median ms | p90 ms |"
+    );
+    println!("|---|---|---|---|---|---|---|");
     let row = |name: String, lo: usize, hi: usize| {
-        let v: Vec<f64> = epochs
-            .iter()
-            .filter(|(n, _)| (lo..hi).contains(n))
-            .map(|e| e.1)
-            .collect();
-        if v.is_empty() {
+        let band: Vec<&EpochCost> = epochs.iter().filter(|e| (lo..hi).contains(&e.0)).collect();
+        if band.is_empty() {
             return;
         }
-        let (n, med, p90) = (v.len(), median(v.clone()), quantile(v, 0.9));
-        println!("| {name} | {n} | {med:.3} | {p90:.3} | {:.2} |", med / 2.0);
+        let own: Vec<f64> = band.iter().map(|e| e.1).collect();
+        let cpu: Vec<f64> = band.iter().map(|e| e.2).collect();
+        let (n, med, p90) = (own.len(), median(own.clone()), quantile(own, 0.9));
+        let (cmed, cp90) = (median(cpu.clone()), quantile(cpu, 0.9));
+        println!(
+            "| {name} | {n} | {med:.3} | {p90:.3} | {:.2} | {cmed:.3} | {cp90:.3} |",
+            med / 2.0
+        );
     };
     let top = epochs.iter().map(|e| e.0).max().unwrap_or(0);
     for lo in (0..=top).step_by(100) {
@@ -111,11 +128,17 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64) {
     let mut max_cars = 0;
     loop {
         let t = Instant::now();
+        let cpu = thread_cpu_ns();
         let Some(e) = feed.next_epoch().expect("epoch") else {
             break;
         };
+        let cpu = thread_cpu_ns().saturating_sub(cpu) as f64 / 1e6;
         per_epoch.push(t.elapsed().as_secs_f64() * 1e3);
-        own.push((e.cars.len(), feed.timings().last_bridge.as_secs_f64() * 1e3));
+        own.push((
+            e.cars.len(),
+            feed.timings().last_bridge.as_secs_f64() * 1e3,
+            cpu,
+        ));
         max_cars = max_cars.max(e.cars.len());
     }
     let episode = run.elapsed().as_secs_f64();

@@ -65,16 +65,28 @@ pub struct EtaReport {
 /// One prediction awaiting the vehicle's pass.
 #[derive(Debug, Clone, Copy)]
 struct Prediction {
+    wp: u32,
     made_at: f64,
     eta: f64,
+}
+
+/// One car's unresolved predictions.
+///
+/// All of them in one vector in the order made, not one vector per waypoint: an epoch appends
+/// a car's fifteen or so ETAs side by side (a few cache lines) instead of touching fifteen
+/// separate allocations; a pass, much rarer, scans the vector once.
+#[derive(Debug, Default)]
+struct CarPredictions {
+    /// The latest pending ETA per waypoint id (sorted by id), for the change between epochs.
+    last: Vec<(u32, f64)>,
+    preds: Vec<Prediction>,
 }
 
 /// Collects predictions and passes during a run.
 #[derive(Debug, Default)]
 pub struct EtaTracker {
-    /// Per car (feed id), per waypoint id (sorted; a car has at most a few dozen), the
-    /// predictions not yet resolved.
-    pending: FastMap<String, Vec<(u32, Vec<Prediction>)>>,
+    /// Per car (feed id), the predictions not yet resolved.
+    pending: FastMap<String, CarPredictions>,
     errors: [Vec<f64>; 3],
     changes: Vec<f64>,
     dropped: usize,
@@ -98,18 +110,18 @@ impl EtaTracker {
             None => self.pending.entry(car.to_owned()).or_default(),
         };
         for (wp, eta) in etas {
-            let k = match per_car.binary_search_by_key(&wp, |e| e.0) {
-                Ok(k) => k,
-                Err(k) => {
-                    per_car.insert(k, (wp, Vec::with_capacity(16)));
-                    k
+            match per_car.last.binary_search_by_key(&wp, |e| e.0) {
+                Ok(k) => {
+                    self.changes.push(eta - per_car.last[k].1);
+                    per_car.last[k].1 = eta;
                 }
-            };
-            let list = &mut per_car[k].1;
-            if let Some(prev) = list.last() {
-                self.changes.push(eta - prev.eta);
+                Err(k) => per_car.last.insert(k, (wp, eta)),
             }
-            list.push(Prediction { made_at: now, eta });
+            per_car.preds.push(Prediction {
+                wp,
+                made_at: now,
+                eta,
+            });
         }
     }
 
@@ -118,30 +130,36 @@ impl EtaTracker {
         let Some(per_car) = self.pending.get_mut(car) else {
             return;
         };
-        let Ok(k) = per_car.binary_search_by_key(&wp, |e| e.0) else {
+        let Ok(k) = per_car.last.binary_search_by_key(&wp, |e| e.0) else {
             return;
         };
-        let (_, list) = per_car.remove(k);
-        for p in list {
+        per_car.last.remove(k);
+        let errors = &mut self.errors;
+        // In the order made, as the errors were always recorded.
+        per_car.preds.retain(|p| {
+            if p.wp != wp {
+                return true;
+            }
             let look = (p.eta - p.made_at).max(0.0);
             let b = BUCKETS
                 .iter()
                 .position(|(_, lo, hi)| look >= *lo && look < *hi)
                 .unwrap_or(2);
-            self.errors[b].push(p.eta - actual);
-        }
+            errors[b].push(p.eta - actual);
+            false
+        });
     }
 
     /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
     pub fn forget_car(&mut self, car: &str) {
         if let Some(m) = self.pending.remove(car) {
-            self.dropped += m.iter().map(|(_, l)| l.len()).sum::<usize>();
+            self.dropped += m.preds.len();
         }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.pending.values().flatten().map(|(_, l)| l.len()).sum();
+        let pending: usize = self.pending.values().map(|m| m.preds.len()).sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()

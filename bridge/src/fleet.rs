@@ -14,7 +14,7 @@ use crate::eta_quality::EtaTracker;
 use crate::fast_hash::FastMap;
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
-use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
+use crate::waypoints::{Bounds, RoutePlan, Segment, TravelTimes, VehicleState, WaypointConfig};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
 use rows::StepRows;
 
@@ -163,11 +163,17 @@ struct Car {
     seen_step: u64,
     /// Its row in that step's observations (to find it in the next step without hashing).
     row: usize,
+    /// In `Fleet::live`.
+    live: bool,
     /// Whether `route_id` equals the route id of the last observation (`None`: not known,
     /// the route was set since).
     route_same: Option<bool>,
     /// Index of the first waypoint ahead of the centre at the last observation (a hint).
     wp_ahead: usize,
+    /// The centre distances around `wp_ahead` in `plan` (`None`: not known).
+    wp_bounds: Option<Bounds>,
+    /// The current edge's segment of `plan` (`None`: not known).
+    seg: Option<Segment>,
     /// Sub-step centre positions since the last epoch.
     track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
@@ -199,6 +205,10 @@ pub struct Fleet {
     rows: StepRows,
     /// The buffers for the next step's `rows`.
     spare_rows: StepRows,
+    /// The cars an epoch must look at: every active car, and cars finished since the last
+    /// epoch (its finished ids are reported once), so an epoch does not walk every car that
+    /// ever drove. Sorted by index at each epoch (cars activated since are appended).
+    live: Vec<usize>,
     eta: EtaTracker,
     times: TravelTimes,
     events: Vec<FleetEvent>,
@@ -245,6 +255,7 @@ impl Fleet {
             by_sumo: FastMap::default(),
             rows: StepRows::default(),
             spare_rows: StepRows::default(),
+            live: Vec::new(),
             eta: EtaTracker::new(),
             events: Vec::new(),
             epoch_index: 0,
@@ -478,9 +489,16 @@ impl Fleet {
         car.plan = Some(plan);
         car.route_id = std::mem::take(&mut car.pending_route_id);
         car.route_same = None;
+        // Both were of the old plan.
+        car.wp_bounds = None;
+        car.seg = None;
         car.length = length;
         self.n_active += usize::from(!car.active);
         car.active = true;
+        if !car.live {
+            car.live = true;
+            self.live.push(k);
+        }
         car.last_centre_dist = None;
         car.entered = None;
         car.span_stopped = 0.0;
@@ -527,6 +545,9 @@ impl Fleet {
             row: usize::MAX,
             route_same: None,
             wp_ahead: 0,
+            wp_bounds: None,
+            seg: None,
+            live: false,
             span_stopped: 0.0,
             track: Vec::new(),
             active: false,
@@ -551,18 +572,31 @@ impl Fleet {
             time,
             pos: self.frames.sumo_to_planner(car.centre),
         });
-        let c = plan.front_dist(&self.net, &vehicle_state(o)) - half;
+        // The car keeps its edge's segment and the waypoints around its centre, so a step
+        // that changes neither reads nothing of the route (after SUMO's step the route's
+        // arrays are out of the caches; the car is read anyway).
+        let state = vehicle_state(o);
+        let seg = match car.seg {
+            Some(s) if s.route_index == state.route_index => Some(s),
+            _ => plan.segment(&self.net, state.route_index),
+        };
+        car.seg = seg;
+        let c = seg.map_or(0.0, |s| s.front_dist(&state)) - half;
         if let (Some((_, t0)), true) = (car.last_centre_dist, o.speed < STOPPED) {
             car.span_stopped += time - t0;
         }
         if let Some((c0, t0)) = car.last_centre_dist {
-            let from = plan.first_ahead(c0, car.wp_ahead);
-            let mut passed = 0;
-            for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
-                self.eta.passed(&car.feed_id, wp, t);
-                passed += 1;
+            let cached = car.wp_bounds.filter(|b| b.fits(c0));
+            if !cached.is_some_and(|b| b.passes_none(c0, c)) {
+                let from = cached.map_or_else(|| plan.first_ahead(c0, car.wp_ahead), |b| b.index);
+                let mut passed = 0;
+                for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
+                    self.eta.passed(&car.feed_id, wp, t);
+                    passed += 1;
+                }
+                car.wp_ahead = from + passed;
+                car.wp_bounds = plan.bounds(car.wp_ahead);
             }
-            car.wp_ahead = from + passed;
         }
         car.last_centre_dist = Some((c, time));
         let ri = o.route_index.max(0) as usize;
@@ -586,7 +620,8 @@ impl Fleet {
         // One flag per network edge instead of sorting every car's remaining route (tens of
         // thousands of entries at 500 cars): same sorted, unique list, in linear time.
         let mut ahead = vec![false; self.net.edges.len()];
-        for car in self.cars.iter().filter(|c| c.active) {
+        let live = self.live.iter().map(|&k| &self.cars[k]);
+        for car in live.filter(|c| c.active) {
             let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
                 continue;
             };
@@ -607,12 +642,19 @@ impl Fleet {
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
     pub fn epoch(&mut self, time: f64) -> Epoch {
-        let mut cars = Vec::with_capacity(self.cars.len());
-        for car in &mut self.cars {
+        // Cars activated since the last epoch were appended; the epoch lists cars by index.
+        self.live.sort_unstable();
+        let live = std::mem::take(&mut self.live);
+        let mut keep = Vec::with_capacity(live.len());
+        let mut cars = Vec::with_capacity(live.len());
+        for &k in &live {
+            let car = &mut self.cars[k];
             cars.append(&mut car.finished);
             if !car.active {
+                car.live = false;
                 continue;
             }
+            keep.push(k);
             let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
                 continue;
             };
@@ -641,6 +683,7 @@ impl Fleet {
                 track,
             });
         }
+        self.live = keep;
         let epoch = Epoch {
             index: self.epoch_index,
             time,

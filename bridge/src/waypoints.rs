@@ -185,16 +185,21 @@ impl RoutePlan {
 
     /// The vehicle's front route distance in `state`.
     pub fn front_dist(&self, net: &Network, state: &VehicleState) -> f64 {
-        let i = state.route_index.min(self.edges.len().saturating_sub(1));
-        let Some(&start) = self.starts.get(i) else {
-            return 0.0;
-        };
-        if state.on_internal {
-            let end = start + net.edge(self.edges[i]).length();
-            (end + state.lane_pos).min(self.starts[i + 1])
-        } else {
-            start + state.lane_pos
-        }
+        self.segment(net, state.route_index)
+            .map_or(0.0, |s| s.front_dist(state))
+    }
+
+    /// Where route edge `route_index` lies on the route (what [`Self::front_dist`] reads), to
+    /// keep with a vehicle while it stays on that edge.
+    pub fn segment(&self, net: &Network, route_index: usize) -> Option<Segment> {
+        let i = route_index.min(self.edges.len().saturating_sub(1));
+        let start = *self.starts.get(i)?;
+        Some(Segment {
+            route_index,
+            start,
+            end: self.edges.get(i).map(|&e| start + net.edge(e).length()),
+            next: self.starts.get(i + 1).copied().unwrap_or(start),
+        })
     }
 
     /// The waypoints not yet passed by a vehicle whose centre is at route distance `centre`.
@@ -243,15 +248,21 @@ impl RoutePlan {
     /// step's answer) is checked first, which reads one or two waypoints where the binary
     /// search reads several (this runs for every car at every SUMO step).
     pub fn first_ahead(&self, c: f64, hint: usize) -> usize {
-        let w = &self.waypoints;
-        let fits = hint <= w.len()
-            && (hint == 0 || w[hint - 1].centre_dist <= c)
-            && (hint == w.len() || w[hint].centre_dist > c);
-        if fits {
+        if self.bounds(hint).is_some_and(|b| b.fits(c)) {
             hint
         } else {
-            w.partition_point(|w| w.centre_dist <= c)
+            self.waypoints.partition_point(|w| w.centre_dist <= c)
         }
+    }
+
+    /// The centre distances around waypoint index `k` (see [`Bounds`]); `None` past the end.
+    pub fn bounds(&self, k: usize) -> Option<Bounds> {
+        let w = &self.waypoints;
+        (k <= w.len()).then(|| Bounds {
+            index: k,
+            behind: k.checked_sub(1).map(|j| w[j].centre_dist),
+            ahead: w.get(k).map(|w| w.centre_dist),
+        })
     }
 
     /// [`Self::passed_between`] given `from`, the [`Self::first_ahead`] of `c0`.
@@ -280,6 +291,50 @@ impl RoutePlan {
     /// Route distance of the start of route edge `i` (front terms).
     pub fn edge_start(&self, i: usize) -> Option<f64> {
         self.starts.get(i).copied()
+    }
+}
+
+/// The centre distances of the waypoints either side of index `index`: `index` is the first
+/// waypoint ahead of a centre distance `c` exactly when `behind <= c < ahead` (a missing side
+/// always holds). Kept with a vehicle, it answers most steps without reading the waypoints.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bounds {
+    /// The waypoint index.
+    pub index: usize,
+    behind: Option<f64>,
+    ahead: Option<f64>,
+}
+
+impl Bounds {
+    /// Whether `index` is the first waypoint ahead of centre distance `c`.
+    pub fn fits(&self, c: f64) -> bool {
+        self.behind.is_none_or(|b| b <= c) && self.ahead.is_none_or(|a| a > c)
+    }
+
+    /// Whether a centre moving from `c0` (where this fits) to `c1` passes no waypoint.
+    pub fn passes_none(&self, c0: f64, c1: f64) -> bool {
+        c1 <= c0 || self.ahead.is_none_or(|a| a > c1)
+    }
+}
+
+/// One route edge's place on its route: the route distances of its start, of its end, and of
+/// the next edge's start (the junction between them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    /// The route index it was made for.
+    pub route_index: usize,
+    start: f64,
+    end: Option<f64>,
+    next: f64,
+}
+
+impl Segment {
+    /// The vehicle's front route distance ([`RoutePlan::front_dist`]) on this edge.
+    pub fn front_dist(&self, state: &VehicleState) -> f64 {
+        match (state.on_internal, self.end) {
+            (true, Some(end)) => (end + state.lane_pos).min(self.next),
+            _ => self.start + state.lane_pos,
+        }
     }
 }
 
