@@ -379,7 +379,7 @@ impl SumoFeed {
         let times = self.fleet.times_mut();
         for (e, h) in handles {
             if let Ok(t) = reply.get(h) {
-                times.current[e.0 as usize] = t;
+                times.set_current(e, t);
             }
         }
         for (k, (phase, switch)) in lights.into_iter().enumerate() {

@@ -2,7 +2,7 @@
 //! vehicles cross each span (an edge and the junction after it), and traffic-light waits from
 //! the lights' programs and live phases.
 
-use crate::net::{EdgeIdx, Network};
+use crate::net::{CompiledSignal, EdgeIdx, Network};
 
 /// What the ETA model needs of one span (a route edge and the junction after it), looked up
 /// once when a route is planned instead of hashed for every span of every route at every epoch.
@@ -43,18 +43,29 @@ impl SpanLink {
 /// mean observed-to-free-flow ratio over all edges.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TravelTimes {
-    /// SUMO's current travel time per edge; `NaN` = unknown (free flow).
-    pub current: Vec<f64>,
-    learned: Vec<f64>,
-    samples: Vec<u32>,
-    /// The same per (edge, next edge), a left turn waiting longer than going straight; a
-    /// handful per edge, scanned rather than hashed.
-    by_turn: Vec<Vec<Turn>>,
+    /// Per edge, everything the ETA of a span over it reads, side by side: an epoch prices
+    /// every span ahead of every car, and separate arrays cost a cache miss each per span.
+    edges: Vec<EdgeTimes>,
     /// Live state of each traffic light (index as `Network::signals`): phase and the episode
     /// time of its next switch, refreshed by the feed every epoch.
     pub signals: Vec<Option<(usize, f64)>>,
+    /// Each light's program compiled for the waits (index as `signals`).
+    programs: Vec<Option<CompiledSignal>>,
     ratio_sum: f64,
     ratio_n: u64,
+}
+
+/// What is known of one edge's travel time.
+#[derive(Debug, Clone, PartialEq)]
+struct EdgeTimes {
+    /// SUMO's current travel time; `NaN` = unknown (free flow).
+    current: f64,
+    /// Learned entry-to-entry time (s), exponential average, and its number of samples.
+    learned: f64,
+    samples: u32,
+    /// The same per next edge, a left turn waiting longer than going straight; a handful per
+    /// edge, scanned rather than hashed.
+    turns: Vec<Turn>,
 }
 
 /// Weight of a new observation in the per-edge average.
@@ -64,12 +75,16 @@ impl TravelTimes {
     /// Nothing known: every edge at free flow.
     pub fn free_flow(net: &Network) -> Self {
         let n = net.edges.len();
+        let unknown = EdgeTimes {
+            current: f64::NAN,
+            learned: 0.0,
+            samples: 0,
+            turns: Vec::new(),
+        };
         TravelTimes {
-            current: vec![f64::NAN; n],
-            learned: vec![0.0; n],
-            samples: vec![0; n],
-            by_turn: vec![Vec::new(); n],
+            edges: vec![unknown; n],
             signals: vec![None; net.signals.len()],
+            programs: net.signals.iter().map(|s| s.compiled()).collect(),
             ratio_sum: 0.0,
             ratio_n: 0,
         }
@@ -84,7 +99,7 @@ impl TravelTimes {
     /// [`Self::edge_time`] given the edge's free-flow time `ff`.
     fn edge_time_ff(&self, edge: EdgeIdx, ff: f64) -> f64 {
         const MAX_SLOWDOWN: f64 = 6.0;
-        match self.current.get(edge.0 as usize) {
+        match self.edges.get(edge.0 as usize).map(|e| &e.current) {
             Some(t) if t.is_finite() => t.clamp(ff, ff * MAX_SLOWDOWN),
             _ => ff,
         }
@@ -102,8 +117,10 @@ impl TravelTimes {
         if let Some(t) = next.and_then(|n| self.turn(edge, n)) {
             return t.total;
         }
-        if next.is_some() && self.samples.get(k).is_some_and(|&n| n > 0) {
-            return self.learned[k];
+        if next.is_some()
+            && let Some(e) = self.edges.get(k).filter(|e| e.samples > 0)
+        {
+            return e.learned;
         }
         let ff = span.free_flow + span.crossing;
         (self.edge_time_ff(edge, span.free_flow) + span.crossing).max(ff * self.ratio())
@@ -111,7 +128,16 @@ impl TravelTimes {
 
     /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
     pub fn is_learned(&self, edge: EdgeIdx) -> bool {
-        self.samples.get(edge.0 as usize).is_some_and(|&n| n > 0)
+        self.edges
+            .get(edge.0 as usize)
+            .is_some_and(|e| e.samples > 0)
+    }
+
+    /// Sets SUMO's current travel time of `edge` (ignored for an edge not in the network).
+    pub fn set_current(&mut self, edge: EdgeIdx, seconds: f64) {
+        if let Some(e) = self.edges.get_mut(edge.0 as usize) {
+            e.current = seconds;
+        }
     }
 
     /// Mean ratio of observed to free-flow span times (1 before any observation).
@@ -124,8 +150,9 @@ impl TravelTimes {
     }
 
     fn turn(&self, edge: EdgeIdx, next: EdgeIdx) -> Option<&Turn> {
-        self.by_turn
+        self.edges
             .get(edge.0 as usize)?
+            .turns
             .iter()
             .find(|t| t.next == next)
     }
@@ -177,7 +204,11 @@ impl TravelTimes {
         let (sig, link) = span.signal?;
         let (phase, switch) = (*self.signals.get(sig)?)?;
         let moving = turn.moving * fraction.clamp(0.0, 1.0);
-        Some(moving + net.signals[sig].wait(phase, switch, link, now + moving))
+        let wait = match self.programs.get(sig) {
+            Some(Some(p)) => p.wait(phase, switch, link, now + moving),
+            _ => net.signals[sig].wait(phase, switch, link, now + moving),
+        };
+        Some(moving + wait)
     }
 
     /// A vehicle took `seconds` from entering `edge` to entering `next`, `stopped` of them
@@ -192,7 +223,7 @@ impl TravelTimes {
     ) {
         let k = edge.0 as usize;
         let ff = net.edge(edge).free_flow_time() + net.junction_crossing(edge, next).1;
-        if k >= self.learned.len() || seconds <= 0.0 || ff <= 0.0 {
+        if k >= self.edges.len() || seconds <= 0.0 || ff <= 0.0 {
             return;
         }
         let ema = |old: f64, n: u32| {
@@ -202,10 +233,11 @@ impl TravelTimes {
                 (1.0 - LEARN_RATE) * old + LEARN_RATE * seconds
             }
         };
-        self.learned[k] = ema(self.learned[k], self.samples[k]);
-        self.samples[k] += 1;
+        let e = &mut self.edges[k];
+        e.learned = ema(e.learned, e.samples);
+        e.samples += 1;
         let moving = (seconds - stopped).max(0.0);
-        let turns = &mut self.by_turn[k];
+        let turns = &mut e.turns;
         match turns.iter_mut().find(|t| t.next == next) {
             Some(t) => {
                 t.total = ema(t.total, t.samples);

@@ -231,27 +231,83 @@ impl SignalProgram {
     /// ```
     pub fn wait(&self, phase: usize, switch: f64, link: u32, arrive: f64) -> f64 {
         let n = self.phases.len();
-        let go = |k: usize| {
-            let state = self.phases[k % n].1.as_bytes();
-            matches!(
-                state.get(link as usize),
-                Some(b'G' | b'g' | b'o' | b'O') | None
-            )
-        };
-        if n == 0 {
-            return 0.0;
+        let go = |k: usize| link_goes(&self.phases[k % n].1, link);
+        wait_walk(n, |k| self.phases[k].0, go, phase, switch, arrive)
+    }
+
+    /// The program as phase durations and, per link, a bit set of its green phases (what
+    /// [`Self::wait`] reads, in two small arrays instead of a string per phase); `None` for
+    /// programs of more than 64 phases.
+    pub fn compiled(&self) -> Option<CompiledSignal> {
+        let n = self.phases.len();
+        if n > 64 {
+            return None;
         }
-        // Walk the phases from the current one (which ends at `switch`) for up to two cycles.
-        let (mut k, mut start, mut end) = (phase % n, f64::NEG_INFINITY, switch);
-        for _ in 0..2 * n + 1 {
-            if end > arrive && go(k) {
-                return (start - arrive).max(0.0);
-            }
-            k = (k + 1) % n;
-            start = end;
-            end = start + self.phases[k].0.max(0.0);
+        let links = self.phases.iter().map(|p| p.1.len()).max().unwrap_or(0);
+        let green = (0..links as u32)
+            .map(|link| {
+                (0..n)
+                    .filter(|&k| link_goes(&self.phases[k].1, link))
+                    .fold(0u64, |m, k| m | 1 << k)
+            })
+            .collect();
+        Some(CompiledSignal {
+            durations: self.phases.iter().map(|p| p.0).collect(),
+            green,
+        })
+    }
+}
+
+/// Whether `link` may go in a phase with `state` (a missing character counts as go).
+fn link_goes(state: &str, link: u32) -> bool {
+    matches!(
+        state.as_bytes().get(link as usize),
+        Some(b'G' | b'g' | b'o' | b'O') | None
+    )
+}
+
+/// The wait at a light of `n` phases (`duration(k)`, `go(k)` for the link in question) for
+/// arrival at `arrive`, in phase `phase` until `switch`.
+fn wait_walk(
+    n: usize,
+    duration: impl Fn(usize) -> f64,
+    go: impl Fn(usize) -> bool,
+    phase: usize,
+    switch: f64,
+    arrive: f64,
+) -> f64 {
+    if n == 0 {
+        return 0.0;
+    }
+    // Walk the phases from the current one (which ends at `switch`) for up to two cycles.
+    let (mut k, mut start, mut end) = (phase % n, f64::NEG_INFINITY, switch);
+    for _ in 0..2 * n + 1 {
+        if end > arrive && go(k) {
+            return (start - arrive).max(0.0);
         }
-        0.0
+        k = (k + 1) % n;
+        start = end;
+        end = start + duration(k).max(0.0);
+    }
+    0.0
+}
+
+/// A [`SignalProgram`] compiled for [`SignalProgram::wait`]: the same answers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompiledSignal {
+    durations: Vec<f64>,
+    /// Per link, bit `k` set when the link may go in phase `k`.
+    green: Vec<u64>,
+}
+
+impl CompiledSignal {
+    /// [`SignalProgram::wait`] of the program this was compiled from.
+    pub fn wait(&self, phase: usize, switch: f64, link: u32, arrive: f64) -> f64 {
+        let n = self.durations.len();
+        // A link beyond every phase's state goes in every phase.
+        let mask = self.green.get(link as usize).copied().unwrap_or(u64::MAX);
+        let go = |k: usize| mask >> (k % n) & 1 == 1;
+        wait_walk(n, |k| self.durations[k], go, phase, switch, arrive)
     }
 }
 

@@ -139,3 +139,22 @@ fn not_a_net_file_is_an_error() {
     let (_, m) = syntax_err("<routes><vehicle id=\"v\"/></routes>");
     assert!(m.contains("<net>"), "{m}");
 }
+
+proptest::proptest! {
+    /// The compiled program (durations and green bit sets) waits exactly as the program.
+    #[test]
+    fn compiled_signals_wait_as_their_programs(
+        phases in proptest::collection::vec((-5.0f64..60.0, "[GgyrOos]{0,6}"), 0..10),
+        phase in 0usize..12,
+        switch in -50.0f64..50.0,
+        link in 0u32..8,
+        arrive in -100.0f64..300.0,
+    ) {
+        let p = crate::net::SignalProgram { id: "J".into(), phases };
+        let c = p.compiled().expect("at most 64 phases");
+        proptest::prop_assert_eq!(
+            c.wait(phase, switch, link, arrive).to_bits(),
+            p.wait(phase, switch, link, arrive).to_bits()
+        );
+    }
+}

@@ -129,7 +129,7 @@ fn parse_times(net: &Network, s: &str) -> TravelTimes {
     let mut t = TravelTimes::free_flow(net);
     for kv in s.split_whitespace().filter(|&kv| kv != "-") {
         let (k, v) = kv.split_once('=').unwrap();
-        t.current[net.edge_idx(k).unwrap().0 as usize] = v.parse().unwrap();
+        t.set_current(net.edge_idx(k).unwrap(), v.parse().unwrap());
     }
     t
 }
