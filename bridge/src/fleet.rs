@@ -14,7 +14,8 @@ use crate::eta_quality::EtaTracker;
 use crate::fast_hash::FastMap;
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
-use crate::waypoints::{Bounds, RoutePlan, Segment, TravelTimes, VehicleState, WaypointConfig};
+use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
+use car::{Car, Seen};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
 use rows::StepRows;
 
@@ -79,30 +80,6 @@ impl<'a> From<StepObs<'a>> for RawObs<'a> {
     }
 }
 
-/// The numeric part of a vehicle's last observation (what the fleet keeps).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Seen {
-    front: XY,
-    angle: f64,
-    speed: f64,
-    on_internal: bool,
-    lane_pos: f64,
-    route_index: i32,
-}
-
-impl From<&RawObs<'_>> for Seen {
-    fn from(o: &RawObs<'_>) -> Self {
-        Seen {
-            front: o.front,
-            angle: o.angle,
-            speed: o.speed,
-            on_internal: o.on_internal,
-            lane_pos: o.lane_pos,
-            route_index: o.route_index,
-        }
-    }
-}
-
 /// What happened to a vehicle, for the run log and the event tests.
 #[derive(Debug, Clone, PartialEq)]
 pub enum FleetEvent {
@@ -137,50 +114,6 @@ pub struct StepEvents {
     pub arrived: Vec<String>,
     /// Vehicles that started teleporting in the step.
     pub teleport_start: Vec<String>,
-}
-
-#[derive(Debug, Clone)]
-struct Car {
-    sumo_id: String,
-    feed_id: String,
-    generation: u32,
-    route_id: String,
-    length: f64,
-    plan: Option<RoutePlan>,
-    last: Option<Seen>,
-    /// The route id of the last observation while its route is being fetched.
-    pending_route_id: String,
-    /// Centre position (SUMO x/y) at the last observation.
-    centre: XY,
-    /// Centre route distance and time of the last observation (for pass detection).
-    last_centre_dist: Option<(f64, f64)>,
-    /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
-    /// seen (not the departure edge), for learning span times.
-    entered: Option<(usize, f64, bool)>,
-    /// Seconds spent standing still on the current span (for learning moving times).
-    span_stopped: f64,
-    /// The step at which the vehicle was last observed.
-    seen_step: u64,
-    /// Its row in that step's observations (to find it in the next step without hashing).
-    row: usize,
-    /// In `Fleet::live`.
-    live: bool,
-    /// Whether `route_id` equals the route id of the last observation (`None`: not known,
-    /// the route was set since).
-    route_same: Option<bool>,
-    /// Index of the first waypoint ahead of the centre at the last observation (a hint).
-    wp_ahead: usize,
-    /// The centre distances around `wp_ahead` in `plan` (`None`: not known).
-    wp_bounds: Option<Bounds>,
-    /// The current edge's segment of `plan` (`None`: not known).
-    seg: Option<Segment>,
-    /// Sub-step centre positions since the last epoch.
-    track: Vec<TrackPoint>,
-    /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
-    active: bool,
-    /// Feed ids of this vehicle that finished since the last epoch, to report once.
-    finished: Vec<CarInfo>,
-    next_wp_id: u32,
 }
 
 /// A vehicle whose route edges and length the shell must fetch.
@@ -341,17 +274,17 @@ impl Fleet {
             // id is the one made then (unless the route was set since).
             let same_route = match (prev_row, car.route_same) {
                 (Some(j), Some(same)) if prev.route(j) == o.route_id => same,
-                _ => car.route_id.as_bytes() == o.route_id,
+                _ => car.cold.route_id.as_bytes() == o.route_id,
             };
             if !car.active || !same_route {
                 let Ok(route_id) = std::str::from_utf8(o.route_id) else {
-                    tracing::warn!("vehicle {}: route id is not utf-8", car.sumo_id);
+                    tracing::warn!("vehicle {}: route id is not utf-8", car.cold.sumo_id);
                     continue;
                 };
                 needed.push(RouteNeeded {
-                    id: car.sumo_id.clone(),
+                    id: car.cold.sumo_id.clone(),
                 });
-                route_id.clone_into(&mut car.pending_route_id);
+                route_id.clone_into(&mut car.cold.pending_route_id);
             }
             car.route_same = Some(same_route);
             car.seen_step = self.step;
@@ -432,15 +365,15 @@ impl Fleet {
         }
         car.active = false;
         self.n_active -= 1;
-        self.eta.forget_car(&car.feed_id);
+        self.eta.forget_car(&car.cold.feed_id);
         let info = CarInfo {
-            id: car.feed_id.clone(),
+            id: car.cold.feed_id.clone(),
             pos: self.frames.sumo_to_planner(car.centre),
             route: None,
             track: std::mem::take(&mut car.track),
         };
-        car.finished.push(info);
-        self.events.push(event(car.feed_id.clone()));
+        car.cold.finished.push(info);
+        self.events.push(event(car.cold.feed_id.clone()));
     }
 
     /// Answers a [`RouteNeeded`]: the vehicle's route edges (SUMO ids) and length, at `time`.
@@ -466,7 +399,7 @@ impl Fleet {
         let Some(obs) = self.cars[k].last else {
             return Err(format!("vehicle {id}: route set before any observation"));
         };
-        if self.cars[k].plan.is_some() {
+        if self.cars[k].cold.plan.is_some() {
             self.renew_id(k, time);
         }
         let net = self.net.clone();
@@ -477,17 +410,25 @@ impl Fleet {
             idx,
             length,
             0.0,
-            car.next_wp_id,
+            car.cold.next_wp_id,
             &WaypointConfig {
                 max_waypoints: 0,
                 ..self.cfg
             },
         );
         let front = probe.front_dist(&net, &state);
-        let plan = RoutePlan::new(&net, probe.edges, length, front, car.next_wp_id, &self.cfg);
-        car.next_wp_id += plan.waypoints.len() as u32;
-        car.plan = Some(plan);
-        car.route_id = std::mem::take(&mut car.pending_route_id);
+        let plan = RoutePlan::new(
+            &net,
+            probe.edges,
+            length,
+            front,
+            car.cold.next_wp_id,
+            &self.cfg,
+        );
+        car.cold.next_wp_id += plan.waypoints.len() as u32;
+        car.cold.plan = Some(plan);
+        car.has_plan = true;
+        car.cold.route_id = std::mem::take(&mut car.cold.pending_route_id);
         car.route_same = None;
         // Both were of the old plan.
         car.wp_bounds = None;
@@ -516,10 +457,10 @@ impl Fleet {
             self.events.pop();
         }
         let car = &mut self.cars[k];
-        let old = car.feed_id.clone();
-        car.generation += 1;
-        car.feed_id = format!("{}~{}", car.sumo_id, car.generation);
-        let new = car.feed_id.clone();
+        let old = car.cold.feed_id.clone();
+        car.cold.generation += 1;
+        car.cold.feed_id = format!("{}~{}", car.cold.sumo_id, car.cold.generation);
+        let new = car.cold.feed_id.clone();
         self.events.push(if was_active {
             FleetEvent::Rerouted { old, new }
         } else {
@@ -529,31 +470,7 @@ impl Fleet {
 
     fn add_car(&mut self, id: &str) -> usize {
         let k = self.cars.len();
-        self.cars.push(Car {
-            sumo_id: id.to_owned(),
-            feed_id: id.to_owned(),
-            generation: 0,
-            route_id: String::new(),
-            length: 0.0,
-            plan: None,
-            last: None,
-            pending_route_id: String::new(),
-            centre: [0.0, 0.0],
-            last_centre_dist: None,
-            entered: None,
-            seen_step: 0,
-            row: usize::MAX,
-            route_same: None,
-            wp_ahead: 0,
-            wp_bounds: None,
-            seg: None,
-            live: false,
-            span_stopped: 0.0,
-            track: Vec::new(),
-            active: false,
-            finished: Vec::new(),
-            next_wp_id: 1,
-        });
+        self.cars.push(Car::new(id));
         self.by_sumo.insert(id.as_bytes().to_vec(), k);
         self.events.push(FleetEvent::Departed(id.to_owned()));
         k
@@ -562,7 +479,7 @@ impl Fleet {
     /// Updates car `k`'s centre, track and waypoint passes from its last observation.
     fn advance(&mut self, k: usize, time: f64) {
         let car = &mut self.cars[k];
-        let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+        let (Some(o), true) = (&car.last, car.has_plan) else {
             return;
         };
         let h = heading(o.angle);
@@ -576,9 +493,10 @@ impl Fleet {
         // that changes neither reads nothing of the route (after SUMO's step the route's
         // arrays are out of the caches; the car is read anyway).
         let state = vehicle_state(o);
+        let plan = || car.cold.plan.as_ref();
         let seg = match car.seg {
             Some(s) if s.route_index == state.route_index => Some(s),
-            _ => plan.segment(&self.net, state.route_index),
+            _ => plan().and_then(|p| p.segment(&self.net, state.route_index)),
         };
         car.seg = seg;
         let c = seg.map_or(0.0, |s| s.front_dist(&state)) - half;
@@ -587,11 +505,13 @@ impl Fleet {
         }
         if let Some((c0, t0)) = car.last_centre_dist {
             let cached = car.wp_bounds.filter(|b| b.fits(c0));
-            if !cached.is_some_and(|b| b.passes_none(c0, c)) {
+            if !cached.is_some_and(|b| b.passes_none(c0, c))
+                && let Some(plan) = car.cold.plan.as_ref()
+            {
                 let from = cached.map_or_else(|| plan.first_ahead(c0, car.wp_ahead), |b| b.index);
                 let mut passed = 0;
                 for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
-                    self.eta.passed(&car.feed_id, wp, t);
+                    self.eta.passed(&car.cold.feed_id, wp, t);
                     passed += 1;
                 }
                 car.wp_ahead = from + passed;
@@ -602,7 +522,10 @@ impl Fleet {
         let ri = o.route_index.max(0) as usize;
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
-                if seen && ri == ei + 1 {
+                if seen
+                    && ri == ei + 1
+                    && let Some(plan) = car.cold.plan.as_ref()
+                {
                     let (from, to) = (plan.edges[ei], plan.edges[ri]);
                     self.times
                         .observe(&self.net, from, to, time - et, car.span_stopped);
@@ -622,7 +545,7 @@ impl Fleet {
         let mut ahead = vec![false; self.net.edges.len()];
         let live = self.live.iter().map(|&k| &self.cars[k]);
         for car in live.filter(|c| c.active) {
-            let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+            let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
                 continue;
             };
             let i = o.route_index.max(0) as usize;
@@ -649,13 +572,13 @@ impl Fleet {
         let mut cars = Vec::with_capacity(live.len());
         for &k in &live {
             let car = &mut self.cars[k];
-            cars.append(&mut car.finished);
+            cars.append(&mut car.cold.finished);
             if !car.active {
                 car.live = false;
                 continue;
             }
             keep.push(k);
-            let (Some(o), Some(plan)) = (&car.last, &car.plan) else {
+            let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
                 continue;
             };
             let mut state = vehicle_state(o);
@@ -664,8 +587,11 @@ impl Fleet {
                 _ => None,
             };
             let etas = plan.etas(&self.net, &state, &self.times, time);
-            self.eta
-                .predict_all(&car.feed_id, time, etas.iter().map(|(w, eta)| (w.id, *eta)));
+            self.eta.predict_all(
+                &car.cold.feed_id,
+                time,
+                etas.iter().map(|(w, eta)| (w.id, *eta)),
+            );
             let mut route = Vec::with_capacity(etas.len());
             for (w, eta) in etas {
                 route.push(Waypoint {
@@ -677,7 +603,7 @@ impl Fleet {
             // The next epoch's track is allocated once at its usual size, not grown per step.
             let track = std::mem::replace(&mut car.track, Vec::with_capacity(TRACK_CAPACITY));
             cars.push(CarInfo {
-                id: car.feed_id.clone(),
+                id: car.cold.feed_id.clone(),
                 pos: self.frames.sumo_to_planner(car.centre),
                 route: (!route.is_empty()).then_some(route),
                 track,
@@ -699,14 +625,14 @@ impl Fleet {
         let car = self
             .cars
             .iter()
-            .find(|c| c.active && c.feed_id == feed_id)?;
-        let plan = car.plan.as_ref()?;
+            .find(|c| c.active && c.cold.feed_id == feed_id)?;
+        let plan = car.cold.plan.as_ref()?;
         let w = plan.waypoints.iter().find(|w| w.id == wp)?;
         let edge = self.net.edge(plan.edges[w.route_index]);
         let start = plan.edge_start(w.route_index)?;
         let pos = (w.centre_dist + car.length / 2.0 - start).clamp(0.0, edge.length());
         let lane = edge.boarding_lane()?.index as u8;
-        Some((car.sumo_id.clone(), edge.id.clone(), pos, lane))
+        Some((car.cold.sumo_id.clone(), edge.id.clone(), pos, lane))
     }
 
     /// The centre of car `feed_id` at its last observation (planner frame), if it is active.
@@ -714,11 +640,12 @@ impl Fleet {
         let car = self
             .cars
             .iter()
-            .find(|c| c.active && c.feed_id == feed_id)?;
+            .find(|c| c.active && c.cold.feed_id == feed_id)?;
         Some(self.frames.sumo_to_planner(car.centre))
     }
 }
 
+mod car;
 mod rows;
 #[cfg(test)]
 mod tests;

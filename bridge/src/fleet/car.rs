@@ -1,0 +1,124 @@
+//! One vehicle's state in the fleet, split by how often it is read: the per-step part inline
+//! (read and written for every vehicle at every SUMO step), the rest (ids, the route plan,
+//! finished reports) behind a box.
+//!
+//! Why: after SUMO's own step the fleet is out of the CPU caches, and a step's update of a car
+//! touches every cache line of its record that holds a field it reads. Keeping ids, strings
+//! and the plan's vectors out of line halves the record a step touches.
+
+use super::RawObs;
+use crate::net::XY;
+use crate::waypoints::{Bounds, RoutePlan, Segment};
+use dreamr_planner::feed::{CarInfo, TrackPoint};
+
+/// The numeric part of a vehicle's last observation (what the fleet keeps).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct Seen {
+    pub(super) front: XY,
+    pub(super) angle: f64,
+    pub(super) speed: f64,
+    pub(super) on_internal: bool,
+    pub(super) lane_pos: f64,
+    pub(super) route_index: i32,
+}
+
+impl From<&RawObs<'_>> for Seen {
+    fn from(o: &RawObs<'_>) -> Self {
+        Seen {
+            front: o.front,
+            angle: o.angle,
+            speed: o.speed,
+            on_internal: o.on_internal,
+            lane_pos: o.lane_pos,
+            route_index: o.route_index,
+        }
+    }
+}
+
+/// A vehicle: the per-step state inline, the rest in [`Cold`].
+#[derive(Debug, Clone)]
+pub(super) struct Car {
+    /// Vehicle length (m).
+    pub(super) length: f64,
+    /// Whether `cold.plan` is set (read every step; the plan itself only when needed).
+    pub(super) has_plan: bool,
+    pub(super) last: Option<Seen>,
+    /// Centre position (SUMO x/y) at the last observation.
+    pub(super) centre: XY,
+    /// Centre route distance and time of the last observation (for pass detection).
+    pub(super) last_centre_dist: Option<(f64, f64)>,
+    /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
+    /// seen (not the departure edge), for learning span times.
+    pub(super) entered: Option<(usize, f64, bool)>,
+    /// Seconds spent standing still on the current span (for learning moving times).
+    pub(super) span_stopped: f64,
+    /// The step at which the vehicle was last observed.
+    pub(super) seen_step: u64,
+    /// Its row in that step's observations (to find it in the next step without hashing).
+    pub(super) row: usize,
+    /// In `Fleet::live`.
+    pub(super) live: bool,
+    /// Whether `cold.route_id` equals the route id of the last observation (`None`: not
+    /// known, the route was set since).
+    pub(super) route_same: Option<bool>,
+    /// Index of the first waypoint ahead of the centre at the last observation (a hint).
+    pub(super) wp_ahead: usize,
+    /// The centre distances around `wp_ahead` in the plan (`None`: not known).
+    pub(super) wp_bounds: Option<Bounds>,
+    /// The current edge's segment of the plan (`None`: not known).
+    pub(super) seg: Option<Segment>,
+    /// Sub-step centre positions since the last epoch.
+    pub(super) track: Vec<TrackPoint>,
+    /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
+    pub(super) active: bool,
+    pub(super) cold: Box<Cold>,
+}
+
+/// What a step rarely reads of a vehicle.
+#[derive(Debug, Clone)]
+pub(super) struct Cold {
+    pub(super) sumo_id: String,
+    pub(super) feed_id: String,
+    pub(super) generation: u32,
+    pub(super) route_id: String,
+    /// The route id of the last observation while its route is being fetched.
+    pub(super) pending_route_id: String,
+    pub(super) plan: Option<RoutePlan>,
+    /// Feed ids of this vehicle that finished since the last epoch, to report once.
+    pub(super) finished: Vec<CarInfo>,
+    pub(super) next_wp_id: u32,
+}
+
+impl Car {
+    /// A vehicle just seen as `id`, without a route yet.
+    pub(super) fn new(id: &str) -> Car {
+        Car {
+            length: 0.0,
+            has_plan: false,
+            last: None,
+            centre: [0.0, 0.0],
+            last_centre_dist: None,
+            entered: None,
+            span_stopped: 0.0,
+            seen_step: 0,
+            row: usize::MAX,
+            live: false,
+            route_same: None,
+            wp_ahead: 0,
+            wp_bounds: None,
+            seg: None,
+            track: Vec::new(),
+            active: false,
+            cold: Box::new(Cold {
+                sumo_id: id.to_owned(),
+                feed_id: id.to_owned(),
+                generation: 0,
+                route_id: String::new(),
+                pending_route_id: String::new(),
+                plan: None,
+                finished: Vec::new(),
+                next_wp_id: 1,
+            }),
+        }
+    }
+}
