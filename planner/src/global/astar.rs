@@ -268,6 +268,9 @@ impl AStar {
         self.closed.clear();
         self.closed.resize(n, false);
         self.heap.clear();
+        // A search pushes a few entries per node: one allocation up front, not a dozen
+        // doublings on a fresh planner.
+        self.heap.reserve(2 * n);
         self.counts = Counts::default();
     }
 

@@ -37,12 +37,18 @@ pub struct HhpBounds {
     any_min: Vec<f64>,
     /// The model's success radius (bin 0 is free within it).
     board_radius: f64,
+    /// The any-time bound at every ring beyond the success radius where it rises, exactly
+    /// (`flight_lower_bound_any`'s table may round a ring down to the one before).
+    steps: Vec<(f64, f64)>,
     horizon: usize,
+    /// The UF edge cost from rest at each position cut (offset to the goal), per position cell
+    /// `iy * nx + ix`; empty when the grid has no at-rest vertices.
+    uf_rest: Vec<f64>,
     /// The at-rest vertex of each position cell `iy * nx + ix` (both velocity cuts zero),
     /// whose horizons are contiguous in the set's vertex-major V^beta (the bound scans a
     /// window of horizons); empty when a velocity axis has no zero cut.
     rest: Vec<u32>,
-    axes: [crate::grid::Axis; 2],
+    axes: [CellAxis; 2],
 }
 
 impl HhpBounds {
@@ -78,7 +84,10 @@ impl HhpBounds {
             .map(|j| shave((1..=k).map(|h| ring_min[h * nr + j]).fold(phi, f64::min)))
             .collect();
         let rest = rest_vertices(set);
-        let axes = [grid.axes()[0].clone(), grid.axes()[1].clone()];
+        let axes = [
+            CellAxis::new(grid.axes()[0].cuts()),
+            CellAxis::new(grid.axes()[1].cuts()),
+        ];
         let (ring_start, ring_scale) = ring_table(&rings);
         let mut bounds = Self {
             rings,
@@ -88,6 +97,8 @@ impl HhpBounds {
             ring_min,
             any_min,
             board_radius: set.model().board_radius,
+            steps: Vec::new(),
+            uf_rest: Vec::new(),
             horizon: k,
             rest,
             axes,
@@ -105,6 +116,22 @@ impl HhpBounds {
             Vec::new()
         };
         bounds.any_floor = floor;
+        let w = HhpWeights::new(set, &bounds);
+        let mut steps: Vec<(f64, f64)> = Vec::new();
+        for &r in bounds.rings.iter().filter(|&&r| r > bounds.board_radius) {
+            let b = w.any_exact(r);
+            if steps.last().is_none_or(|s| b > s.1) {
+                steps.push((r, b));
+            }
+        }
+        bounds.steps = steps;
+        if !bounds.rest.is_empty() {
+            bounds.uf_rest = cy
+                .iter()
+                .flat_map(|&y| cx.iter().map(move |&x| (x, y)))
+                .map(|(x, y)| set.uf_edge_cost(&DroneState::at_rest([x, y]), [0.0, 0.0]))
+                .collect();
+        }
         bounds
     }
 
@@ -130,30 +157,34 @@ impl HhpBounds {
         }
     }
 
-    /// The rest-slice cell of an offset, `None` when the grid has no at-rest vertices.
-    fn rest_cell(&self, rel: Vec2) -> Option<RestCell> {
-        if self.rest.is_empty() {
-            return None;
-        }
-        let (nx, ny) = (self.axes[0].len(), self.axes[1].len());
-        let (ix, fx) = self.axes[0].bracket(rel[0]);
-        let (iy, fy) = self.axes[1].bracket(rel[1]);
+    /// The position cell of an offset: its four corners (`iy * nx + ix`) and bilinear weights.
+    fn position_cell(&self, rel: Vec2) -> RestCell {
+        let (nx, ny) = (self.axes[0].cuts.len(), self.axes[1].cuts.len());
+        let (ix, fx) = self.axes[0].cell(rel[0]);
+        let (iy, fy) = self.axes[1].cell(rel[1]);
         let (ix1, iy1) = ((ix + 1).min(nx - 1), (iy + 1).min(ny - 1));
-        let v = |i: usize| self.rest[i] as usize;
-        Some(RestCell {
-            idx: [
-                v(iy * nx + ix),
-                v(iy * nx + ix1),
-                v(iy1 * nx + ix),
-                v(iy1 * nx + ix1),
-            ],
+        RestCell {
+            idx: [iy * nx + ix, iy * nx + ix1, iy1 * nx + ix, iy1 * nx + ix1],
             w: [
                 (1.0 - fx) * (1.0 - fy),
                 fx * (1.0 - fy),
                 (1.0 - fx) * fy,
                 fx * fy,
             ],
-        })
+        }
+    }
+
+    /// The rest-slice cell of an offset (corners as at-rest vertices of the 4-D grid),
+    /// `None` when the grid has no at-rest vertices.
+    fn rest_cell(&self, rel: Vec2) -> Option<RestCell> {
+        if self.rest.is_empty() {
+            return None;
+        }
+        let mut c = self.position_cell(rel);
+        for i in &mut c.idx {
+            *i = self.rest[*i] as usize;
+        }
+        Some(c)
     }
 
     /// The largest ring <= `axis_dist` (0 below the first).
@@ -180,6 +211,82 @@ impl HhpBounds {
 
     fn at(&self, h: usize, j: usize) -> f64 {
         self.ring_min[h.min(self.horizon) * self.rings.len() + j]
+    }
+}
+
+/// A position axis for the bounds' at-rest lookups: always a proper cell (`lo + 1` is a cut;
+/// offsets beyond the grid clamp to its edge, as the interpolation does), found with one table
+/// read and at most one step, which matters because the heuristic looks up every waypoint.
+#[derive(Debug, Clone)]
+struct CellAxis {
+    cuts: Vec<f64>,
+    inv_width: Vec<f64>,
+    /// The cell of each uniform bucket's start.
+    table: Vec<u8>,
+    scale: f64,
+    /// Every bucket holds at most one cut, so one step finds the cell.
+    one_step: bool,
+}
+
+/// Buckets of a [`CellAxis`]: fine enough that no bucket holds two cuts (checked at build,
+/// else the lookup steps more than once).
+const CELL_BUCKETS: usize = 4096;
+
+impl CellAxis {
+    fn new(cuts: &[f64]) -> Self {
+        let n = cuts.len();
+        let (lo, hi) = (cuts[0], cuts[n - 1]);
+        let scale = if n > 1 {
+            CELL_BUCKETS as f64 / (hi - lo)
+        } else {
+            0.0
+        };
+        let last = n.saturating_sub(2);
+        let table = (0..CELL_BUCKETS)
+            .map(|b| {
+                let x = lo + b as f64 / scale;
+                let c = cuts
+                    .partition_point(|&c| c <= x)
+                    .saturating_sub(1)
+                    .min(last);
+                // A cell past 255 starts the scan at 0 (slow, still right).
+                u8::try_from(c).unwrap_or(0)
+            })
+            .collect();
+        let inv_width = cuts.windows(2).map(|w| 1.0 / (w[1] - w[0])).collect();
+        let narrowest = cuts
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        Self {
+            cuts: cuts.to_vec(),
+            inv_width,
+            table,
+            scale,
+            one_step: n < 256 && narrowest * scale > 1.0 + 1e-9,
+        }
+    }
+
+    /// `(lo, frac)`: the point is `cuts[lo] + frac (cuts[lo + 1] - cuts[lo])`, clamped to the
+    /// axis. Branch-free (offsets beyond the grid are common and unpredictable): a clamp, a
+    /// table read and one conditional step.
+    #[inline]
+    fn cell(&self, x: f64) -> (usize, f64) {
+        let c = &self.cuts;
+        let n = c.len();
+        if n < 2 {
+            return (0, 0.0);
+        }
+        let x = x.clamp(c[0], c[n - 1]);
+        let b = fast_index((x - c[0]) * self.scale).min(CELL_BUCKETS - 1);
+        let t = usize::from(self.table[b]);
+        let mut lo = (t + usize::from(c[t + 1] <= x)).min(n - 2);
+        if !self.one_step {
+            while lo + 2 < n && c[lo + 1] <= x {
+                lo += 1;
+            }
+        }
+        (lo, (x - c[lo]) * self.inv_width[lo])
     }
 }
 
@@ -350,6 +457,19 @@ impl EdgeWeights for HhpWeights<'_> {
         self.set.uf_edge_cost(from, goal)
     }
 
+    /// At rest the UF value is the bilinear interpolation of the at-rest vertices, so this
+    /// interpolates their costs (2 brackets and 4 loads instead of the 4-D corners), shaved
+    /// so that the different rounding can never put it above `to_goal`.
+    fn to_goal_at_rest(&self, pos: Vec2, goal: Vec2) -> f64 {
+        let b = self.bounds;
+        if b.uf_rest.is_empty() {
+            return self.to_goal(&DroneState::at_rest(pos), goal);
+        }
+        let c = b.position_cell([pos[0] - goal[0], pos[1] - goal[1]]);
+        let v: f64 = (0..4).map(|j| c.w[j] * b.uf_rest[c.idx[j]]).sum();
+        shave(v)
+    }
+
     fn ride(&self, dt: f64) -> f64 {
         self.set.ride_edge_cost(dt)
     }
@@ -405,6 +525,10 @@ impl EdgeWeights for HhpWeights<'_> {
 
     fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
         self.beta_test && self.set.cf_edge_rejected(from, to, dt)
+    }
+
+    fn flight_bound_steps(&self) -> &[(f64, f64)] {
+        &self.bounds.steps
     }
 }
 

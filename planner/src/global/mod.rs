@@ -30,6 +30,7 @@
 pub mod astar;
 pub mod graph;
 pub mod hhp;
+mod relaxed;
 pub mod search;
 pub mod weights;
 

@@ -16,8 +16,9 @@
 
 use super::astar::{AStar, Counts, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
+use super::relaxed::Relaxed;
 use super::weights::{EdgeWeights, SearchConfig};
-use crate::dynamics::DroneState;
+use crate::dynamics::{DroneState, distance};
 use crate::feed::Vec2;
 
 /// The kind of a macro-action (an edge, or a run of ride edges, of the planned path).
@@ -82,6 +83,7 @@ struct Scratch {
     /// Heuristic of every vertex, and the least over each car's remaining waypoints.
     h: Vec<f64>,
     hmin: Vec<f64>,
+    relaxed: Relaxed,
 }
 
 impl Planner {
@@ -95,11 +97,13 @@ impl Planner {
         weights: &W,
         cfg: &SearchConfig,
     ) -> Option<Plan> {
-        self.scratch.prepare(graph, cfg);
         let source_state = DroneState {
             pos: graph.pos(source),
             vel: source_vel,
         };
+        // The direct flight is a path, so no vertex needs a heuristic above its cost.
+        let cap = weights.to_goal(&source_state, graph.pos(graph.goal()));
+        self.scratch.prepare(graph, weights, cfg, cap);
         let mut space = Space {
             graph,
             weights,
@@ -129,7 +133,13 @@ impl Planner {
 }
 
 impl Scratch {
-    fn prepare(&mut self, graph: &Graph, cfg: &SearchConfig) {
+    fn prepare<W: EdgeWeights>(
+        &mut self,
+        graph: &Graph,
+        weights: &W,
+        cfg: &SearchConfig,
+        cap: f64,
+    ) {
         let n = graph.len();
         let goal = graph.pos(graph.goal());
         self.h.clear();
@@ -137,7 +147,7 @@ impl Scratch {
             graph
                 .pos
                 .iter()
-                .map(|p| cfg.heuristic_per_metre * (p[0] - goal[0]).hypot(p[1] - goal[1])),
+                .map(|p| cfg.heuristic_per_metre * distance(*p, goal)),
         );
         self.excl_head.clear();
         self.excl_head.resize(n, u32::MAX);
@@ -161,13 +171,20 @@ impl Scratch {
                 }
             }
             self.lo[c] = lo;
-            self.hmin[c] = self.h[r.remaining as usize..r.end as usize]
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min);
             self.hi[c] = hi;
             self.last_eta[c] = graph.time[r.end as usize - 1];
             self.active.push(c as u32);
+        }
+        if cfg.relaxed_heuristic {
+            let (active, h) = (&self.active, &mut self.h);
+            self.relaxed.raise(graph, active, weights, cfg, cap, h);
+        }
+        for &c in &self.active {
+            let r = &graph.cars[c as usize];
+            self.hmin[c as usize] = self.h[r.remaining as usize..r.end as usize]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
         }
     }
 }

@@ -18,6 +18,11 @@ pub trait EdgeWeights {
     fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64;
     /// The unconstrained-flight edge from `from` to the goal.
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64;
+    /// `to_goal` from rest at `pos`, or a lower bound on it (the search's heuristic evaluates
+    /// it at every waypoint, so an implementation may take a faster path).
+    fn to_goal_at_rest(&self, pos: Vec2, goal: Vec2) -> f64 {
+        self.to_goal(&DroneState::at_rest(pos), goal)
+    }
     /// A ride edge of `dt` seconds.
     fn ride(&self, dt: f64) -> f64;
     /// A cheap lower bound on `flight` with `dt` s and `eta_std` as for `flight`, over all
@@ -44,6 +49,13 @@ pub trait EdgeWeights {
     fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64) -> bool {
         false
     }
+    /// Steps `(d, b)` of a lower bound on `flight` by distance: every flight whose larger
+    /// axis offset is at least `d` costs at least `b`; ascending in both. The search's
+    /// heuristic bands distances there. Empty (the default): it bands doubling distances
+    /// and takes `flight_lower_bound_any` there.
+    fn flight_bound_steps(&self) -> &[(f64, f64)] {
+        &[]
+    }
 }
 
 impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
@@ -52,6 +64,9 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
     }
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64 {
         (**self).to_goal(from, goal)
+    }
+    fn to_goal_at_rest(&self, pos: Vec2, goal: Vec2) -> f64 {
+        (**self).to_goal_at_rest(pos, goal)
     }
     fn ride(&self, dt: f64) -> f64 {
         (**self).ride(dt)
@@ -70,6 +85,9 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
     }
     fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
         (**self).rejected(from, to, dt)
+    }
+    fn flight_bound_steps(&self) -> &[(f64, f64)] {
+        (**self).flight_bound_steps()
     }
 }
 
@@ -117,6 +135,9 @@ pub struct SearchConfig {
     /// Heuristic cost per metre to the goal: time coefficient / max car speed, times (1 - alpha)
     /// when time terms are alpha-scaled.
     pub heuristic_per_metre: f64,
+    /// Raise the heuristic to the relaxed cost-to-go of [`super::relaxed`] (same plans' costs,
+    /// far fewer expansions); off, the search uses the time-only heuristic above.
+    pub relaxed_heuristic: bool,
 }
 
 impl SearchConfig {
@@ -136,7 +157,20 @@ impl SearchConfig {
             feasibility,
             ratio: p.valid_flight_edge_dist_ratio,
             heuristic_per_metre: time_scale(p, alpha) * p.time_coefficient / p.max_car_speed,
+            relaxed_heuristic: true,
         }
+    }
+
+    /// A lower bound on the `dt` a flight over larger axis offset `axis_dist` needs to pass the
+    /// filter (the filter is monotone in the offsets; shaved so that rounding never makes it
+    /// exceed the filter's own threshold).
+    pub fn min_flight_time(&self, axis_dist: f64) -> f64 {
+        let d = axis_dist.max(0.0);
+        let t = match self.feasibility {
+            Feasibility::PerAxis { speed } | Feasibility::Euclidean { speed } => d / speed,
+            Feasibility::MinTime { speed, accel } => min_axis_time(d, speed, accel),
+        };
+        (self.ratio * t * (1.0 - 1e-9)).max(0.0)
     }
 
     /// Whether a flight from `from` can reach `to` within `dt` seconds.

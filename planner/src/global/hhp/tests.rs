@@ -227,3 +227,36 @@ fn pruned_and_unpruned_searches_agree() {
         }
     }
 }
+
+#[test]
+fn goal_edge_at_rest_is_a_tight_lower_bound() {
+    for set in sets() {
+        let bounds = HhpBounds::new(&set);
+        let w = HhpWeights::new(&set, &bounds);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let goal = [120.0, -340.0];
+        for i in 0..4000 {
+            // Inside the grid, beyond it, and exactly on cuts and the goal.
+            let pos = match i % 4 {
+                0 => [
+                    goal[0] + rng.random_range(-7e3..7e3),
+                    goal[1] + rng.random_range(-7e3..7e3),
+                ],
+                1 => [goal[0] + rng.random_range(-60.0..60.0), goal[1]],
+                2 => {
+                    let cuts = set.grid().axes()[0].cuts();
+                    let c = cuts[rng.random_range(0..cuts.len())];
+                    [goal[0] + c, goal[1] - c]
+                }
+                _ => goal,
+            };
+            let fast = w.to_goal_at_rest(pos, goal);
+            let exact = w.to_goal(&DroneState::at_rest(pos), goal);
+            assert!(fast <= exact, "{fast} > {exact} at {pos:?}");
+            assert!(
+                exact - fast <= 1e-6 * exact.abs().max(1.0),
+                "{fast} vs {exact}"
+            );
+        }
+    }
+}

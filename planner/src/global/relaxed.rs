@@ -1,0 +1,340 @@
+//! The A* heuristic: the exact cost-to-go of a relaxed graph, computed backwards in time.
+//!
+//! The relaxed graph has the search graph's vertices (the remaining waypoints of active cars)
+//! and edges, with the temporal feasibility of flights kept and their costs lowered:
+//! * the flight to the goal from a waypoint costs what the search pays for it (the drone is at
+//!   rest after alighting);
+//! * the ride to the car's next waypoint costs what the search pays for it;
+//! * a flight to a later waypoint of any car costs `flight_lower_bound_any` of the axis distance,
+//!   and is allowed whenever that waypoint is late enough to be reached at all.
+//!
+//! Every edge of the search graph is an edge of the relaxed one at no more cost, so the relaxed
+//! cost-to-go is admissible, and it is consistent: it satisfies the relaxed Bellman inequalities
+//! along every search edge, which are at least as costly. It is much stronger than the time-only
+//! heuristic of the paper because it knows that a far or late connection is expensive and
+//! that a car only helps if it comes by in time; on the Table 1 scenarios A* expands about a
+//! tenth as many vertices (planner/README.md).
+//!
+//! Every flight edge goes forward in time, so the values follow in one pass in decreasing ETA
+//! order. The flight term of a waypoint, min over later waypoints u of
+//! `bound(axis distance) + h(u)`, would take O(V^2); instead the axis distance is cut into bands
+//! at the steps of the (non-decreasing) bound, and band k keeps a grid of the least `h` of
+//! every waypoint already valued that is late enough for a flight of the band's inner radius,
+//! in cells twice the band's outer radius wide, so the at most four cells around a waypoint
+//! cover every waypoint of the band. Counting a waypoint in a farther band than its own, or
+//! in a cell beyond the band, only adds terms with costs at least its own band's, so the
+//! minimum is still a lower bound: the result is a (slightly weaker) lower bound of the relaxed
+//! cost-to-go, consistent by the same argument. O(V log V + V x bands).
+//!
+//! Values are capped by a constant (the cost of the direct flight from the source): a vertex
+//! whose cost-to-go exceeds the cost of a known path is never expanded, and the minimum of a
+//! consistent heuristic and a constant is consistent.
+
+use super::graph::Graph;
+use super::weights::{EdgeWeights, SearchConfig};
+
+/// Waypoints valued per block (see `raise`).
+const BLOCK: usize = 16;
+
+/// Most grid cells of one band; finer bands are merged into the next (with the lower bound
+/// of the two), so the scratch memory stays small on any network extent.
+const MAX_CELLS: usize = 1 << 14;
+
+/// One distance band: waypoints at axis distance in `inner..outer` cost at least `cost` to
+/// fly to and need at least `tau` seconds.
+#[derive(Debug, Default, Clone)]
+struct Band {
+    cost: f64,
+    tau: f64,
+    /// The inverse of the cell width (twice the outer radius; 0 for the last band, one cell).
+    inv_cell: f64,
+    /// Cells per side, less one.
+    last: i64,
+    side: i64,
+    /// Least value of the waypoints inserted so far, per cell.
+    least: Vec<f64>,
+    /// Position in the ETA order of the next waypoint to insert.
+    next: usize,
+    /// Filled once per block of waypoints (see `raise`).
+    batched: bool,
+}
+
+impl Band {
+    /// Insert the waypoints from `next` up to (not including) position `limit` whose ETA is
+    /// at least `t + tau`.
+    #[inline]
+    fn advance(&mut self, nodes: &[Node], limit: usize, t: f64) {
+        while self.next < limit {
+            let u = nodes[self.next];
+            if u.t - self.tau < t {
+                break;
+            }
+            self.insert(u.x, u.y, u.value);
+            self.next += 1;
+        }
+    }
+
+    #[inline]
+    fn insert(&mut self, x: f64, y: f64, h: f64) {
+        // Truncation through i64 is one instruction (a cast to usize is several); the
+        // coordinates are non-negative, so it is the floor.
+        let cx = ((x * self.inv_cell) as i64).min(self.last);
+        let cy = ((y * self.inv_cell) as i64).min(self.last);
+        let c = &mut self.least[(cy * self.side + cx) as usize];
+        *c = lesser(*c, h);
+    }
+
+    /// The least value over the cells covering the axis box of half the cell width around
+    /// (x, y): in cell units the box is `s - 1/2 .. s + 1/2`, so the cells `floor(s - 1/2)`
+    /// and the next on each axis (clamped to the grid) cover it.
+    #[inline]
+    fn query(&self, x: f64, y: f64) -> f64 {
+        let axis = |c: f64| {
+            let a = ((c * self.inv_cell - 0.5) as i64).clamp(0, self.last);
+            (a, (a + 1).min(self.last))
+        };
+        let ((x0, x1), (y0, y1)) = (axis(x), axis(y));
+        let (r0, r1) = (y0 * self.side, y1 * self.side);
+        let at = |i: i64| self.least[i as usize];
+        lesser(
+            lesser(at(r0 + x0), at(r0 + x1)),
+            lesser(at(r1 + x0), at(r1 + x1)),
+        )
+    }
+}
+
+/// One waypoint in ETA order: coordinates relative to the bounding box, ETA, value.
+#[derive(Debug, Clone, Copy)]
+struct Node {
+    x: f64,
+    y: f64,
+    t: f64,
+    value: f64,
+}
+
+/// Reusable scratch space of the relaxed heuristic.
+#[derive(Debug, Default)]
+pub(crate) struct Relaxed {
+    /// (ETA key, vertex) of the waypoints, sorted so the latest ETA comes first.
+    keys: Vec<(u64, u32)>,
+    /// Scratch for the sort.
+    spare: Vec<(u64, u32)>,
+    /// The waypoints in that order.
+    nodes: Vec<Node>,
+    bands: Vec<Band>,
+    /// Band inner radii and flight bounds of the last set-up (kept to reuse the allocation).
+    radii: Vec<(f64, f64)>,
+}
+
+/// The lesser of two values, one comparison (`f64::min` also handles NaN, which costs several
+/// instructions in this loop; a NaN here only makes the bound weaker).
+#[inline]
+fn lesser(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// A key that sorts ascending as `t` descends (the order-preserving map of f64 to u64,
+/// complemented).
+fn descending(t: f64) -> u64 {
+    let b = t.to_bits();
+    let ascending = if b >> 63 == 1 { !b } else { b | (1 << 63) };
+    !ascending
+}
+
+/// Sort keys ascending (latest ETA first): a bucket pass by the key's value, then an insertion
+/// pass, which only has to order the few keys sharing a bucket (ETAs spread over minutes).
+/// A quicksort of a thousand keys costs several times more, mostly in mispredicted branches.
+/// Falls back to the library sort when a bucket is crowded.
+fn sort_descending(keys: &mut Vec<(u64, u32)>, spare: &mut Vec<(u64, u32)>) {
+    let n = keys.len();
+    let (lo, hi) = keys
+        .iter()
+        .fold((u64::MAX, 0), |(a, b), k| (a.min(k.0), b.max(k.0)));
+    if n < 64 || hi == lo {
+        keys.sort_unstable_by_key(|k| k.0);
+        return;
+    }
+    // Bucket b holds keys in [lo + b w, lo + (b + 1) w): order preserving.
+    let width = (hi - lo) / n as u64 + 1;
+    let bucket = |k: u64| ((k - lo) / width) as usize;
+    let mut start = vec![0u32; n + 1];
+    for k in keys.iter() {
+        start[bucket(k.0) + 1] += 1;
+    }
+    if start.iter().any(|&c| c > 32) {
+        keys.sort_unstable_by_key(|k| k.0);
+        return;
+    }
+    for b in 0..n {
+        start[b + 1] += start[b];
+    }
+    spare.clear();
+    spare.resize(n, (0, 0));
+    for &k in keys.iter() {
+        let b = bucket(k.0);
+        spare[start[b] as usize] = k;
+        start[b] += 1;
+    }
+    for i in 1..n {
+        let k = spare[i];
+        let mut j = i;
+        while j > 0 && spare[j - 1].0 > k.0 {
+            spare[j] = spare[j - 1];
+            j -= 1;
+        }
+        spare[j] = k;
+    }
+    std::mem::swap(keys, spare);
+}
+
+impl Relaxed {
+    /// Raise `h[v]` to the relaxed cost-to-go (capped at `cap`) for every remaining waypoint
+    /// of the cars in `active`; other entries are left as they are.
+    pub(crate) fn raise<W: EdgeWeights>(
+        &mut self,
+        graph: &Graph,
+        active: &[u32],
+        weights: &W,
+        cfg: &SearchConfig,
+        cap: f64,
+        h: &mut [f64],
+    ) {
+        self.keys.clear();
+        for &c in active {
+            let r = &graph.cars[c as usize];
+            let times = &graph.time[r.remaining as usize..r.end as usize];
+            self.keys.extend(
+                (r.remaining..r.end)
+                    .zip(times)
+                    .map(|(v, &t)| (descending(t), v)),
+            );
+        }
+        if self.keys.is_empty() {
+            return;
+        }
+        // Ties need no order: a flight needs a later ETA, and a ride to a next waypoint of the
+        // same ETA not yet valued uses its current (lower, admissible) heuristic.
+        sort_descending(&mut self.keys, &mut self.spare);
+        let (lo, extent) = self.lay_out(graph, h);
+        self.set_up_bands(weights, cfg, extent, cap);
+        let goal = graph.pos[graph.goal().0 as usize];
+        let Self {
+            keys, nodes, bands, ..
+        } = self;
+        let n = keys.len();
+        for b in (0..n).step_by(BLOCK) {
+            let e = (b + BLOCK).min(n);
+            // A band whose flights take longer than the block spans gets, once for the whole
+            // block, every earlier waypoint late enough for the block's earliest ETA: a
+            // superset of what each of its waypoints may see (no waypoint of the block can be
+            // late enough for another), without a data-dependent loop per waypoint.
+            let (t_hi, t_lo) = (nodes[b].t, nodes[e - 1].t);
+            for band in bands.iter_mut() {
+                band.batched = t_hi - band.tau < t_lo;
+                if band.batched {
+                    band.advance(nodes, b, t_lo);
+                }
+            }
+            for i in b..e {
+                let v = keys[i].1 as usize;
+                let Node { x, y, t, .. } = nodes[i];
+                let mut best = lesser(cap, weights.to_goal_at_rest([x + lo[0], y + lo[1]], goal));
+                let end = graph.cars[graph.car_of[v] as usize].end as usize;
+                if v + 1 < end {
+                    best = lesser(best, weights.ride(graph.time[v + 1] - t) + h[v + 1]);
+                }
+                for band in bands.iter_mut() {
+                    if band.cost >= best {
+                        break;
+                    }
+                    // Otherwise a band is filled when asked, up to the waypoints late enough.
+                    if !band.batched {
+                        band.advance(nodes, i, t);
+                    }
+                    best = lesser(best, band.cost + band.query(x, y));
+                }
+                if best > h[v] {
+                    h[v] = best;
+                }
+                nodes[i].value = h[v];
+            }
+        }
+    }
+
+    /// Fill `nodes` in key order; returns the bounding box's lower corner and larger side.
+    fn lay_out(&mut self, graph: &Graph, h: &[f64]) -> ([f64; 2], f64) {
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &(_, v) in &self.keys {
+            let p = graph.pos[v as usize];
+            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+        }
+        self.nodes.clear();
+        self.nodes.extend(self.keys.iter().map(|&(_, v)| {
+            let (v, p) = (v as usize, graph.pos[v as usize]);
+            Node {
+                x: p[0] - lo[0],
+                y: p[1] - lo[1],
+                t: graph.time[v],
+                value: h[v],
+            }
+        }));
+        (lo, (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0))
+    }
+
+    /// Bands at the steps of the weights' flight bound (doubling radii if it has none), the
+    /// finest merged until their grid fits in `MAX_CELLS`.
+    fn set_up_bands<W: EdgeWeights>(
+        &mut self,
+        weights: &W,
+        cfg: &SearchConfig,
+        extent: f64,
+        cap: f64,
+    ) {
+        self.radii.clear();
+        self.radii
+            .push((0.0, weights.flight_lower_bound_any(0.0).max(0.0)));
+        let steps = weights.flight_bound_steps();
+        if steps.is_empty() {
+            let mut r = (extent / 64.0).max(1.0);
+            while r < extent {
+                self.radii.push((r, weights.flight_lower_bound_any(r)));
+                r *= 2.0;
+            }
+        } else {
+            let inside = steps.iter().filter(|s| s.0 > 0.0 && s.0 < extent);
+            self.radii.extend(inside.copied());
+        }
+        // A flight costing the cap or more never lowers a value: such bands are left out.
+        while self.radii.len() > 1 && self.radii.last().is_some_and(|r| r.1 >= cap) {
+            self.radii.pop();
+        }
+        // Merge the finest bands (drop the outer boundary of the first, which keeps the first
+        // band's lower bound) while their grid is too big.
+        let side = |outer: f64| (extent / (2.0 * outer)) as usize + 1;
+        while self.radii.len() > 1 && side(self.radii[1].0).pow(2) > MAX_CELLS {
+            self.radii.remove(1);
+        }
+        self.bands.resize_with(self.radii.len(), Band::default);
+        for (k, band) in self.bands.iter_mut().enumerate() {
+            let (inner, cost) = self.radii[k];
+            let outer = self.radii.get(k + 1).map_or(f64::INFINITY, |r| r.0);
+            band.cost = cost;
+            band.tau = cfg.min_flight_time(inner);
+            let n = if outer.is_finite() { side(outer) } else { 1 };
+            band.inv_cell = if outer.is_finite() {
+                1.0 / (2.0 * outer)
+            } else {
+                0.0
+            };
+            band.side = n as i64;
+            band.last = n as i64 - 1;
+            band.least.clear();
+            band.least.resize(n * n, f64::INFINITY);
+            band.next = 0;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,189 @@
+//! The relaxed heuristic satisfies the Bellman inequality along every search edge (so it is
+//! admissible and consistent), and plans keep their cost with it.
+
+use super::*;
+use crate::dynamics::DroneState;
+use crate::feed::{CarInfo, Epoch, TransitFeed, Waypoint};
+use crate::global::search::Planner;
+use crate::global::{HhpBounds, HhpWeights, NominalWeights};
+use crate::params::{Fidelity, Params};
+use crate::policy::PolicySet;
+use crate::synthetic::{SyntheticConfig, SyntheticFeed};
+
+fn medium(fidelity: Fidelity) -> Params {
+    Params {
+        fidelity,
+        horizon: 12,
+        xy_points: 7,
+        vel_points: 3,
+        accel_values: 3,
+        mc_samples: 3,
+        time_samples: 4,
+        uf_max_sweeps: 50,
+        ..Params::paper()
+    }
+}
+
+fn graph(cars: u32, seed: u64, epochs: u32) -> Graph {
+    let cfg = SyntheticConfig {
+        min_cars: cars,
+        max_cars: cars,
+        ..Default::default()
+    };
+    let mut feed = SyntheticFeed::new(&cfg, seed);
+    let mut g = Graph::new(feed.header().goal);
+    for _ in 0..epochs {
+        g.update(&feed.next_epoch().unwrap().unwrap());
+    }
+    g
+}
+
+fn active(g: &Graph) -> Vec<u32> {
+    (0..g.cars.len() as u32)
+        .filter(|&c| {
+            let r = &g.cars[c as usize];
+            r.active && r.remaining < r.end
+        })
+        .collect()
+}
+
+/// h(v) <= c(v, w) + h(w) for the goal edge, the ride edge and every flight edge the search
+/// could generate from waypoint v (h(goal) = 0), and h(v) <= cap.
+fn check_consistent<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f64) -> usize {
+    let act = active(g);
+    let mut h = vec![0.0; g.len()];
+    Relaxed::default().raise(g, &act, w, cfg, cap, &mut h);
+    let goal = g.pos[g.goal().0 as usize];
+    let tol = |x: f64| 1e-9 * x.abs().max(1.0);
+    let mut raised = 0;
+    for &c in &act {
+        let r = &g.cars[c as usize];
+        for v in r.remaining as usize..r.end as usize {
+            let (pv, tv) = (g.pos[v], g.time[v]);
+            raised += usize::from(h[v] > 0.0);
+            assert!(h[v] <= cap + tol(cap), "above the cap");
+            let uf = w.to_goal(&DroneState::at_rest(pv), goal);
+            assert!(h[v] <= uf + tol(uf), "goal edge: {} > {uf}", h[v]);
+            if v + 1 < r.end as usize {
+                let ride = w.ride(g.time[v + 1] - tv) + h[v + 1];
+                assert!(h[v] <= ride + tol(ride), "ride edge: {} > {ride}", h[v]);
+            }
+            for &d in act.iter().filter(|&&d| d != c) {
+                let rd = &g.cars[d as usize];
+                for u in rd.remaining as usize..rd.end as usize {
+                    let (pu, dt) = (g.pos[u], g.time[u] - tv);
+                    let from = DroneState::at_rest(pv);
+                    if dt <= 0.0 || !cfg.feasible(pv, pu, dt) || w.rejected(&from, pu, dt) {
+                        continue;
+                    }
+                    let f = w.flight(&from, pu, dt, g.eta_stats[u].std()) + h[u];
+                    assert!(h[v] <= f + tol(f), "flight edge: {} > {f}", h[v]);
+                }
+            }
+        }
+    }
+    raised
+}
+
+#[test]
+fn consistent_with_nominal_weights() {
+    let p = Params::paper();
+    for (seed, alpha) in [(1, 0.2), (2, 0.6), (3, 1.0)] {
+        let g = graph(60, seed, 3);
+        let (w, cfg) = (NominalWeights::new(&p, alpha), SearchConfig::new(&p, alpha));
+        let raised = check_consistent(&g, &w, &cfg, 1e6);
+        assert!(raised > 0, "the heuristic raised some vertex");
+    }
+}
+
+#[test]
+fn consistent_with_hhp_weights_in_both_fidelities() {
+    for fidelity in [Fidelity::Corrected, Fidelity::Reference] {
+        let p = medium(fidelity);
+        let set = PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap();
+        let bounds = HhpBounds::new(&set);
+        let w = HhpWeights::new(&set, &bounds);
+        let cfg = SearchConfig::new(&p, 0.6);
+        for seed in 0..3 {
+            let g = graph(40, seed, 2);
+            let raised = check_consistent(&g, &w, &cfg, f64::INFINITY);
+            assert!(raised > 0);
+        }
+    }
+}
+
+#[test]
+fn degenerate_graphs_are_handled() {
+    let p = Params::paper();
+    let (w, cfg) = (NominalWeights::new(&p, 0.5), SearchConfig::new(&p, 0.5));
+    let car = |id: &str, pts: &[(f64, f64, f64)]| CarInfo {
+        id: id.into(),
+        pos: [pts[0].0, pts[0].1],
+        route: Some(
+            pts.iter()
+                .enumerate()
+                .map(|(i, &(x, y, eta))| Waypoint {
+                    id: i as u32 + 1,
+                    pos: [x, y],
+                    eta,
+                })
+                .collect(),
+        ),
+        track: vec![],
+    };
+    let cases = [
+        // One waypoint.
+        vec![car("a", &[(100.0, 0.0, 50.0)])],
+        // Everything at the same place and time.
+        vec![
+            car("a", &[(10.0, 10.0, 30.0), (10.0, 10.0, 30.0)]),
+            car("b", &[(10.0, 10.0, 30.0)]),
+        ],
+        // A huge extent: 200 km apart.
+        vec![
+            car("a", &[(-1e5, 0.0, 10.0), (-9e4, 0.0, 400.0)]),
+            car("b", &[(1e5, 1e5, 600.0), (1e5, 0.0, 9000.0)]),
+        ],
+    ];
+    for cars in cases {
+        let mut g = Graph::new([0.0, 0.0]);
+        g.update(&Epoch {
+            index: 0,
+            time: 0.0,
+            cars,
+        });
+        check_consistent(&g, &w, &cfg, 1e7);
+    }
+}
+
+#[test]
+fn plans_keep_their_cost_and_expand_less() {
+    let p = Params::paper();
+    let (mut on, mut off) = (0, 0);
+    for seed in 0..8 {
+        let mut g = graph(120, seed, 1);
+        let s = g.add_drone_vertex([0.0, 0.0], g.now());
+        let alpha = [0.3, 0.6, 0.9][seed as usize % 3];
+        let w = NominalWeights::new(&p, alpha);
+        let cfg = SearchConfig::new(&p, alpha);
+        let plain = SearchConfig {
+            relaxed_heuristic: false,
+            ..cfg
+        };
+        let a = Planner::default()
+            .plan(&g, s, [0.0, 0.0], &w, &cfg)
+            .unwrap();
+        let b = Planner::default()
+            .plan(&g, s, [0.0, 0.0], &w, &plain)
+            .unwrap();
+        assert!(
+            (a.cost - b.cost).abs() <= 1e-9 * b.cost.abs().max(1.0),
+            "seed {seed}: {} vs {}",
+            a.cost,
+            b.cost
+        );
+        on += a.expansions;
+        off += b.expansions;
+    }
+    assert!(on < off, "relaxed {on} expansions, plain {off}");
+}
