@@ -109,14 +109,26 @@ impl EtaTracker {
             Some(m) => m,
             None => self.pending.entry(car.to_owned()).or_default(),
         };
+        let last = &mut per_car.last;
+        let mut at = 0;
         for (wp, eta) in etas {
-            match per_car.last.binary_search_by_key(&wp, |e| e.0) {
-                Ok(k) => {
-                    self.changes.push(eta - per_car.last[k].1);
-                    per_car.last[k].1 = eta;
+            // Where `wp` is or belongs in `last`: a route's remaining waypoints come in
+            // increasing id order, so walk on from the previous one instead of searching.
+            if at > 0 && last[at - 1].0 >= wp {
+                at = last.partition_point(|e| e.0 < wp);
+            } else {
+                while at < last.len() && last[at].0 < wp {
+                    at += 1;
                 }
-                Err(k) => per_car.last.insert(k, (wp, eta)),
             }
+            match last.get_mut(at) {
+                Some(e) if e.0 == wp => {
+                    self.changes.push(eta - e.1);
+                    e.1 = eta;
+                }
+                _ => last.insert(at, (wp, eta)),
+            }
+            at += 1;
             per_car.preds.push(Prediction {
                 wp,
                 made_at: now,

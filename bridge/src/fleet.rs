@@ -586,20 +586,17 @@ impl Fleet {
                 Some((ri, at, true)) if ri == state.route_index => Some(time - at),
                 _ => None,
             };
-            let etas = plan.etas(&self.net, &state, &self.times, time);
-            self.eta.predict_all(
-                &car.cold.feed_id,
-                time,
-                etas.iter().map(|(w, eta)| (w.id, *eta)),
-            );
-            let mut route = Vec::with_capacity(etas.len());
-            for (w, eta) in etas {
+            let mut route = Vec::with_capacity(plan.waypoints.len());
+            let frames = &self.frames;
+            plan.for_each_eta(&self.net, &state, &self.times, time, |w, eta| {
                 route.push(Waypoint {
                     id: w.id,
-                    pos: self.frames.sumo_to_planner(w.pos),
+                    pos: frames.sumo_to_planner(w.pos),
                     eta,
                 });
-            }
+            });
+            self.eta
+                .predict_all(&car.cold.feed_id, time, route.iter().map(|w| (w.id, w.eta)));
             // The next epoch's track is allocated once at its usual size, not grown per step.
             let track = std::mem::replace(&mut car.track, Vec::with_capacity(TRACK_CAPACITY));
             cars.push(CarInfo {

@@ -220,16 +220,29 @@ impl RoutePlan {
         times: &TravelTimes,
         now: f64,
     ) -> Vec<(PlannedWaypoint, f64)> {
+        let mut out = Vec::new();
+        self.for_each_eta(net, state, times, now, |w, eta| out.push((*w, eta)));
+        out
+    }
+
+    /// [`Self::etas`] handed to `f` one by one (no vector in between); returns their number.
+    pub fn for_each_eta(
+        &self,
+        net: &Network,
+        state: &VehicleState,
+        times: &TravelTimes,
+        now: f64,
+        mut f: impl FnMut(&PlannedWaypoint, f64),
+    ) -> usize {
         let front = self.front_dist(net, state);
         let half = self.length / 2.0;
         let remaining = self.remaining(front - half);
-        let mut out = Vec::with_capacity(remaining.len());
         let mut clock = TimeAlong::new(self, net, state, times, front, now);
         for w in remaining {
             let t = clock.time_to(w.centre_dist + half);
-            out.push((*w, now + t));
+            f(w, now + t);
         }
-        out
+        remaining.len()
     }
 
     /// The waypoints whose centre distance the vehicle's centre crossed between two SUMO steps,
