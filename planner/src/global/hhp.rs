@@ -465,9 +465,16 @@ impl EdgeWeights for HhpWeights<'_> {
         if b.uf_rest.is_empty() {
             return self.to_goal(&DroneState::at_rest(pos), goal);
         }
-        let c = b.position_cell([pos[0] - goal[0], pos[1] - goal[1]]);
-        let v: f64 = (0..4).map(|j| c.w[j] * b.uf_rest[c.idx[j]]).sum();
-        shave(v)
+        let nx = b.axes[0].cuts.len();
+        if nx < 2 || b.axes[1].cuts.len() < 2 {
+            return self.to_goal(&DroneState::at_rest(pos), goal);
+        }
+        let (ix, fx) = b.axes[0].cell(pos[0] - goal[0]);
+        let (iy, fy) = b.axes[1].cell(pos[1] - goal[1]);
+        let r = &b.uf_rest[iy * nx + ix..];
+        let (v00, v10, v01, v11) = (r[0], r[1], r[nx], r[nx + 1]);
+        let (a, c) = (v00 + fx * (v10 - v00), v01 + fx * (v11 - v01));
+        shave(a + fy * (c - a))
     }
 
     fn ride(&self, dt: f64) -> f64 {

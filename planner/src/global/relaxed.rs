@@ -12,8 +12,9 @@
 //! cost-to-go is admissible, and it is consistent: it satisfies the relaxed Bellman inequalities
 //! along every search edge, which are at least as costly. It is much stronger than the time-only
 //! heuristic of the paper because it knows that a far or late connection is expensive and
-//! that a car only helps if it comes by in time; on the Table 1 scenarios A* expands about a
-//! tenth as many vertices (planner/README.md).
+//! that a car only helps if it comes by in time; on the Table 1 scenarios A* expands a quarter
+//! (|V| = 1000) to a sixth (|V| = 10000) as many vertices, for the same plans
+//! (planner/README.md).
 //!
 //! Every flight edge goes forward in time, so the values follow in one pass in decreasing ETA
 //! order. The flight term of a waypoint, min over later waypoints u of
@@ -24,7 +25,7 @@
 //! cover every waypoint of the band. Counting a waypoint in a farther band than its own, or
 //! in a cell beyond the band, only adds terms with costs at least its own band's, so the
 //! minimum is still a lower bound: the result is a (slightly weaker) lower bound of the relaxed
-//! cost-to-go, consistent by the same argument. O(V log V + V x bands).
+//! cost-to-go, consistent by the same argument. O(V x bands) after sorting by ETA.
 //!
 //! Values are capped by a constant (the cost of the direct flight from the source): a vertex
 //! whose cost-to-go exceeds the cost of a known path is never expanded, and the minimum of a
