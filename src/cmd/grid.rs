@@ -129,7 +129,7 @@ pub struct SimulateArgs {
     #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
     alpha: f64,
     /// Abort risk factor beta, in [0, 1].
-    #[arg(long, default_value_t = 0.75)]
+    #[arg(long, value_parser = super::unit_interval, default_value_t = 0.75)]
     beta: f64,
     /// Planner parameters (TOML) [default: the paper's values].
     #[arg(long, value_name = "FILE")]

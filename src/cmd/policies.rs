@@ -21,7 +21,7 @@ pub struct BuildArgs {
     #[arg(long, value_parser = super::unit_interval)]
     alpha: f64,
     /// Abort risk factor(s) beta in [0, 1]; several solve together (`--beta 0.35,0.95`).
-    #[arg(long, value_delimiter = ',', num_args = 1.., required = true)]
+    #[arg(long, value_parser = super::unit_interval, value_delimiter = ',', num_args = 1.., required = true)]
     beta: Vec<f64>,
     /// Planner parameters (TOML) [default: the paper's values].
     #[arg(long, value_name = "FILE")]

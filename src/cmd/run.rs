@@ -62,8 +62,8 @@ pub struct RunArgs {
     /// Energy weight alpha of the cost (paper eq. 3).
     #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
     alpha: f64,
-    /// Abort risk factor beta (paper eq. 9; one of the parameters' `betas`).
-    #[arg(long, default_value_t = 0.75)]
+    /// Abort risk factor beta, in [0, 1] (paper eq. 9; solved with the parameters' `betas`).
+    #[arg(long, value_parser = super::unit_interval, default_value_t = 0.75)]
     beta: f64,
     /// Planner parameters (TOML) [default: the paper's].
     #[arg(long, value_name = "FILE")]
@@ -182,8 +182,9 @@ fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
 /// Runs `dreamr run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
-    let w = world(t)?;
+    // Bad parameters are reported before SUMO is located or the network built.
     let params = load_params(args.params.as_ref())?;
+    let w = world(t)?;
     let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
     let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
     let mut agent = make_agent(&params, args.alpha, args.beta, t.seed, start, goal)?;

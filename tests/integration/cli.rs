@@ -176,18 +176,49 @@ fn missing_python_is_a_one_line_error() {
 }
 
 #[test]
-fn out_of_range_alpha_is_refused_before_any_work() {
-    for args in [
-        &["run", "--alpha", "2"][..],
-        &["policies", "build", "--alpha=-0.1", "--beta", "0.75"],
-        &["simulate", "--alpha", "nan"],
+fn out_of_range_alpha_or_beta_is_refused_before_any_work() {
+    for (flag, args) in [
+        ("--alpha", &["run", "--alpha", "2"][..]),
+        (
+            "--alpha",
+            &["policies", "build", "--alpha=-0.1", "--beta", "0.75"],
+        ),
+        ("--alpha", &["simulate", "--alpha", "nan"]),
+        ("--beta", &["run", "--beta", "1.5"]),
+        (
+            "--beta",
+            &["policies", "build", "--alpha", "0.5", "--beta", "0.75,-1"],
+        ),
+        ("--beta", &["simulate", "--beta", "x"]),
     ] {
         let out = dreamr().args(args).output().expect("run dreamr");
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(
-            stderr.contains("invalid value") && stderr.contains("--alpha"),
+            stderr.contains("invalid value") && stderr.contains(flag),
             "{args:?}: {stderr}"
         );
     }
+}
+
+#[test]
+fn bad_parameters_are_refused_before_sumo_starts() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let params = dir.path().join("params.toml");
+    std::fs::write(&params, "betas = [1.5]\n").expect("write params");
+    // An empty cache and no SUMO on the path: reaching SUMO would install it or fail on it.
+    let out = dreamr()
+        .args(["run", "--params"])
+        .arg(&params)
+        .env("DREAMR_CACHE_DIR", dir.path().join("cache"))
+        .env("SUMO_HOME", dir.path().join("no-sumo"))
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("betas"), "{stderr}");
+    assert!(
+        !dir.path().join("cache").exists(),
+        "no cache work: {stderr}"
+    );
 }
