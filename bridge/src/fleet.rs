@@ -482,7 +482,13 @@ impl Fleet {
         let (Some(o), true) = (&car.last, car.has_plan) else {
             return;
         };
-        let h = heading(o.angle);
+        // Stopped cars and cars on straight lanes keep their angle from step to step; its sine
+        // and cosine were a quarter of this update.
+        let h = match car.heading {
+            Some((angle, h)) if angle == o.angle.to_bits() => h,
+            _ => heading(o.angle),
+        };
+        car.heading = Some((o.angle.to_bits(), h));
         let half = car.length / 2.0;
         car.centre = [o.front[0] - h[0] * half, o.front[1] - h[1] * half];
         car.track.push(TrackPoint {

@@ -45,6 +45,8 @@ pub(super) struct Car {
     pub(super) last: Option<Seen>,
     /// Centre position (SUMO x/y) at the last observation.
     pub(super) centre: XY,
+    /// The last heading computed: the angle's bits and its unit vector.
+    pub(super) heading: Option<(u64, XY)>,
     /// Centre route distance and time of the last observation (for pass detection).
     pub(super) last_centre_dist: Option<(f64, f64)>,
     /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
@@ -97,6 +99,7 @@ impl Car {
             has_plan: false,
             last: None,
             centre: [0.0, 0.0],
+            heading: None,
             last_centre_dist: None,
             entered: None,
             span_stopped: 0.0,
