@@ -438,6 +438,21 @@ pub(crate) fn decode_commands<'a>(
     entries.clear();
     let mut r = Reader::new(reply);
     for kind in &batch.kinds {
+        // Nearly every answer starts with the same 7 bytes: an OK status, no description.
+        if r.rest().get(..7) == Some(&[7, kind.cmd(), c::RTYPE_OK, 0, 0, 0, 0][..])
+            && let Kind::Get { response, var, .. } = kind
+        {
+            r.bytes(7)?;
+            let c = read_command(&mut r)?;
+            let end = r.position();
+            let mut cr = Reader::at(&reply[..end], end - c.content.len());
+            let id = batch.object_of(kind).as_bytes();
+            entries.push(match check_get(c.id, *response, *var, id, &mut cr) {
+                Ok(at) => Entry::Value(at),
+                Err(e) => Entry::Proto(e),
+            });
+            continue;
+        }
         let status = read_status(&mut r, kind.cmd())?;
         if !status.is_ok() {
             let end = r.position() as u32;
