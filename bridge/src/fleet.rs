@@ -377,16 +377,17 @@ impl Fleet {
     }
 
     /// Answers a [`RouteNeeded`]: the vehicle's route edges (SUMO ids) and length, at `time`.
-    pub fn set_route(
+    pub fn set_route<S: AsRef<str>>(
         &mut self,
         id: &str,
-        edges: &[String],
+        edges: &[S],
         length: f64,
         time: f64,
     ) -> Result<(), String> {
         let idx = edges
             .iter()
             .map(|e| {
+                let e = e.as_ref();
                 self.net
                     .edge_idx(e)
                     .ok_or_else(|| format!("vehicle {id}: route edge {e} is not in the network"))
@@ -405,17 +406,7 @@ impl Fleet {
         let net = self.net.clone();
         let car = &mut self.cars[k];
         let state = vehicle_state(&obs);
-        let probe = RoutePlan::new(
-            &net,
-            idx,
-            length,
-            0.0,
-            car.cold.next_wp_id,
-            &WaypointConfig {
-                max_waypoints: 0,
-                ..self.cfg
-            },
-        );
+        let probe = RoutePlan::bare(&net, idx, length);
         let front = probe.front_dist(&net, &state);
         let plan = RoutePlan::new(
             &net,

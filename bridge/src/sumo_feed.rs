@@ -24,7 +24,7 @@ use traci_client::proto::constants as c;
 use traci_client::proto::{Color, Column, Pos2D, StrColumn, TableView};
 use traci_client::vars::{edge, simulation, vehicle};
 use traci_client::{
-    Batch, ClientError, Domain, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
+    Batch, ClientError, Domain, Handle, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
 };
 
 /// The traffic-light domain (traci-client has no table for it yet).
@@ -168,6 +168,9 @@ pub struct SumoFeed {
     events: Vec<(f64, FleetEvent)>,
     /// Events already scanned for renames.
     renames_seen: usize,
+    /// Every traffic light's phase and next-switch queries, and their handles.
+    lights: Batch,
+    light_handles: Vec<(Handle<i32>, Handle<f64>)>,
     timings: FeedTimings,
 }
 
@@ -204,6 +207,17 @@ impl SumoFeed {
         let simsub = client
             .subscribe(Domain::SIMULATION, "", &sim_vars)
             .map_err(client_err)?;
+        let mut lights = Batch::new();
+        let light_handles = net
+            .signals
+            .iter()
+            .map(|s| {
+                (
+                    lights.get(TL_PHASE, &s.id),
+                    lights.get(TL_NEXT_SWITCH, &s.id),
+                )
+            })
+            .collect();
         let fleet = Fleet::new(net, frames, cfg.waypoints);
         let mut feed = SumoFeed {
             sim,
@@ -220,6 +234,8 @@ impl SumoFeed {
             ended: false,
             events: Vec::new(),
             renames_seen: 0,
+            lights,
+            light_handles,
             timings: FeedTimings::default(),
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
@@ -336,16 +352,18 @@ impl SumoFeed {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
         };
-        let mut routes = Vec::with_capacity(ids.len());
+        // The edge ids are read in place from the reply (no string per edge).
+        let mut edges: Vec<&str> = Vec::new();
         for (id, (r, l)) in ids.iter().zip(&handles) {
-            match (reply.owned(*r), reply.get(*l)) {
-                (Ok(edges), Ok(len)) => routes.push((id, edges, len)),
+            match (reply.get(*r), reply.get(*l)) {
+                (Ok(list), Ok(len)) => {
+                    edges.clear();
+                    edges.extend(list.iter());
+                    if let Err(e) = self.fleet.set_route(id, &edges, len, t) {
+                        tracing::warn!("{e}");
+                    }
+                }
                 (Err(e), _) | (_, Err(e)) => tracing::warn!("vehicle {id}: no route: {e}"),
-            }
-        }
-        for (id, edges, len) in routes {
-            if let Err(e) = self.fleet.set_route(id, &edges, len, t) {
-                tracing::warn!("{e}");
             }
         }
         Ok(())
@@ -357,16 +375,12 @@ impl SumoFeed {
     fn fetch_times(&mut self) -> Result<(), BridgeError> {
         let mut ahead = self.fleet.edges_ahead();
         ahead.retain(|&e| !self.fleet.times().is_learned(e));
-        let mut b = Batch::new();
+        // The lights' queries never change: encoded once, copied per epoch.
+        let mut b = self.lights.clone();
         let net = self.fleet.net();
         let handles: Vec<_> = ahead
             .iter()
             .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
-            .collect();
-        let lights: Vec<_> = net
-            .signals
-            .iter()
-            .map(|s| (b.get(TL_PHASE, &s.id), b.get(TL_NEXT_SWITCH, &s.id)))
             .collect();
         if b.is_empty() {
             return Ok(());
@@ -382,7 +396,7 @@ impl SumoFeed {
                 times.set_current(e, t);
             }
         }
-        for (k, (phase, switch)) in lights.into_iter().enumerate() {
+        for (k, &(phase, switch)) in self.light_handles.iter().enumerate() {
             let state = match (reply.get(phase), reply.get(switch)) {
                 (Ok(p), Ok(s)) if p >= 0 => Some((p as usize, s - t0)),
                 _ => None,

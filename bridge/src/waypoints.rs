@@ -120,6 +120,18 @@ impl RoutePlan {
         plan
     }
 
+    /// A plan of `edges` without waypoints or span links: enough for [`Self::front_dist`]
+    /// (where on the route a vehicle is, before its waypoints are placed from there).
+    pub fn bare(net: &Network, edges: Vec<EdgeIdx>, length: f64) -> Self {
+        RoutePlan {
+            starts: route_starts(net, &edges),
+            edges,
+            length,
+            waypoints: Vec::new(),
+            links: Vec::new(),
+        }
+    }
+
     /// Total route length (front terms).
     pub fn total(&self) -> f64 {
         self.starts.last().copied().unwrap_or(0.0)

@@ -175,9 +175,7 @@ fn pickup_stop_puts_the_centre_on_the_waypoint() {
 fn unknown_route_edges_are_an_error() {
     let mut f = fleet();
     f.observe_step(0.0, vec![obs("v", 5.0, "r0")], &StepEvents::default());
-    let err = f
-        .set_route("v", &["a".into(), "zz".into()], 4.0, 0.0)
-        .unwrap_err();
+    let err = f.set_route("v", &["a", "zz"], 4.0, 0.0).unwrap_err();
     assert!(err.contains("zz"));
     assert_eq!(f.edges_ahead(), vec![]);
 }
