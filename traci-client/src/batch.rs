@@ -41,8 +41,9 @@ impl Kind {
     }
 }
 
-/// A queue of commands sent as one message.
-#[derive(Debug)]
+/// A queue of commands sent as one message. Cloning copies the queued commands, so a fixed
+/// set of queries is encoded once and cloned per use (its handles stay valid in the clone).
+#[derive(Debug, Clone)]
 pub struct Batch {
     pub(crate) buf: Vec<u8>,
     pub(crate) kinds: Vec<Kind>,
