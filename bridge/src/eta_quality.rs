@@ -82,11 +82,20 @@ struct CarPredictions {
     preds: Vec<Prediction>,
 }
 
+/// A car's place in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps it
+/// records and resolves predictions without hashing the car's id; valid until
+/// [`EtaTracker::forget_car`] of that car (then its slot is reused).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CarSlot(usize);
+
 /// Collects predictions and passes during a run.
 #[derive(Debug, Default)]
 pub struct EtaTracker {
-    /// Per car (feed id), the predictions not yet resolved.
-    pending: FastMap<String, CarPredictions>,
+    /// The slot of each car (feed id) with predictions.
+    slot_of: FastMap<String, usize>,
+    /// Per slot, the predictions not yet resolved (empty when free).
+    slots: Vec<CarPredictions>,
+    free: Vec<usize>,
     errors: [Vec<f64>; 3],
     changes: Vec<f64>,
     dropped: usize,
@@ -105,9 +114,32 @@ impl EtaTracker {
 
     /// Records the ETAs of several waypoints of one car predicted at time `now`.
     pub fn predict_all(&mut self, car: &str, now: f64, etas: impl IntoIterator<Item = (u32, f64)>) {
-        let per_car = match self.pending.get_mut(car) {
-            Some(m) => m,
-            None => self.pending.entry(car.to_owned()).or_default(),
+        let slot = self.slot(car);
+        self.predict_all_at(slot, now, etas);
+    }
+
+    /// The slot of car `car` (made on first use).
+    pub fn slot(&mut self, car: &str) -> CarSlot {
+        if let Some(&s) = self.slot_of.get(car) {
+            return CarSlot(s);
+        }
+        let s = self.free.pop().unwrap_or_else(|| {
+            self.slots.push(CarPredictions::default());
+            self.slots.len() - 1
+        });
+        self.slot_of.insert(car.to_owned(), s);
+        CarSlot(s)
+    }
+
+    /// [`Self::predict_all`] for the car in `slot`.
+    pub fn predict_all_at(
+        &mut self,
+        slot: CarSlot,
+        now: f64,
+        etas: impl IntoIterator<Item = (u32, f64)>,
+    ) {
+        let Some(per_car) = self.slots.get_mut(slot.0) else {
+            return;
         };
         let last = &mut per_car.last;
         let mut at = 0;
@@ -139,7 +171,14 @@ impl EtaTracker {
 
     /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
     pub fn passed(&mut self, car: &str, wp: u32, actual: f64) {
-        let Some(per_car) = self.pending.get_mut(car) else {
+        if let Some(&s) = self.slot_of.get(car) {
+            self.passed_at(CarSlot(s), wp, actual);
+        }
+    }
+
+    /// [`Self::passed`] for the car in `slot`.
+    pub fn passed_at(&mut self, slot: CarSlot, wp: u32, actual: f64) {
+        let Some(per_car) = self.slots.get_mut(slot.0) else {
             return;
         };
         let Ok(k) = per_car.last.binary_search_by_key(&wp, |e| e.0) else {
@@ -164,14 +203,18 @@ impl EtaTracker {
 
     /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
     pub fn forget_car(&mut self, car: &str) {
-        if let Some(m) = self.pending.remove(car) {
+        if let Some(s) = self.slot_of.remove(car) {
+            let m = &mut self.slots[s];
             self.dropped += m.preds.len();
+            m.preds.clear();
+            m.last.clear();
+            self.free.push(s);
         }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.pending.values().map(|m| m.preds.len()).sum();
+        let pending: usize = self.slots.iter().map(|m| m.preds.len()).sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()

@@ -366,6 +366,7 @@ impl Fleet {
         car.active = false;
         self.n_active -= 1;
         self.eta.forget_car(&car.cold.feed_id);
+        car.cold.eta_slot = None;
         let info = CarInfo {
             id: car.cold.feed_id.clone(),
             pos: self.frames.sumo_to_planner(car.centre),
@@ -508,7 +509,10 @@ impl Fleet {
                 let from = cached.map_or_else(|| plan.first_ahead(c0, car.wp_ahead), |b| b.index);
                 let mut passed = 0;
                 for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
-                    self.eta.passed(&car.cold.feed_id, wp, t);
+                    // No slot: nothing was predicted for this feed id yet.
+                    if let Some(s) = car.cold.eta_slot {
+                        self.eta.passed_at(s, wp, t);
+                    }
                     passed += 1;
                 }
                 car.wp_ahead = from + passed;
@@ -592,8 +596,16 @@ impl Fleet {
                     eta,
                 });
             });
+            let slot = match car.cold.eta_slot {
+                Some(s) => s,
+                None => {
+                    let s = self.eta.slot(&car.cold.feed_id);
+                    car.cold.eta_slot = Some(s);
+                    s
+                }
+            };
             self.eta
-                .predict_all(&car.cold.feed_id, time, route.iter().map(|w| (w.id, w.eta)));
+                .predict_all_at(slot, time, route.iter().map(|w| (w.id, w.eta)));
             // The next epoch's track is allocated once at its usual size, not grown per step.
             let track = std::mem::replace(&mut car.track, Vec::with_capacity(TRACK_CAPACITY));
             cars.push(CarInfo {

@@ -7,6 +7,7 @@
 //! and the plan's vectors out of line halves the record a step touches.
 
 use super::RawObs;
+use crate::eta_quality::CarSlot;
 use crate::net::XY;
 use crate::waypoints::{Bounds, RoutePlan, Segment};
 use dreamr_planner::feed::{CarInfo, TrackPoint};
@@ -89,6 +90,8 @@ pub(super) struct Cold {
     /// Feed ids of this vehicle that finished since the last epoch, to report once.
     pub(super) finished: Vec<CarInfo>,
     pub(super) next_wp_id: u32,
+    /// The ETA tracker's slot of `feed_id` (`None`: nothing predicted for it yet).
+    pub(super) eta_slot: Option<CarSlot>,
 }
 
 impl Car {
@@ -121,6 +124,7 @@ impl Car {
                 plan: None,
                 finished: Vec::new(),
                 next_wp_id: 1,
+                eta_slot: None,
             }),
         }
     }
