@@ -312,8 +312,11 @@ impl Relaxed {
         }
         // Merge the finest bands (drop the outer boundary of the first, which keeps the first
         // band's lower bound) while their grid is too big.
-        let side = |outer: f64| (extent / (2.0 * outer)) as usize + 1;
-        while self.radii.len() > 1 && side(self.radii[1].0).pow(2) > MAX_CELLS {
+        // Saturating: a wild coordinate (the feed's, not ours) must not overflow the count.
+        let side = |outer: f64| ((extent / (2.0 * outer)) as usize).saturating_add(1);
+        while self.radii.len() > 1
+            && side(self.radii[1].0).saturating_mul(side(self.radii[1].0)) > MAX_CELLS
+        {
             self.radii.remove(1);
         }
         self.bands.resize_with(self.radii.len(), Band::default);

@@ -144,6 +144,11 @@ fn degenerate_graphs_are_handled() {
             car("a", &[(-1e5, 0.0, 10.0), (-9e4, 0.0, 400.0)]),
             car("b", &[(1e5, 1e5, 600.0), (1e5, 0.0, 9000.0)]),
         ],
+        // A wild coordinate.
+        vec![
+            car("a", &[(0.0, 0.0, 10.0), (1e300, 0.0, 400.0)]),
+            car("b", &[(5.0, 5.0, 600.0)]),
+        ],
     ];
     for cars in cases {
         let mut g = Graph::new([0.0, 0.0]);
