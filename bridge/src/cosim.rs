@@ -255,15 +255,23 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
         }
     }
 
-    /// Cooperative pickup: a car whose next waypoint is where the drone hovers, due within two
-    /// epochs, is asked once to stop there.
+    /// Cooperative pickup: when the drone hovers within boarding range of the waypoint the
+    /// agent means to board, due within two epochs, that car is asked once to stop there. An
+    /// agent that names no target (the direct baseline) gets every car whose next waypoint is
+    /// where the drone hovers.
     fn ask_pickups(&mut self, e: &Epoch, drone: &Drone, model: &DroneModel) {
         if drone.state.speed() >= model.board_speed {
             return;
         }
         let horizon = e.time + 2.0 * self.feed.epoch_duration();
+        let intended = self.agent.boarding_target();
         for car in &e.cars {
-            let Some(w) = car.waypoints().first() else {
+            let w = match &intended {
+                Some(t) if t.car == car.id => car.waypoint(t.waypoint),
+                Some(_) => None,
+                None => car.waypoints().first(),
+            };
+            let Some(w) = w else {
                 continue;
             };
             let near =
@@ -278,3 +286,6 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests;

@@ -272,6 +272,20 @@ pub trait Agent {
     fn mode(&self) -> &'static str {
         ""
     }
+    /// The car and waypoint the agent is flying to board, if it is (a co-simulation may ask
+    /// that car to stop there); `None` by default.
+    fn boarding_target(&self) -> Option<BoardingTarget> {
+        None
+    }
+}
+
+/// Where an agent means to board: a car's feed id and one of its waypoint ids.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BoardingTarget {
+    /// The car's feed id.
+    pub car: String,
+    /// The waypoint id on its route.
+    pub waypoint: u32,
 }
 
 /// Counters an agent reports into the metrics.

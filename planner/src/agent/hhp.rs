@@ -13,7 +13,7 @@ use crate::global::{
     Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig,
 };
 use crate::policy::{CfAction, PolicySet, RideAction};
-use crate::sim::{Action, Agent, AgentCounters};
+use crate::sim::{Action, Agent, AgentCounters, BoardingTarget};
 
 /// Settings of the HHP agent.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -366,5 +366,14 @@ impl Agent for HhpAgent {
 
     fn mode(&self) -> &'static str {
         self.mode
+    }
+
+    fn boarding_target(&self) -> Option<BoardingTarget> {
+        let t = self.target()?;
+        (t.kind == MacroKind::ConstrainedFlight).then_some(())?;
+        Some(BoardingTarget {
+            car: t.car?,
+            waypoint: t.waypoint,
+        })
     }
 }

@@ -7,7 +7,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::*;
-use crate::dynamics::DroneModel;
+use crate::dynamics::{DroneModel, DroneState};
 use crate::feed::{CarInfo, Epoch, Vec2, VecFeed, Waypoint};
 use crate::params::Params;
 use crate::policy::{PolicyCache, PolicySet};
@@ -249,5 +249,31 @@ fn same_seed_same_metrics() {
     assert_eq!(
         serde_json::to_string(&a).unwrap(),
         serde_json::to_string(&b).unwrap()
+    );
+}
+
+#[test]
+fn the_agent_names_the_car_it_flies_to_board() {
+    use crate::feed::TransitFeed;
+    use crate::sim::Agent;
+    let (cars, goal) = one_car();
+    let mut feed = episode(&cars, 360);
+    let mut agent = hhp(0.5, goal);
+    agent.observe(&feed.next_epoch().unwrap().unwrap());
+    let _ = agent.act(&DroneState::at_rest([0.0, 0.0]), None);
+    let t = agent
+        .boarding_target()
+        .expect("the first plan boards car-1");
+    assert_eq!(t.car, "car-1");
+    let target = agent.target().unwrap();
+    assert_eq!(target.kind, crate::global::MacroKind::ConstrainedFlight);
+    assert_eq!(t.waypoint, target.waypoint);
+    // Riding, the agent has nothing to board.
+    let _ = agent.act(&DroneState::at_rest([0.0, 300.0]), Some("car-1"));
+    assert_eq!(agent.boarding_target(), None);
+    // The direct baseline never names one.
+    assert_eq!(
+        DirectAgent::new(policies(0.5), goal, 1).boarding_target(),
+        None
     );
 }
