@@ -78,11 +78,12 @@ pub struct EventCounts {
 pub struct RunTimings {
     /// The whole run, SUMO start to outputs written.
     pub wall: f64,
-    /// SUMO's stepping round trips.
+    /// Waiting for SUMO's stepping round trips.
     pub sumo_steps: f64,
-    /// The bridge's own CPU (decoding, fleet, epochs).
+    /// The bridge's own CPU in epochs: their wall time minus every socket wait (decoding, fleet,
+    /// epochs, batches).
     pub bridge: f64,
-    /// Other round trips (routes, travel times, requests).
+    /// Waiting for the other round trips (routes, travel times, requests).
     pub queries: f64,
     /// Epochs run.
     pub epochs: u32,
