@@ -3,11 +3,11 @@
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
-use traci_client::proto::constants as c;
-use traci_client::proto::frame::{read_command, Decoder};
-use traci_client::proto::{Reader, SubscriptionResults, Value};
-use traci_client::vars::vehicle;
 use traci_client::Batch;
+use traci_client::proto::constants as c;
+use traci_client::proto::frame::{Decoder, read_command};
+use traci_client::proto::{Column, Reader, SubscriptionResults, Value};
+use traci_client::vars::vehicle;
 
 fuzz_target!(|data: &[u8]| {
     if let Ok(v) = Value::decode(&mut Reader::new(data)) {
@@ -24,6 +24,28 @@ fuzz_target!(|data: &[u8]| {
                 for (_, v) in o.iter() {
                     let _ = v.map(|v| v.to_owned_value());
                 }
+            }
+        }
+    }
+
+    // The typed fast path for the same result: columns of the bridge's variables.
+    let mut res = SubscriptionResults::new();
+    let columns = [
+        Column::of(vehicle::POSITION),
+        Column::of(vehicle::SPEED),
+        Column::of(vehicle::ROAD_ID),
+        Column::of(vehicle::ROUTE_INDEX),
+    ];
+    res.register_table(c::RESPONSE_SUBSCRIBE_SIM_CONTEXT, "", &columns);
+    if res.decode_step(&mut data.to_vec(), 0).is_ok() {
+        if let Some(t) = res.table(c::RESPONSE_SUBSCRIBE_SIM_CONTEXT, "") {
+            let roads = t.strings(vehicle::ROAD_ID);
+            for row in 0..t.len() {
+                let _ = (
+                    t.ids().str(row),
+                    t.row_error(row),
+                    roads.map(|r| r.str(row)),
+                );
             }
         }
     }
