@@ -16,7 +16,7 @@ use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
 use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use car::{Car, Seen};
-use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
+use dreamr_planner::feed::{CarInfo, Epoch, Vec2, Waypoint};
 use rows::StepRows;
 
 /// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
@@ -244,102 +244,6 @@ impl Fleet {
         self.observe_raw(time, obs.into_iter().map(RawObs::from), ev)
     }
 
-    /// [`Fleet::observe_step`] on the fast path's raw observations (ids as bytes). A new id
-    /// or a changed route id that is not UTF-8 is logged and its observation skipped.
-    pub fn observe_raw<'a>(
-        &mut self,
-        time: f64,
-        obs: impl IntoIterator<Item = RawObs<'a>>,
-        ev: &StepEvents,
-    ) -> Vec<RouteNeeded> {
-        self.step += 1;
-        for id in &ev.arrived {
-            self.finish_id(id, time, FleetEvent::Arrived);
-        }
-        for id in &ev.teleport_start {
-            self.finish_id(id, time, FleetEvent::Teleported);
-        }
-        let mut needed = Vec::new();
-        let mut seen_active = 0;
-        let prev = std::mem::take(&mut self.rows);
-        let mut rows = std::mem::take(&mut self.spare_rows);
-        rows.clear();
-        let mut cursor = 0;
-        for o in obs {
-            let Some((k, prev_row)) = self.car_of(o.id, &prev, &mut cursor) else {
-                continue;
-            };
-            let car = &mut self.cars[k];
-            // The route id bytes equal to the last step's: the comparison with the car's route
-            // id is the one made then (unless the route was set since).
-            let same_route = match (prev_row, car.route_same) {
-                (Some(j), Some(same)) if prev.route(j) == o.route_id => same,
-                _ => car.cold.route_id.as_bytes() == o.route_id,
-            };
-            if !car.active || !same_route {
-                let Ok(route_id) = std::str::from_utf8(o.route_id) else {
-                    tracing::warn!("vehicle {}: route id is not utf-8", car.cold.sumo_id);
-                    continue;
-                };
-                needed.push(RouteNeeded {
-                    id: car.cold.sumo_id.clone(),
-                });
-                route_id.clone_into(&mut car.cold.pending_route_id);
-            }
-            car.route_same = Some(same_route);
-            car.seen_step = self.step;
-            car.row = rows.push(k, o.id, o.route_id);
-            car.last = Some(Seen::from(&o));
-            // Counted once per car: SUMO reports each vehicle once per step.
-            seen_active += usize::from(car.active);
-            if car.active && same_route {
-                self.advance(k, time);
-            }
-        }
-        self.rows = rows;
-        self.spare_rows = prev;
-        if seen_active != self.n_active {
-            self.vanish_unseen(time);
-        }
-        needed
-    }
-
-    /// The car observed as `id`: the one expected at the cursor in the last step's order
-    /// (or the one after, when a vehicle left), else by hash, else a new car.
-    /// Also returns the car's row in the last step, if it was observed then.
-    fn car_of(
-        &mut self,
-        id: &[u8],
-        prev: &StepRows,
-        cursor: &mut usize,
-    ) -> Option<(usize, Option<usize>)> {
-        for j in [*cursor, *cursor + 1] {
-            if let Some(k) = prev.car(j)
-                && prev.id(j) == id
-            {
-                *cursor = j + 1;
-                return Some((k, Some(j)));
-            }
-        }
-        if let Some(&k) = self.by_sumo.get(id) {
-            // Resynchronise the cursor after this car's row of the last step.
-            let r = self.cars[k].row;
-            if prev.car(r) == Some(k) {
-                *cursor = r + 1;
-                return Some((k, Some(r)));
-            }
-            return Some((k, None));
-        }
-        match std::str::from_utf8(id) {
-            Ok(s) => Some((self.add_car(s), None)),
-            Err(_) => {
-                let lossy = String::from_utf8_lossy(id);
-                tracing::warn!("vehicle id {lossy:?} is not utf-8; observation skipped");
-                None
-            }
-        }
-    }
-
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
     /// another client): they finish as vanished.
     fn vanish_unseen(&mut self, time: f64) {
@@ -468,77 +372,6 @@ impl Fleet {
         k
     }
 
-    /// Updates car `k`'s centre, track and waypoint passes from its last observation.
-    fn advance(&mut self, k: usize, time: f64) {
-        let car = &mut self.cars[k];
-        let (Some(o), true) = (&car.last, car.has_plan) else {
-            return;
-        };
-        // Stopped cars and cars on straight lanes keep their angle from step to step; its sine
-        // and cosine were a quarter of this update.
-        let h = match car.heading {
-            Some((angle, h)) if angle == o.angle.to_bits() => h,
-            _ => heading(o.angle),
-        };
-        car.heading = Some((o.angle.to_bits(), h));
-        let half = car.length / 2.0;
-        car.centre = [o.front[0] - h[0] * half, o.front[1] - h[1] * half];
-        car.track.push(TrackPoint {
-            time,
-            pos: self.frames.sumo_to_planner(car.centre),
-        });
-        // The car keeps its edge's segment and the waypoints around its centre, so a step
-        // that changes neither reads nothing of the route (after SUMO's step the route's
-        // arrays are out of the caches; the car is read anyway).
-        let state = vehicle_state(o);
-        let plan = || car.cold.plan.as_ref();
-        let seg = match car.seg {
-            Some(s) if s.route_index == state.route_index => Some(s),
-            _ => plan().and_then(|p| p.segment(&self.net, state.route_index)),
-        };
-        car.seg = seg;
-        let c = seg.map_or(0.0, |s| s.front_dist(&state)) - half;
-        if let (Some((_, t0)), true) = (car.last_centre_dist, o.speed < STOPPED) {
-            car.span_stopped += time - t0;
-        }
-        if let Some((c0, t0)) = car.last_centre_dist {
-            let cached = car.wp_bounds.filter(|b| b.fits(c0));
-            if !cached.is_some_and(|b| b.passes_none(c0, c))
-                && let Some(plan) = car.cold.plan.as_ref()
-            {
-                let from = cached.map_or_else(|| plan.first_ahead(c0, car.wp_ahead), |b| b.index);
-                let mut passed = 0;
-                for (wp, t) in plan.passed_from(from, c0, t0, c, time) {
-                    // No slot: nothing was predicted for this feed id yet.
-                    if let Some(s) = car.cold.eta_slot {
-                        self.eta.passed_at(s, wp, t);
-                    }
-                    passed += 1;
-                }
-                car.wp_ahead = from + passed;
-                car.wp_bounds = plan.bounds(car.wp_ahead);
-            }
-        }
-        car.last_centre_dist = Some((c, time));
-        let ri = o.route_index.max(0) as usize;
-        match car.entered {
-            Some((ei, et, seen)) if ri > ei => {
-                if seen
-                    && ri == ei + 1
-                    && let Some(plan) = car.cold.plan.as_ref()
-                {
-                    let (from, to) = (plan.edges[ei], plan.edges[ri]);
-                    self.times
-                        .observe(&self.net, from, to, time - et, car.span_stopped);
-                }
-                car.entered = Some((ri, time, true));
-                car.span_stopped = 0.0;
-            }
-            None => car.entered = Some((ri, time, false)),
-            Some(_) => {}
-        }
-    }
-
     /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
     pub fn edges_ahead(&self) -> Vec<EdgeIdx> {
         // One flag per network edge instead of sorting every car's remaining route (tens of
@@ -653,5 +486,6 @@ impl Fleet {
 
 mod car;
 mod rows;
+mod step;
 #[cfg(test)]
 mod tests;
