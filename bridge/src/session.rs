@@ -56,6 +56,9 @@ pub struct SessionConfig {
     pub pickup: bool,
     /// Map-data attribution to print on the map (ODbL for OSM networks).
     pub attribution: Option<String>,
+    /// Write the trace gzip-compressed, as `trace.json.gz` (the same bytes inside, about 3.5x
+    /// smaller).
+    pub compress_trace: bool,
 }
 
 /// Counts of the feed's events.
@@ -187,10 +190,16 @@ pub fn run_session(
         feed_cfg.pickup_stop = Some(10.0);
     }
     let mut feed = SumoFeed::start(sumo, sumocfg, net.clone(), feed_cfg.clone())?;
-    let trace_path = cfg.out_dir.join("trace.json");
+    let name = if cfg.compress_trace {
+        "trace.json.gz"
+    } else {
+        "trace.json"
+    };
+    let trace_path = cfg.out_dir.join(name);
     let file = std::fs::File::create(&trace_path).map_err(io(&trace_path))?;
-    let mut trace = TraceWriter::new(BufWriter::new(file), start, goal, feed_cfg.epoch_duration)
-        .map_err(io(&trace_path))?;
+    let sink = TraceSink::new(BufWriter::new(file), cfg.compress_trace);
+    let mut trace =
+        TraceWriter::new(sink, start, goal, feed_cfg.epoch_duration).map_err(io(&trace_path))?;
     let setup = CosimSetup {
         start,
         goal,
@@ -212,6 +221,7 @@ pub fn run_session(
     .map_err(io(&trace_path))?;
     trace
         .finish(outcome.metrics.success, outcome.error.as_deref())
+        .and_then(TraceSink::close)
         .map_err(io(&trace_path))?;
     let timings = feed.timings();
     let eta = feed.fleet().eta().report();
@@ -252,6 +262,51 @@ pub fn run_session(
     let text = serde_json::to_string_pretty(&report).unwrap_or_default();
     std::fs::write(&metrics_path, text + "\n").map_err(io(&metrics_path))?;
     Ok(report)
+}
+
+/// Where the trace goes: the file, or a gzip stream into it. Every epoch's flush reaches the
+/// file (a gzip sync flush), so a run that dies keeps a readable prefix either way.
+enum TraceSink {
+    Plain(BufWriter<std::fs::File>),
+    Gzip(flate2::write::GzEncoder<BufWriter<std::fs::File>>),
+}
+
+impl TraceSink {
+    fn new(file: BufWriter<std::fs::File>, gzip: bool) -> Self {
+        if gzip {
+            TraceSink::Gzip(flate2::write::GzEncoder::new(
+                file,
+                flate2::Compression::default(),
+            ))
+        } else {
+            TraceSink::Plain(file)
+        }
+    }
+
+    /// Ends the stream (the gzip trailer) and flushes the file.
+    fn close(self) -> std::io::Result<()> {
+        use std::io::Write;
+        match self {
+            TraceSink::Plain(mut f) => f.flush(),
+            TraceSink::Gzip(g) => g.finish()?.flush(),
+        }
+    }
+}
+
+impl std::io::Write for TraceSink {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        match self {
+            TraceSink::Plain(f) => f.write(buf),
+            TraceSink::Gzip(g) => g.write(buf),
+        }
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        match self {
+            TraceSink::Plain(f) => f.flush(),
+            TraceSink::Gzip(g) => g.flush(),
+        }
+    }
 }
 
 fn count_events(events: &[(f64, FleetEvent)]) -> EventCounts {

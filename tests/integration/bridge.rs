@@ -422,6 +422,7 @@ fn session(
         seed: 7,
         pickup: false,
         attribution: None,
+        compress_trace: false,
     };
     let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
     let report = run_session(
@@ -585,21 +586,28 @@ fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
         return;
     };
     let dir = tempfile::tempdir().unwrap();
-    let trace = |name: &str| {
+    let trace = |name: &str, extra: &[&str]| {
         let out = dir.path().join(name);
-        let run = dreamr_run(&sumo, &out, &["--seed", "3", "--minutes", "4"])
-            .output()
-            .expect("run");
+        let args = [&["--seed", "3", "--minutes", "4"][..], extra].concat();
+        let run = dreamr_run(&sumo, &out, &args).output().expect("run");
         assert!(
             run.status.success(),
             "{}",
             String::from_utf8_lossy(&run.stderr)
         );
-        std::fs::read(out.join("trace.json")).unwrap()
+        out
     };
-    let (a, b) = (trace("a"), trace("b"));
+    let read = |out: std::path::PathBuf| std::fs::read(out.join("trace.json")).unwrap();
+    let (a, b) = (read(trace("a", &[])), read(trace("b", &[])));
     assert!(a.len() > 10_000);
     assert!(a == b, "traces of the same seed differ");
+    // --compress-trace: the same bytes, gzip-compressed into trace.json.gz.
+    let gz = trace("c", &["--compress-trace"]);
+    assert!(!gz.join("trace.json").exists());
+    let mut c = Vec::new();
+    let file = std::fs::File::open(gz.join("trace.json.gz")).unwrap();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut c).unwrap();
+    assert!(a == c, "the compressed trace holds other bytes");
 }
 
 /// The pid of the `sumo` process among `pid`'s children.
