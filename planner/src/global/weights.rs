@@ -135,7 +135,7 @@ pub struct SearchConfig {
     /// Heuristic cost per metre to the goal: time coefficient / max car speed, times (1 - alpha)
     /// when time terms are alpha-scaled.
     pub heuristic_per_metre: f64,
-    /// Raise the heuristic to the relaxed cost-to-go of [`super::relaxed`] (same plans' costs,
+    /// Raise the heuristic to the relaxed cost-to-go of `global/relaxed.rs` (same plans' costs,
     /// far fewer expansions); off, the search uses the time-only heuristic above.
     pub relaxed_heuristic: bool,
 }
