@@ -18,6 +18,7 @@ use dreamr_planner::sim::{
 use rand::Rng;
 use std::collections::HashSet;
 use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// A feed the loop can ask which cars continue under a new id.
 pub trait CosimFeed: TransitFeed {
@@ -28,6 +29,9 @@ pub trait CosimFeed: TransitFeed {
 }
 
 impl CosimFeed for dreamr_planner::feed::VecFeed {}
+
+/// The outcome's error when the run was interrupted.
+pub const INTERRUPTED: &str = "interrupted (Ctrl-C)";
 
 /// The episode to run.
 #[derive(Debug, Clone, Copy)]
@@ -42,6 +46,9 @@ pub struct CosimSetup {
     pub pickup: bool,
     /// Send the drone position to the feed every epoch (the GUI's POI).
     pub show_drone: bool,
+    /// Set (by a Ctrl-C handler) to end the run after the current epoch; it then ends like a
+    /// run whose SUMO died: the outcome's error says so and everything so far is kept.
+    pub interrupt: Option<&'static AtomicBool>,
 }
 
 /// One ride of the drone.
@@ -129,11 +136,22 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
     fn next(&mut self) -> Option<Epoch> {
         match self.feed.next_epoch() {
             Ok(e) => e,
+            // Ctrl-C in a terminal reaches SUMO too, which may die of it first.
+            Err(_) if self.interrupted() => {
+                self.out.error = Some(INTERRUPTED.into());
+                None
+            }
             Err(e) => {
                 self.out.error = Some(e.to_string());
                 None
             }
         }
+    }
+
+    fn interrupted(&self) -> bool {
+        self.setup
+            .interrupt
+            .is_some_and(|f| f.load(Ordering::Relaxed))
     }
 
     fn run(
@@ -150,6 +168,10 @@ impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
         self.agent.observe(&prev);
         self.record_epoch(&prev, &drone, t0)?;
         while self.out.metrics.steps < self.setup.max_steps {
+            if self.interrupted() {
+                self.out.error = Some(INTERRUPTED.into());
+                break;
+            }
             let action = self.agent.act(&drone.state, drone.riding.as_deref());
             if self.setup.show_drone {
                 self.feed

@@ -59,6 +59,8 @@ pub struct SessionConfig {
     /// Write the trace gzip-compressed, as `trace.json.gz` (the same bytes inside, about 3.5x
     /// smaller).
     pub compress_trace: bool,
+    /// Set to end the run early, everything so far kept (see [`CosimSetup::interrupt`]).
+    pub interrupt: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
 /// Counts of the feed's events.
@@ -206,6 +208,7 @@ pub fn run_session(
         max_steps: (feed_cfg.horizon / feed_cfg.epoch_duration).round() as u32,
         pickup: cfg.pickup,
         show_drone: feed_cfg.gui || feed_cfg.drone_poi,
+        interrupt: cfg.interrupt,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
     let outcome = run_cosim(

@@ -6,6 +6,7 @@
 //! summary printed, each long stage with its progress on stderr.
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
@@ -183,6 +184,25 @@ fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
     Ok(cfg)
 }
 
+/// Set by Ctrl-C (or SIGTERM): the co-simulation ends after its current epoch and writes
+/// everything so far, instead of dying with a trace cut mid-epoch and no metrics.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Route Ctrl-C and SIGTERM to [`INTERRUPTED`]; a second one ends the process at once.
+fn catch_interrupts() {
+    let installed = ctrlc::set_handler(|| {
+        if INTERRUPTED.swap(true, Ordering::SeqCst) {
+            std::process::exit(130);
+        }
+        eprintln!(
+            "interrupted: finishing the current epoch and writing the outputs (again to quit)"
+        );
+    });
+    if let Err(e) = installed {
+        tracing::warn!("Ctrl-C will end the run without its outputs: {e}");
+    }
+}
+
 /// Runs `dreamr run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
@@ -219,7 +239,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         pickup: args.pickup_stop.is_some(),
         attribution: w.built.recipe.attribution.clone(),
         compress_trace: args.compress_trace,
+        interrupt: Some(&INTERRUPTED),
     };
+    // From here on a Ctrl-C ends the run cleanly; before it (network build, policy solve)
+    // there is nothing partial to keep, so it stops the process as usual.
+    catch_interrupts();
     let bar = epoch_bar((t.minutes * 60.0) as u64, "co-simulating");
     let report = run_session(
         &w.sumo,

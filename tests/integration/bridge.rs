@@ -423,6 +423,7 @@ fn session(
         pickup: false,
         attribution: None,
         compress_trace: false,
+        interrupt: None,
     };
     let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
     let report = run_session(
@@ -608,6 +609,42 @@ fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
     let file = std::fs::File::open(gz.join("trace.json.gz")).unwrap();
     std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut c).unwrap();
     assert!(a == c, "the compressed trace holds other bytes");
+}
+
+#[test]
+fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let child = dreamr_run(&sumo, &out, &["--minutes", "60"])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run dreamr");
+    // Wait for the co-simulation to be under way (SUMO started, a few epochs traced).
+    let started = std::time::Instant::now();
+    let trace_path = out.join("trace.json");
+    while std::fs::metadata(&trace_path).map_or(0, |m| m.len()) < 20_000 {
+        assert!(started.elapsed().as_secs() < 300, "no trace after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    let sent = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .expect("kill");
+    assert!(sent.success());
+    let run = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    let trace = json_file(&trace_path);
+    assert_eq!(trace["success"], false);
+    assert!(trace["error"].as_str().unwrap().contains("interrupted"));
+    let m = json_file(&out.join("metrics.json"));
+    assert!(m["error"].as_str().unwrap().contains("interrupted"), "{m}");
+    assert!(m["metrics"]["steps"].as_u64().unwrap() >= 1, "{m}");
 }
 
 /// The pid of the `sumo` process among `pid`'s children.

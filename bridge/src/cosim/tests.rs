@@ -79,6 +79,7 @@ fn pickups(target: Option<BoardingTarget>) -> Vec<FeedRequest> {
         max_steps: 1,
         pickup: true,
         show_drone: false,
+        interrupt: None,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
@@ -125,4 +126,38 @@ fn no_pickup_for_a_target_out_of_reach() {
 #[test]
 fn without_a_target_every_car_due_here_is_asked() {
     assert_eq!(pickups(None), [pickup("a", 1), pickup("b", 1)]);
+}
+
+#[test]
+fn an_interrupt_ends_the_run_with_its_error_and_what_was_done() {
+    static STOP: AtomicBool = AtomicBool::new(true);
+    let p = Params::paper();
+    let mut feed = Recording {
+        inner: VecFeed::new(vec![two_cars(0.0), two_cars(5.0), two_cars(10.0)], 5.0),
+        requests: Vec::new(),
+    };
+    let setup = CosimSetup {
+        start: [0.0, 0.0],
+        goal: [2000.0, 0.0],
+        max_steps: 2,
+        pickup: false,
+        show_drone: false,
+        interrupt: Some(&STOP),
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
+    let out = run_cosim(
+        &mut Hovering(None),
+        &mut feed,
+        &setup,
+        &model,
+        &rules,
+        &mut rng,
+        None::<&mut TraceWriter<std::io::Sink>>,
+        &mut |_| {},
+    )
+    .unwrap();
+    assert_eq!(out.error.as_deref(), Some(INTERRUPTED));
+    assert_eq!(out.metrics.steps, 0);
+    assert_eq!(out.path.len(), 1, "epoch 0 is kept");
 }
