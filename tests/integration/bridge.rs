@@ -611,6 +611,41 @@ fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
     assert!(a == c, "the compressed trace holds other bytes");
 }
 
+/// `dreamr run` spawned with its stderr piped, returned once its trace holds `bytes` bytes
+/// (the episode under way); panics after `secs` seconds without.
+fn spawn_until_traced(
+    sumo: &Sumo,
+    out: &std::path::Path,
+    args: &[&str],
+    bytes: u64,
+    secs: u64,
+) -> std::process::Child {
+    let child = dreamr_run(sumo, out, args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn dreamr");
+    let trace = out.join("trace.json");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while std::fs::metadata(&trace).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no trace after {secs} s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child
+}
+
+/// `kill -<signal> <pid>`.
+fn send_signal(signal: &str, pid: &str) {
+    let sent = std::process::Command::new("kill")
+        .args([signal, pid])
+        .status()
+        .expect("kill");
+    assert!(sent.success(), "kill {signal} {pid}");
+}
+
 #[test]
 fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
     let Some(sumo) = crate::support::sumo() else {
@@ -618,23 +653,10 @@ fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let child = dreamr_run(&sumo, &out, &["--minutes", "60"])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("run dreamr");
-    // Wait for the co-simulation to be under way (SUMO started, a few epochs traced).
-    let started = std::time::Instant::now();
+    // Interrupt once the co-simulation is under way (SUMO started, a few epochs traced).
+    let child = spawn_until_traced(&sumo, &out, &["--minutes", "60"], 20_000, 300);
     let trace_path = out.join("trace.json");
-    while std::fs::metadata(&trace_path).map_or(0, |m| m.len()) < 20_000 {
-        assert!(started.elapsed().as_secs() < 300, "no trace after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
-    let sent = std::process::Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .expect("kill");
-    assert!(sent.success());
+    send_signal("-INT", &child.id().to_string());
     let run = child.wait_with_output().expect("wait");
     let stderr = String::from_utf8_lossy(&run.stderr);
     assert_eq!(run.status.code(), Some(1), "{stderr}");
@@ -671,26 +693,11 @@ fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace()
     };
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("out");
-    let child = dreamr_run(&sumo, &out, &["--seed", "5"])
-        .stdout(std::process::Stdio::piped())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn dreamr");
-    let trace = out.join("trace.json");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(120);
     // Wait until a few epochs are in the trace, then kill SUMO under the running episode.
-    while std::fs::metadata(&trace).map_or(0, |m| m.len()) < 400_000 {
-        assert!(std::time::Instant::now() < deadline, "no trace after 120 s");
-        std::thread::sleep(std::time::Duration::from_millis(100));
-    }
+    let child = spawn_until_traced(&sumo, &out, &["--seed", "5"], 400_000, 120);
+    let trace = out.join("trace.json");
     let pid = sumo_child(child.id()).expect("dreamr runs sumo");
-    assert!(
-        std::process::Command::new("kill")
-            .args(["-9", &pid])
-            .status()
-            .unwrap()
-            .success()
-    );
+    send_signal("-9", &pid);
     let done = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&done.stderr);
     assert!(!done.status.success(), "dreamr must fail: {stderr}");

@@ -66,9 +66,16 @@ fn two_cars(time: f64) -> Epoch {
     }
 }
 
-fn pickups(target: Option<BoardingTarget>) -> Vec<FeedRequest> {
+/// Runs the loop for at most `max_steps` epochs with a hovering agent naming `target`; the
+/// outcome and the requests the feed received.
+fn run(
+    epochs: Vec<Epoch>,
+    target: Option<BoardingTarget>,
+    max_steps: u32,
+    pickup: bool,
+    interrupt: Option<&'static AtomicBool>,
+) -> (CosimOutcome, Vec<FeedRequest>) {
     let p = Params::paper();
-    let epochs = vec![two_cars(0.0), two_cars(5.0)];
     let mut feed = Recording {
         inner: VecFeed::new(epochs, 5.0),
         requests: Vec::new(),
@@ -76,14 +83,14 @@ fn pickups(target: Option<BoardingTarget>) -> Vec<FeedRequest> {
     let setup = CosimSetup {
         start: [0.0, 0.0],
         goal: [2000.0, 0.0],
-        max_steps: 1,
-        pickup: true,
+        max_steps,
+        pickup,
         show_drone: false,
-        interrupt: None,
+        interrupt,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
-    run_cosim(
+    let out = run_cosim(
         &mut Hovering(target),
         &mut feed,
         &setup,
@@ -94,7 +101,11 @@ fn pickups(target: Option<BoardingTarget>) -> Vec<FeedRequest> {
         &mut |_| {},
     )
     .unwrap();
-    feed.requests
+    (out, feed.requests)
+}
+
+fn pickups(target: Option<BoardingTarget>) -> Vec<FeedRequest> {
+    run(vec![two_cars(0.0), two_cars(5.0)], target, 1, true, None).1
 }
 
 fn pickup(car: &str, waypoint: u32) -> FeedRequest {
@@ -131,32 +142,8 @@ fn without_a_target_every_car_due_here_is_asked() {
 #[test]
 fn an_interrupt_ends_the_run_with_its_error_and_what_was_done() {
     static STOP: AtomicBool = AtomicBool::new(true);
-    let p = Params::paper();
-    let mut feed = Recording {
-        inner: VecFeed::new(vec![two_cars(0.0), two_cars(5.0), two_cars(10.0)], 5.0),
-        requests: Vec::new(),
-    };
-    let setup = CosimSetup {
-        start: [0.0, 0.0],
-        goal: [2000.0, 0.0],
-        max_steps: 2,
-        pickup: false,
-        show_drone: false,
-        interrupt: Some(&STOP),
-    };
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
-    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
-    let out = run_cosim(
-        &mut Hovering(None),
-        &mut feed,
-        &setup,
-        &model,
-        &rules,
-        &mut rng,
-        None::<&mut TraceWriter<std::io::Sink>>,
-        &mut |_| {},
-    )
-    .unwrap();
+    let epochs = vec![two_cars(0.0), two_cars(5.0), two_cars(10.0)];
+    let (out, _) = run(epochs, None, 2, false, Some(&STOP));
     assert_eq!(out.error.as_deref(), Some(INTERRUPTED));
     assert_eq!(out.metrics.steps, 0);
     assert_eq!(out.path.len(), 1, "epoch 0 is kept");

@@ -566,4 +566,4 @@ impl HhpWeights<'_> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

@@ -49,8 +49,7 @@ struct Band {
     tau: f64,
     /// The inverse of the cell width (twice the outer radius; 0 for the last band, one cell).
     inv_cell: f64,
-    /// Cells per side, less one.
-    last: i64,
+    /// Cells per side.
     side: i64,
     /// Least value of the waypoints inserted so far, per cell.
     least: Vec<f64>,
@@ -79,8 +78,9 @@ impl Band {
     fn insert(&mut self, x: f64, y: f64, h: f64) {
         // Truncation through i64 is one instruction (a cast to usize is several); the
         // coordinates are non-negative, so it is the floor.
-        let cx = ((x * self.inv_cell) as i64).min(self.last);
-        let cy = ((y * self.inv_cell) as i64).min(self.last);
+        let last = self.side - 1;
+        let cx = ((x * self.inv_cell) as i64).min(last);
+        let cy = ((y * self.inv_cell) as i64).min(last);
         let c = &mut self.least[(cy * self.side + cx) as usize];
         *c = lesser(*c, h);
     }
@@ -90,9 +90,10 @@ impl Band {
     /// and the next on each axis (clamped to the grid) cover it.
     #[inline]
     fn query(&self, x: f64, y: f64) -> f64 {
+        let last = self.side - 1;
         let axis = |c: f64| {
-            let a = ((c * self.inv_cell - 0.5) as i64).clamp(0, self.last);
-            (a, (a + 1).min(self.last))
+            let a = ((c * self.inv_cell - 0.5) as i64).clamp(0, last);
+            (a, (a + 1).min(last))
         };
         let ((x0, x1), (y0, y1)) = (axis(x), axis(y));
         let (r0, r1) = (y0 * self.side, y1 * self.side);
@@ -332,7 +333,6 @@ impl Relaxed {
                 0.0
             };
             band.side = n as i64;
-            band.last = n as i64 - 1;
             band.least.clear();
             band.least.resize(n * n, f64::INFINITY);
             band.next = 0;

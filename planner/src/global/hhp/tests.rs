@@ -9,7 +9,9 @@ use crate::global::{Graph, Planner, SearchConfig};
 use crate::params::Params;
 use crate::synthetic::{SyntheticConfig, SyntheticFeed};
 
-fn medium(fidelity: Fidelity) -> Params {
+/// A small but non-trivial parameter set (solves in milliseconds); the relaxed heuristic's
+/// tests use it too.
+pub(crate) fn medium(fidelity: Fidelity) -> Params {
     Params {
         fidelity,
         horizon: 12,

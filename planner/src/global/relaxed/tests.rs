@@ -4,25 +4,12 @@
 use super::*;
 use crate::dynamics::DroneState;
 use crate::feed::{CarInfo, Epoch, TransitFeed, Waypoint};
+use crate::global::hhp::tests::medium;
 use crate::global::search::Planner;
 use crate::global::{HhpBounds, HhpWeights, NominalWeights};
 use crate::params::{Fidelity, Params};
 use crate::policy::PolicySet;
 use crate::synthetic::{SyntheticConfig, SyntheticFeed};
-
-fn medium(fidelity: Fidelity) -> Params {
-    Params {
-        fidelity,
-        horizon: 12,
-        xy_points: 7,
-        vel_points: 3,
-        accel_values: 3,
-        mc_samples: 3,
-        time_samples: 4,
-        uf_max_sweeps: 50,
-        ..Params::paper()
-    }
-}
 
 fn graph(cars: u32, seed: u64, epochs: u32) -> Graph {
     let cfg = SyntheticConfig {
