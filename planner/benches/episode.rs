@@ -23,15 +23,9 @@ fn main() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(10);
-    let dir = std::env::var_os("DREAMR_POLICY_CACHE")
-        .map(std::path::PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("DREAMR_CACHE_DIR")
-                .map(|d| std::path::PathBuf::from(d).join("policies"))
-        })
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
-        });
+    let dir = PolicyCache::dir_from_env(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies"),
+    );
     let set = Arc::new(
         PolicyCache::new(dir)
             .get(&Params::paper(), 0.5, 0.75, &|_| {})

@@ -81,15 +81,9 @@ fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
 }
 
 fn policies() -> Arc<PolicySet> {
-    let dir = std::env::var_os("DREAMR_POLICY_CACHE")
-        .map(std::path::PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("DREAMR_CACHE_DIR")
-                .map(|d| std::path::PathBuf::from(d).join("policies"))
-        })
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
-        });
+    let dir = PolicyCache::dir_from_env(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies"),
+    );
     eprintln!(
         "policies: {} (solved on first use, about a minute)",
         dir.display()

@@ -21,15 +21,9 @@ fn policies(alpha: f64) -> Arc<PolicySet> {
     if let Some((_, s)) = sets.iter().find(|(a, _)| *a == alpha.to_bits()) {
         return s.clone();
     }
-    let dir = std::env::var_os("DREAMR_POLICY_CACHE")
-        .map(std::path::PathBuf::from)
-        .or_else(|| {
-            std::env::var_os("DREAMR_CACHE_DIR")
-                .map(|d| std::path::PathBuf::from(d).join("policies"))
-        })
-        .unwrap_or_else(|| {
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies")
-        });
+    let dir = PolicyCache::dir_from_env(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies"),
+    );
     let set = Arc::new(
         PolicyCache::new(dir)
             .get(&Params::paper(), alpha, 0.75, &|_| {})

@@ -233,6 +233,17 @@ impl PolicyCache {
         PolicyCache { dir: dir.into() }
     }
 
+    /// The cache directory the environment names: `DREAMR_POLICY_CACHE`, else
+    /// `$DREAMR_CACHE_DIR/policies` (the CLI's cache), else `fallback`.
+    pub fn dir_from_env(fallback: impl Into<PathBuf>) -> PathBuf {
+        std::env::var_os("DREAMR_POLICY_CACHE")
+            .map(PathBuf::from)
+            .or_else(|| {
+                std::env::var_os("DREAMR_CACHE_DIR").map(|d| PathBuf::from(d).join("policies"))
+            })
+            .unwrap_or_else(|| fallback.into())
+    }
+
     /// The cache directory.
     pub fn dir(&self) -> &Path {
         &self.dir
