@@ -49,8 +49,8 @@ struct Band {
     tau: f64,
     /// The inverse of the cell width (twice the outer radius; 0 for the last band, one cell).
     inv_cell: f64,
-    /// Cells per side.
-    side: i64,
+    /// Cells per side, border included (two more than the cells covering the box).
+    stride: i64,
     /// Least value of the waypoints inserted so far, per cell.
     least: Vec<f64>,
     /// Position in the ETA order of the next waypoint to insert.
@@ -77,31 +77,27 @@ impl Band {
     #[inline]
     fn insert(&mut self, x: f64, y: f64, h: f64) {
         // Truncation through i64 is one instruction (a cast to usize is several); the
-        // coordinates are non-negative, so it is the floor.
-        let last = self.side - 1;
-        let cx = ((x * self.inv_cell) as i64).min(last);
-        let cy = ((y * self.inv_cell) as i64).min(last);
-        let c = &mut self.least[(cy * self.side + cx) as usize];
+        // coordinates are non-negative, so it is the floor. The grid has a border of one
+        // cell on every side (see `query`), so cell (cx, cy) is at (cx + 1, cy + 1) and a
+        // coordinate that rounds onto the far edge still lands inside.
+        let cx = (x * self.inv_cell) as i64;
+        let cy = (y * self.inv_cell) as i64;
+        let c = &mut self.least[((cy + 1) * self.stride + cx + 1) as usize];
         *c = lesser(*c, h);
     }
 
     /// The least value over the cells covering the axis box of half the cell width around
     /// (x, y): in cell units the box is `s - 1/2 .. s + 1/2`, so the cells `floor(s - 1/2)`
-    /// and the next on each axis (clamped to the grid) cover it.
+    /// and the next on each axis cover it. With the border that is padded cell
+    /// `floor(s + 1/2)` and the next, always inside the grid, so no clamping is needed.
     #[inline]
     fn query(&self, x: f64, y: f64) -> f64 {
-        let last = self.side - 1;
-        let axis = |c: f64| {
-            let a = ((c * self.inv_cell - 0.5) as i64).clamp(0, last);
-            (a, (a + 1).min(last))
-        };
-        let ((x0, x1), (y0, y1)) = (axis(x), axis(y));
-        let (r0, r1) = (y0 * self.side, y1 * self.side);
-        let at = |i: i64| self.least[i as usize];
-        lesser(
-            lesser(at(r0 + x0), at(r0 + x1)),
-            lesser(at(r1 + x0), at(r1 + x1)),
-        )
+        let ax = (x * self.inv_cell + 0.5) as i64;
+        let ay = (y * self.inv_cell + 0.5) as i64;
+        let r0 = (ay * self.stride + ax) as usize;
+        let r1 = r0 + self.stride as usize;
+        let (a, b) = (&self.least[r0..r0 + 2], &self.least[r1..r1 + 2]);
+        lesser(lesser(a[0], a[1]), lesser(b[0], b[1]))
     }
 }
 
@@ -332,9 +328,9 @@ impl Relaxed {
             } else {
                 0.0
             };
-            band.side = n as i64;
+            band.stride = n as i64 + 2;
             band.least.clear();
-            band.least.resize(n * n, f64::INFINITY);
+            band.least.resize((n + 2) * (n + 2), f64::INFINITY);
             band.next = 0;
         }
     }
