@@ -270,7 +270,7 @@ impl CellAxis {
     /// `(lo, frac)`: the point is `cuts[lo] + frac (cuts[lo + 1] - cuts[lo])`, clamped to the
     /// axis. Branch-free (offsets beyond the grid are common and unpredictable): a clamp, a
     /// table read and one conditional step.
-    #[inline]
+    #[inline(always)]
     fn cell(&self, x: f64) -> (usize, f64) {
         let c = &self.cuts;
         let n = c.len();
@@ -460,6 +460,7 @@ impl EdgeWeights for HhpWeights<'_> {
     /// At rest the UF value is the bilinear interpolation of the at-rest vertices, so this
     /// interpolates their costs (2 brackets and 4 loads instead of the 4-D corners), shaved
     /// so that the different rounding can never put it above `to_goal`.
+    #[inline]
     fn to_goal_at_rest(&self, pos: Vec2, goal: Vec2) -> f64 {
         let b = self.bounds;
         if b.uf_rest.is_empty() {

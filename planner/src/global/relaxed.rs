@@ -41,16 +41,29 @@ const BLOCK: usize = 16;
 /// of the two), so the scratch memory stays small on any network extent.
 const MAX_CELLS: usize = 1 << 14;
 
+/// Coordinates are quantised to whole units, `UNITS` across the bounding box's larger side,
+/// so that a waypoint's cell in every band is integer arithmetic on two numbers computed
+/// once (float-to-integer conversions are several instructions each in Rust, which
+/// saturates them, and there were four per waypoint and band).
+const UNITS: f64 = 65535.0;
+/// The largest quantised coordinate (`UNITS`, plus one for rounding).
+const Q_MAX: u64 = 65536;
+/// Cells are found by a multiplication by `ceil(2^SHIFT / width)` and a shift, exact for
+/// the quantised range (see `Band::geometry`).
+const SHIFT: u32 = 40;
+
 /// One distance band: waypoints at axis distance in `inner..outer` cost at least `cost` to
 /// fly to and need at least `tau` seconds.
 #[derive(Debug, Default, Clone)]
 struct Band {
     cost: f64,
     tau: f64,
-    /// The inverse of the cell width (twice the outer radius; 0 for the last band, one cell).
-    inv_cell: f64,
+    /// `ceil(2^SHIFT / width)` for a cell `width` units wide (0 for the last band: one cell).
+    magic: u64,
+    /// Half the cell width, in units.
+    half: u64,
     /// Cells per side, border included (two more than the cells covering the box).
-    stride: i64,
+    stride: usize,
     /// Least value of the waypoints inserted so far, per cell.
     least: Vec<f64>,
     /// Position in the ETA order of the next waypoint to insert.
@@ -60,6 +73,22 @@ struct Band {
 }
 
 impl Band {
+    /// The cell width in units for a band of outer radius `outer` metres, where a unit is
+    /// `1 / per_metre` metres: even, and at least twice the radius plus two units, so that
+    /// the quantisation (each coordinate floored, off by less than one unit) cannot move a
+    /// waypoint of the band out of the two cells a query reads. `None`: wider than the box
+    /// (one cell).
+    fn width(outer: f64, per_metre: f64) -> Option<u64> {
+        let r = outer * per_metre;
+        // Comparisons are false for NaN, which therefore means one cell too.
+        (r < Q_MAX as f64).then(|| 2 * (r.ceil() as u64 + 1))
+    }
+
+    /// Cells per side without the border for a cell `width` units wide.
+    fn side(width: Option<u64>) -> usize {
+        width.map_or(1, |w| (Q_MAX / w) as usize + 1)
+    }
+
     /// Insert the waypoints from `next` up to (not including) position `limit` whose ETA is
     /// at least `t + tau`.
     #[inline]
@@ -69,43 +98,49 @@ impl Band {
             if u.t - self.tau < t {
                 break;
             }
-            self.insert(u.x, u.y, u.value);
+            self.insert(u.qx, u.qy, u.value);
             self.next += 1;
         }
     }
 
+    /// The cell of quantised coordinate `q`, floor(q / width), exactly: with
+    /// `magic = (2^SHIFT + e) / width`, `0 <= e < width`, the product overshoots q / width by
+    /// `q e / (width 2^SHIFT)`, and q, e < 2^18 make that less than 2^-4 / width, short of
+    /// the next multiple of 1 / width.
     #[inline]
-    fn insert(&mut self, x: f64, y: f64, h: f64) {
-        // Truncation through i64 is one instruction (a cast to usize is several); the
-        // coordinates are non-negative, so it is the floor. The grid has a border of one
-        // cell on every side (see `query`), so cell (cx, cy) is at (cx + 1, cy + 1) and a
-        // coordinate that rounds onto the far edge still lands inside.
-        let cx = (x * self.inv_cell) as i64;
-        let cy = (y * self.inv_cell) as i64;
-        let c = &mut self.least[((cy + 1) * self.stride + cx + 1) as usize];
+    fn cell(&self, q: u64) -> usize {
+        ((q * self.magic) >> SHIFT) as usize
+    }
+
+    #[inline]
+    fn insert(&mut self, qx: u32, qy: u32, h: f64) {
+        // The grid has a border of one cell on every side (see `query`), so cell (cx, cy)
+        // is at (cx + 1, cy + 1); cx <= Q_MAX / width = side - 1.
+        let (cx, cy) = (self.cell(u64::from(qx)), self.cell(u64::from(qy)));
+        let c = &mut self.least[(cy + 1) * self.stride + cx + 1];
         *c = lesser(*c, h);
     }
 
-    /// The least value over the cells covering the axis box of half the cell width around
-    /// (x, y): in cell units the box is `s - 1/2 .. s + 1/2`, so the cells `floor(s - 1/2)`
-    /// and the next on each axis cover it. With the border that is padded cell
-    /// `floor(s + 1/2)` and the next, always inside the grid, so no clamping is needed.
+    /// The least value over the cells covering the half-width box around (qx, qy): in
+    /// units the box is `q - half ..= q + half`, covered by the cells `floor((q - half) /
+    /// width)` and the next on each axis; with the border that is padded cell
+    /// `floor((q + half) / width)` and the next, always inside the grid.
     #[inline]
-    fn query(&self, x: f64, y: f64) -> f64 {
-        let ax = (x * self.inv_cell + 0.5) as i64;
-        let ay = (y * self.inv_cell + 0.5) as i64;
-        let r0 = (ay * self.stride + ax) as usize;
-        let r1 = r0 + self.stride as usize;
+    fn query(&self, qx: u32, qy: u32) -> f64 {
+        let ax = self.cell(u64::from(qx) + self.half);
+        let ay = self.cell(u64::from(qy) + self.half);
+        let r0 = ay * self.stride + ax;
+        let r1 = r0 + self.stride;
         let (a, b) = (&self.least[r0..r0 + 2], &self.least[r1..r1 + 2]);
         lesser(lesser(a[0], a[1]), lesser(b[0], b[1]))
     }
 }
 
-/// One waypoint in ETA order: coordinates relative to the bounding box, ETA, value.
+/// One waypoint in ETA order: quantised coordinates in the bounding box, ETA, value.
 #[derive(Debug, Clone, Copy)]
 struct Node {
-    x: f64,
-    y: f64,
+    qx: u32,
+    qy: u32,
     t: f64,
     value: f64,
 }
@@ -213,8 +248,8 @@ impl Relaxed {
         // Ties need no order: a flight needs a later ETA, and a ride to a next waypoint of the
         // same ETA not yet valued uses its current (lower, admissible) heuristic.
         sort_descending(&mut self.keys, &mut self.spare);
-        let (lo, extent) = self.lay_out(graph, h);
-        self.set_up_bands(weights, cfg, extent, cap);
+        let (extent, per_metre) = self.lay_out(graph, h);
+        self.set_up_bands(weights, cfg, extent, per_metre, cap);
         let goal = graph.pos[graph.goal().0 as usize];
         let Self {
             keys, nodes, bands, ..
@@ -235,8 +270,8 @@ impl Relaxed {
             }
             for i in b..e {
                 let v = keys[i].1 as usize;
-                let Node { x, y, t, .. } = nodes[i];
-                let mut best = lesser(cap, weights.to_goal_at_rest([x + lo[0], y + lo[1]], goal));
+                let Node { qx, qy, t, .. } = nodes[i];
+                let mut best = lesser(cap, weights.to_goal_at_rest(graph.pos[v], goal));
                 let end = graph.cars[graph.car_of[v] as usize].end as usize;
                 if v + 1 < end {
                     best = lesser(best, weights.ride(graph.time[v + 1] - t) + h[v + 1]);
@@ -249,7 +284,7 @@ impl Relaxed {
                     if !band.batched {
                         band.advance(nodes, i, t);
                     }
-                    best = lesser(best, band.cost + band.query(x, y));
+                    best = lesser(best, band.cost + band.query(qx, qy));
                 }
                 if best > h[v] {
                     h[v] = best;
@@ -259,25 +294,36 @@ impl Relaxed {
         }
     }
 
-    /// Fill `nodes` in key order; returns the bounding box's lower corner and larger side.
-    fn lay_out(&mut self, graph: &Graph, h: &[f64]) -> ([f64; 2], f64) {
+    /// Fill `nodes` in key order; returns the bounding box's larger side (metres) and the
+    /// units per metre of the quantised coordinates.
+    fn lay_out(&mut self, graph: &Graph, h: &[f64]) -> (f64, f64) {
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for &(_, v) in &self.keys {
             let p = graph.pos[v as usize];
             lo = [lo[0].min(p[0]), lo[1].min(p[1])];
             hi = [hi[0].max(p[0]), hi[1].max(p[1])];
         }
+        let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0);
+        // A degenerate box (one point, or a wild coordinate) gets one unit: every band
+        // then merges into the last, one cell, which is right for any coordinates.
+        let per_metre = if extent > 0.0 && extent.is_finite() {
+            UNITS / extent
+        } else {
+            0.0
+        };
         self.nodes.clear();
         self.nodes.extend(self.keys.iter().map(|&(_, v)| {
             let (v, p) = (v as usize, graph.pos[v as usize]);
+            // Non-negative (p >= lo), so the saturating cast is the floor, at most UNITS
+            // plus rounding.
             Node {
-                x: p[0] - lo[0],
-                y: p[1] - lo[1],
+                qx: ((p[0] - lo[0]) * per_metre) as u32,
+                qy: ((p[1] - lo[1]) * per_metre) as u32,
                 t: graph.time[v],
                 value: h[v],
             }
         }));
-        (lo, (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0))
+        (extent, per_metre)
     }
 
     /// Bands at the steps of the weights' flight bound (doubling radii if it has none), the
@@ -287,6 +333,7 @@ impl Relaxed {
         weights: &W,
         cfg: &SearchConfig,
         extent: f64,
+        per_metre: f64,
         cap: f64,
     ) {
         self.radii.clear();
@@ -309,11 +356,8 @@ impl Relaxed {
         }
         // Merge the finest bands (drop the outer boundary of the first, which keeps the first
         // band's lower bound) while their grid is too big.
-        // Saturating: a wild coordinate (the feed's, not ours) must not overflow the count.
-        let side = |outer: f64| ((extent / (2.0 * outer)) as usize).saturating_add(1);
-        while self.radii.len() > 1
-            && side(self.radii[1].0).saturating_mul(side(self.radii[1].0)) > MAX_CELLS
-        {
+        let side = |outer: f64| Band::side(Band::width(outer, per_metre));
+        while self.radii.len() > 1 && side(self.radii[1].0).pow(2) > MAX_CELLS {
             self.radii.remove(1);
         }
         self.bands.resize_with(self.radii.len(), Band::default);
@@ -322,13 +366,11 @@ impl Relaxed {
             let outer = self.radii.get(k + 1).map_or(f64::INFINITY, |r| r.0);
             band.cost = cost;
             band.tau = cfg.min_flight_time(inner);
-            let n = if outer.is_finite() { side(outer) } else { 1 };
-            band.inv_cell = if outer.is_finite() {
-                1.0 / (2.0 * outer)
-            } else {
-                0.0
-            };
-            band.stride = n as i64 + 2;
+            let width = Band::width(outer, per_metre);
+            let n = Band::side(width);
+            (band.magic, band.half) =
+                width.map_or((0, 0), |w| ((1u64 << SHIFT).div_ceil(w), w / 2));
+            band.stride = n + 2;
             band.least.clear();
             band.least.resize((n + 2) * (n + 2), f64::INFINITY);
             band.next = 0;

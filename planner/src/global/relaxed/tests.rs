@@ -179,3 +179,91 @@ fn plans_keep_their_cost_and_expand_less() {
     }
     assert!(on < off, "relaxed {on} expansions, plain {off}");
 }
+
+/// The exact relaxation, by brute force in ETA order: flights to every later waypoint at
+/// `flight_lower_bound_any` of the axis distance, allowed after `min_flight_time` of it.
+fn exact_relaxation<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f64) -> Vec<f64> {
+    let act = active(g);
+    let mut order: Vec<usize> = act
+        .iter()
+        .flat_map(|&c| {
+            let r = &g.cars[c as usize];
+            r.remaining as usize..r.end as usize
+        })
+        .collect();
+    order.sort_by(|&a, &b| g.time[b].total_cmp(&g.time[a]));
+    let goal = g.pos[g.goal().0 as usize];
+    let mut h = vec![0.0; g.len()];
+    let mut done: Vec<usize> = Vec::new();
+    for &v in &order {
+        let (pv, tv) = (g.pos[v], g.time[v]);
+        let mut best = cap.min(w.to_goal_at_rest(pv, goal));
+        let end = g.cars[g.car_of[v] as usize].end as usize;
+        if v + 1 < end {
+            best = best.min(w.ride(g.time[v + 1] - tv) + h[v + 1]);
+        }
+        for &u in &done {
+            let d = (g.pos[u][0] - pv[0]).abs().max((g.pos[u][1] - pv[1]).abs());
+            if g.time[u] - cfg.min_flight_time(d) >= tv {
+                best = best.min(w.flight_lower_bound_any(d) + h[u]);
+            }
+        }
+        h[v] = best;
+        done.push(v);
+    }
+    h
+}
+
+/// Sum the banded and the exact values over the waypoints of `g`, asserting that no banded
+/// value exceeds the exact one.
+fn compare_with_exact<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig) -> [f64; 2] {
+    let cap = 1e6;
+    let exact = exact_relaxation(g, w, cfg, cap);
+    let mut h = vec![0.0; g.len()];
+    Relaxed::default().raise(g, &active(g), w, cfg, cap, &mut h);
+    let mut sum = [0.0; 2];
+    for c in active(g) {
+        let r = &g.cars[c as usize];
+        for v in r.remaining as usize..r.end as usize {
+            let tol = 1e-9 * exact[v].abs().max(1.0);
+            assert!(
+                h[v] <= exact[v] + tol,
+                "vertex {v}: {} > {}",
+                h[v],
+                exact[v]
+            );
+            sum[0] += h[v];
+            sum[1] += exact[v];
+        }
+    }
+    sum
+}
+
+/// The banded values never exceed the exact relaxation (each band's cost and time are its
+/// inner radius's, and its cells must cover every waypoint within its outer radius). With
+/// the HHP weights, whose bands are the value rings, they are close to it; the nominal
+/// weights' doubling radii are coarser.
+#[test]
+fn never_above_the_exact_relaxation() {
+    let p = Params::paper();
+    for (seed, alpha) in [(4, 0.3), (5, 0.6), (6, 0.9)] {
+        let g = graph(80, seed, 2);
+        let (w, cfg) = (NominalWeights::new(&p, alpha), SearchConfig::new(&p, alpha));
+        let [banded, exact] = compare_with_exact(&g, &w, &cfg);
+        assert!(
+            banded > 0.3 * exact,
+            "nominal: banded {banded} against exact {exact}"
+        );
+    }
+    let p = medium(Fidelity::Corrected);
+    let set = PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap();
+    let bounds = HhpBounds::new(&set);
+    let (w, cfg) = (HhpWeights::new(&set, &bounds), SearchConfig::new(&p, 0.6));
+    for seed in 7..10 {
+        let [banded, exact] = compare_with_exact(&graph(80, seed, 2), &w, &cfg);
+        assert!(
+            banded > 0.7 * exact,
+            "HHP: banded {banded} against exact {exact}"
+        );
+    }
+}
