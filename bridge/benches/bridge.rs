@@ -6,9 +6,11 @@
 //!   no agent: wall time against real time, where it went per epoch, the bridge's own cost per
 //!   epoch (wall time of `next_epoch` minus its waits on the socket) by number of vehicles, and
 //!   the ETA error table.
-//! - `cargo bench -p dreamr-bridge --bench bridge -- fleet <name.net.xml> [vehicles]`: the bridge's
+//! - `cargo bench -p dreamr-bridge --bench bridge -- fleet <name.net.xml> [vehicles] [flush MB]`: the bridge's
 //!   own cost per epoch (five 1 s steps of observations plus the epoch), no SUMO, at a fixed
-//!   number of vehicles (default 500) driving seeded random routes of the network.
+//!   number of vehicles (default 500) driving seeded random routes of the network. With a
+//!   third argument `flush MB`, a buffer of that size is written and read between two steps
+//!   (outside the timing), standing in for SUMO's step that evicts the fleet from the caches.
 
 use dreamr_bridge::fleet::{Fleet, StepEvents, StepObs};
 use dreamr_bridge::frames::Frames;
@@ -234,7 +236,17 @@ fn random_routes(net: &Network, n: usize) -> Vec<Vec<EdgeIdx>> {
     routes
 }
 
-fn bench_fleet(path: &Path, vehicles: usize) {
+/// Writes and reads `buf` end to end: between two steps it stands in for SUMO's own step,
+/// which evicts the fleet from the caches (the bench's warm figure is the fleet in cache).
+fn evict(buf: &mut [u64], round: u64) {
+    for (i, x) in buf.iter_mut().enumerate().step_by(8) {
+        *x = x.wrapping_add(round ^ i as u64);
+    }
+    std::hint::black_box(buf.iter().step_by(8).fold(0u64, |a, &x| a ^ x));
+}
+
+fn bench_fleet(path: &Path, vehicles: usize, flush_mb: usize) {
+    let mut flush = vec![0u64; flush_mb * (1 << 20) / 8];
     let net = Arc::new(read_net(path).expect("net parses"));
     let frames = Frames::new(&net.location).expect("frames");
     let routes = random_routes(&net, vehicles);
@@ -248,38 +260,47 @@ fn bench_fleet(path: &Path, vehicles: usize) {
         .map(|r| r.iter().map(|&e| net.edge(e).id.clone()).collect())
         .collect();
     let mut fleet = Fleet::new(net.clone(), frames, WaypointConfig::default());
-    let mut per_epoch = Vec::new();
+    // Per epoch: (steps' updates, the epoch) in ms.
+    let mut per_epoch: Vec<(f64, f64)> = Vec::new();
     let mut t = 0.0;
-    for epoch in 0..120 {
-        let mut gen_time = 0.0;
-        let clock = Instant::now();
+    for epoch in 0..220 {
+        let mut steps = 0.0;
         for _ in 0..5 {
             t += 1.0;
-            let g = Instant::now();
+            if !flush.is_empty() {
+                evict(&mut flush, t as u64);
+            }
+            // The bench's own generation of observations is not the bridge's cost.
             let obs: Vec<StepObs> = (0..vehicles)
                 .filter_map(|k| observe(&net, &plans[k], &ids[k], t))
                 .collect();
-            gen_time += g.elapsed().as_secs_f64() * 1e3;
+            let clock = Instant::now();
             for need in fleet.observe_step(t, obs, &StepEvents::default()) {
                 let k: usize = need.id[3..].parse().unwrap();
                 fleet.set_route(&need.id, &edge_ids[k], 5.0, t).unwrap();
             }
+            steps += clock.elapsed().as_secs_f64() * 1e3;
         }
+        let clock = Instant::now();
         let e = fleet.epoch(t);
-        if epoch >= 10 {
-            // The bench's own generation of observations is not the bridge's cost.
-            per_epoch.push(clock.elapsed().as_secs_f64() * 1e3 - gen_time);
+        let built = clock.elapsed().as_secs_f64() * 1e3;
+        if epoch >= 20 {
+            per_epoch.push((steps, built));
         }
         std::hint::black_box(e);
     }
     let n = per_epoch.len();
-    println!("| vehicles | epochs | median ms/epoch | min ms | max ms |");
-    println!("|---|---|---|---|---|");
-    let min = per_epoch.iter().copied().fold(f64::INFINITY, f64::min);
-    let max = per_epoch.iter().copied().fold(0.0, f64::max);
     println!(
-        "| {vehicles} | {n} | {:.3} | {min:.3} | {max:.3} |",
-        median(per_epoch)
+        "| vehicles | caches flushed per step | epochs | median ms/epoch | min ms | steps' updates median ms | epoch median ms |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    let total: Vec<f64> = per_epoch.iter().map(|p| p.0 + p.1).collect();
+    let min = total.iter().copied().fold(f64::INFINITY, f64::min);
+    println!(
+        "| {vehicles} | {flush_mb} MB | {n} | {:.3} | {min:.3} | {:.3} | {:.3} |",
+        median(total),
+        median(per_epoch.iter().map(|p| p.0).collect()),
+        median(per_epoch.iter().map(|p| p.1).collect()),
     );
 }
 
@@ -318,10 +339,11 @@ fn main() {
         }
         Some("fleet") if args.len() >= 2 => {
             let n = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(500);
-            bench_fleet(Path::new(&args[1]), n);
+            let flush = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(0);
+            bench_fleet(Path::new(&args[1]), n, flush);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] | fleet <net.xml> [vehicles]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] | fleet <net.xml> [vehicles] [flush MB]"
         ),
     }
 }

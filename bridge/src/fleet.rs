@@ -16,7 +16,7 @@ use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
 use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use car::{Car, Seen};
-use dreamr_planner::feed::{CarInfo, Epoch, Vec2, Waypoint};
+use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
 use rows::StepRows;
 
 /// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
@@ -129,9 +129,21 @@ pub struct Fleet {
     net: std::sync::Arc<Network>,
     frames: Frames,
     cfg: WaypointConfig,
+    /// The cars in creation order, without the parked ones: the live cars nearly contiguous,
+    /// so a step, which visits them in SUMO's order (about the creation order), streams
+    /// through memory instead of jumping over cars that left.
     cars: Vec<Car>,
     /// Car index by SUMO id bytes (a new or reordered vehicle; see `rows`).
     by_sumo: FastMap<Vec<u8>, usize>,
+    /// Cars done with (inactive and reported) moved out of `cars` by SUMO id: one coming back
+    /// from a teleport continues with its generation and waypoint ids.
+    parked: FastMap<Vec<u8>, Car>,
+    /// Cars created so far (the next car's `seq`).
+    created: u64,
+    /// The epoch's track points, [`TRACK_CAPACITY`] per car at `k * TRACK_CAPACITY`: a step
+    /// writes the cars' points in their order, next to each other, where a buffer per car
+    /// (allocated at the last epoch, out of the caches since) costs a cache miss per car.
+    tracks: Vec<TrackPoint>,
     /// The last step's observations in order: SUMO reports vehicles in the same order every
     /// step, so the next step finds nearly every car here by comparing its id bytes with the
     /// expected row's, without hashing.
@@ -153,8 +165,15 @@ pub struct Fleet {
     n_active: usize,
 }
 
-/// Track points kept room for per epoch (5 steps of 1 s by default, and a spare).
+/// Track points kept in the arena per car and epoch (5 steps of 1 s by default, and spares;
+/// more go to the car's own vector).
 const TRACK_CAPACITY: usize = 8;
+
+/// An arena slot not written yet.
+const NO_POINT: TrackPoint = TrackPoint {
+    time: f64::NAN,
+    pos: [f64::NAN, f64::NAN],
+};
 
 /// Below this speed (m/s) a vehicle counts as standing (queued or at a red light).
 const STOPPED: f64 = 0.5;
@@ -176,6 +195,34 @@ fn vehicle_state(o: &Seen) -> VehicleState {
     }
 }
 
+/// Car `k`'s track since the last epoch: its points in the arena, then any beyond.
+fn take_track(arena: &mut [TrackPoint], k: usize, car: &mut Car) -> Vec<TrackPoint> {
+    let from = k * TRACK_CAPACITY;
+    let mine = arena
+        .get(from..from + usize::from(car.track_n))
+        .unwrap_or(&[]);
+    let mut track = Vec::with_capacity(mine.len() + car.track.len());
+    track.extend_from_slice(mine);
+    track.append(&mut car.track);
+    car.track_n = 0;
+    track
+}
+
+/// Records a track point of car `k` (see `take_track`).
+fn push_track(arena: &mut Vec<TrackPoint>, k: usize, car: &mut Car, p: TrackPoint) {
+    let n = usize::from(car.track_n);
+    if n < TRACK_CAPACITY {
+        let at = k * TRACK_CAPACITY + n;
+        if arena.len() <= at {
+            arena.resize((k + 1) * TRACK_CAPACITY, NO_POINT);
+        }
+        arena[at] = p;
+        car.track_n += 1;
+    } else {
+        car.track.push(p);
+    }
+}
+
 impl Fleet {
     /// An empty fleet on `net`.
     pub fn new(net: std::sync::Arc<Network>, frames: Frames, cfg: WaypointConfig) -> Self {
@@ -186,6 +233,9 @@ impl Fleet {
             cfg,
             cars: Vec::new(),
             by_sumo: FastMap::default(),
+            parked: FastMap::default(),
+            created: 0,
+            tracks: Vec::new(),
             rows: StepRows::default(),
             spare_rows: StepRows::default(),
             live: Vec::new(),
@@ -247,11 +297,14 @@ impl Fleet {
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
     /// another client): they finish as vanished.
     fn vanish_unseen(&mut self, time: f64) {
-        for k in 0..self.cars.len() {
-            let c = &self.cars[k];
-            if c.active && c.seen_step != self.step {
-                self.finish(k, time, FleetEvent::Vanished);
-            }
+        let step = self.step;
+        let mut gone: Vec<usize> = (0..self.cars.len())
+            .filter(|&k| self.cars[k].active && self.cars[k].seen_step != step)
+            .collect();
+        // In creation order (a car back from the parked ones sits at the end of `cars`).
+        gone.sort_unstable_by_key(|&k| self.cars[k].seq);
+        for k in gone {
+            self.finish(k, time, FleetEvent::Vanished);
         }
     }
 
@@ -275,7 +328,7 @@ impl Fleet {
             id: car.cold.feed_id.clone(),
             pos: self.frames.sumo_to_planner(car.centre),
             route: None,
-            track: std::mem::take(&mut car.track),
+            track: take_track(&mut self.tracks, k, car),
         };
         car.cold.finished.push(info);
         self.events.push(event(car.cold.feed_id.clone()));
@@ -300,7 +353,10 @@ impl Fleet {
             .collect::<Result<Vec<EdgeIdx>, String>>()?;
         let k = match self.by_sumo.get(id.as_bytes()).copied() {
             Some(k) => k,
-            None => self.add_car(id),
+            None => match self.unpark(id.as_bytes()) {
+                Some(k) => k,
+                None => self.add_car(id),
+            },
         };
         let Some(obs) = self.cars[k].last else {
             return Err(format!("vehicle {id}: route set before any observation"));
@@ -366,10 +422,59 @@ impl Fleet {
 
     fn add_car(&mut self, id: &str) -> usize {
         let k = self.cars.len();
-        self.cars.push(Car::new(id));
+        self.cars.push(Car::new(id, self.created));
+        self.created += 1;
         self.by_sumo.insert(id.as_bytes().to_vec(), k);
         self.events.push(FleetEvent::Departed(id.to_owned()));
         k
+    }
+
+    /// Car `id` back from the parked ones (at the end of `cars`), if it is there.
+    fn unpark(&mut self, id: &[u8]) -> Option<usize> {
+        let car = self.parked.remove(id)?;
+        let k = self.cars.len();
+        self.cars.push(car);
+        self.by_sumo.insert(id.to_vec(), k);
+        Some(k)
+    }
+
+    /// Parks the cars done with (neither active nor waiting to be reported) once they are an
+    /// eighth of `cars`, keeping the others in their order: without it the live cars end up
+    /// spread over every car that ever drove, and each step's visit misses the caches at each.
+    fn compact(&mut self) {
+        let live = self.live.len();
+        let dead = self.cars.len() - live;
+        if dead < 32 || dead * 8 < self.cars.len() {
+            return;
+        }
+        let mut new = vec![rows::PARKED; self.cars.len()];
+        let mut kept = Vec::with_capacity(live + live / 4);
+        for (k, car) in std::mem::take(&mut self.cars).into_iter().enumerate() {
+            if car.live {
+                new[k] = kept.len();
+                // Tracks are taken at every epoch; should one remain, it moves with its car
+                // (down the arena: no car moves up).
+                let n = usize::from(car.track_n);
+                let (from, to) = (k * TRACK_CAPACITY, kept.len() * TRACK_CAPACITY);
+                if n > 0 && from != to && from + n <= self.tracks.len() {
+                    self.tracks.copy_within(from..from + n, to);
+                }
+                kept.push(car);
+            } else {
+                self.parked
+                    .insert(car.cold.sumo_id.as_bytes().to_vec(), car);
+            }
+        }
+        self.cars = kept;
+        self.by_sumo.retain(|_, k| {
+            *k = new[*k];
+            *k != rows::PARKED
+        });
+        for k in &mut self.live {
+            *k = new[*k];
+        }
+        self.rows.renumber(&new);
+        self.spare_rows.renumber(&new);
     }
 
     /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
@@ -399,8 +504,10 @@ impl Fleet {
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
     pub fn epoch(&mut self, time: f64) -> Epoch {
-        // Cars activated since the last epoch were appended; the epoch lists cars by index.
-        self.live.sort_unstable();
+        // Cars activated since the last epoch were appended; the epoch lists cars in creation
+        // order.
+        let cars = &self.cars;
+        self.live.sort_unstable_by_key(|&k| cars[k].seq);
         let live = std::mem::take(&mut self.live);
         let mut keep = Vec::with_capacity(live.len());
         let mut cars = Vec::with_capacity(live.len());
@@ -439,8 +546,7 @@ impl Fleet {
             };
             self.eta
                 .predict_all_at(slot, time, route.iter().map(|w| (w.id, w.eta)));
-            // The next epoch's track is allocated once at its usual size, not grown per step.
-            let track = std::mem::replace(&mut car.track, Vec::with_capacity(TRACK_CAPACITY));
+            let track = take_track(&mut self.tracks, k, car);
             cars.push(CarInfo {
                 id: car.cold.feed_id.clone(),
                 pos: self.frames.sumo_to_planner(car.centre),
@@ -449,6 +555,7 @@ impl Fleet {
             });
         }
         self.live = keep;
+        self.compact();
         let epoch = Epoch {
             index: self.epoch_index,
             time,

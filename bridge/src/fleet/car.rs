@@ -39,6 +39,9 @@ impl From<&RawObs<'_>> for Seen {
 /// A vehicle: the per-step state inline, the rest in [`Cold`].
 #[derive(Debug, Clone)]
 pub(super) struct Car {
+    /// Creation order (the fleet's cars are stored in this order, parked ones aside; the
+    /// epoch lists cars in it).
+    pub(super) seq: u64,
     /// Vehicle length (m).
     pub(super) length: f64,
     /// Whether `cold.plan` is set (read every step; the plan itself only when needed).
@@ -70,7 +73,9 @@ pub(super) struct Car {
     pub(super) wp_bounds: Option<Bounds>,
     /// The current edge's segment of the plan (`None`: not known).
     pub(super) seg: Option<Segment>,
-    /// Sub-step centre positions since the last epoch.
+    /// Sub-step centre positions since the last epoch: the first `track_n` in the fleet's
+    /// track arena (`Fleet::tracks`), any further ones here.
+    pub(super) track_n: u8,
     pub(super) track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
     pub(super) active: bool,
@@ -96,8 +101,9 @@ pub(super) struct Cold {
 
 impl Car {
     /// A vehicle just seen as `id`, without a route yet.
-    pub(super) fn new(id: &str) -> Car {
+    pub(super) fn new(id: &str, seq: u64) -> Car {
         Car {
+            seq,
             length: 0.0,
             has_plan: false,
             last: None,
@@ -113,6 +119,7 @@ impl Car {
             wp_ahead: 0,
             wp_bounds: None,
             seg: None,
+            track_n: 0,
             track: Vec::new(),
             active: false,
             cold: Box::new(Cold {

@@ -7,6 +7,9 @@
 //! where looking the car up (hashing, or reading its id and route id through the `Car`) costs a
 //! cache miss or two per vehicle and step.
 
+/// A row's car index for a car moved out of the fleet's array (see `Fleet::compact`).
+pub(super) const PARKED: usize = usize::MAX;
+
 /// One step's rows.
 #[derive(Debug, Default)]
 pub(super) struct StepRows {
@@ -37,9 +40,17 @@ impl StepRows {
         self.cars.len() - 1
     }
 
-    /// The car of row `row`.
+    /// The car of row `row` (`None` out of range or for a car parked since).
     pub(super) fn car(&self, row: usize) -> Option<usize> {
-        self.cars.get(row).copied()
+        self.cars.get(row).copied().filter(|&k| k != PARKED)
+    }
+
+    /// Renumbers the rows' cars after the fleet moved them (`new[old]`, [`PARKED`] for a car
+    /// no longer in the fleet's array).
+    pub(super) fn renumber(&mut self, new: &[usize]) {
+        for k in &mut self.cars {
+            *k = new.get(*k).copied().unwrap_or(PARKED);
+        }
     }
 
     /// The id bytes of row `row` (empty out of range).
@@ -77,6 +88,11 @@ mod tests {
             (Some(7), &b"veh1"[..], &b"r1"[..])
         );
         assert_eq!((r.car(2), r.id(2)), (None, &b""[..]));
+        r.renumber(&[PARKED, PARKED, PARKED, 0]);
+        assert_eq!(
+            (r.car(0), r.car(1), r.id(1)),
+            (None, Some(0), &b"veh10"[..])
+        );
         r.clear();
         assert_eq!(r.car(0), None);
     }

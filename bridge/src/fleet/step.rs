@@ -97,6 +97,9 @@ impl Fleet {
             }
             return Some((k, None));
         }
+        if let Some(k) = self.unpark(id) {
+            return Some((k, None));
+        }
         match std::str::from_utf8(id) {
             Ok(s) => Some((self.add_car(s), None)),
             Err(_) => {
@@ -110,7 +113,7 @@ impl Fleet {
     /// Updates car `k`'s centre, track and waypoint passes from its last observation.
     pub(super) fn advance(&mut self, k: usize, time: f64) {
         let car = &mut self.cars[k];
-        let (Some(o), true) = (&car.last, car.has_plan) else {
+        let (Some(o), true) = (car.last, car.has_plan) else {
             return;
         };
         // Stopped cars and cars on straight lanes keep their angle from step to step; its sine
@@ -122,14 +125,15 @@ impl Fleet {
         car.heading = Some((o.angle.to_bits(), h));
         let half = car.length / 2.0;
         car.centre = [o.front[0] - h[0] * half, o.front[1] - h[1] * half];
-        car.track.push(TrackPoint {
+        let point = TrackPoint {
             time,
             pos: self.frames.sumo_to_planner(car.centre),
-        });
+        };
+        super::push_track(&mut self.tracks, k, car, point);
         // The car keeps its edge's segment and the waypoints around its centre, so a step
         // that changes neither reads nothing of the route (after SUMO's step the route's
         // arrays are out of the caches; the car is read anyway).
-        let state = vehicle_state(o);
+        let state = vehicle_state(&o);
         let plan = || car.cold.plan.as_ref();
         let seg = match car.seg {
             Some(s) if s.route_index == state.route_index => Some(s),

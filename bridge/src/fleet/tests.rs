@@ -179,3 +179,51 @@ fn unknown_route_edges_are_an_error() {
     assert!(err.contains("zz"));
     assert_eq!(f.edges_ahead(), vec![]);
 }
+
+#[test]
+fn cars_done_with_are_parked_and_one_back_from_a_teleport_keeps_its_ids_and_order() {
+    let mut f = fleet();
+    let ids: Vec<String> = std::iter::once("v".to_string())
+        .chain((0..40).map(|i| format!("w{i}")))
+        .collect();
+    for t in 0..=3 {
+        let d = 5.0 + 10.0 * t as f64;
+        let all = ids.iter().map(|id| obs(id, d, "r0")).collect();
+        for need in f.observe_step(t as f64, all, &StepEvents::default()) {
+            f.set_route(&need.id, &route(), 4.0, t as f64).unwrap();
+        }
+    }
+    let first = f.epoch(3.0);
+    let old_max = first.cars[0].route.as_ref().unwrap().last().unwrap().id;
+    // Every car but w0 leaves: v teleports, the others arrive.
+    let ev = StepEvents {
+        arrived: ids[2..].to_vec(),
+        teleport_start: vec!["v".into()],
+    };
+    f.observe_step(4.0, vec![obs("w0", 45.0, "r0")], &ev);
+    assert_eq!(f.epoch(5.0).cars.len(), 41);
+    // 40 cars done with out of 41: parked, w0 alone in the array.
+    assert_eq!((f.cars.len(), f.parked.len()), (1, 40));
+    // An event for a parked car changes nothing.
+    let late = StepEvents {
+        arrived: vec!["w7".into()],
+        ..Default::default()
+    };
+    for t in 6..=8 {
+        let d = 5.0 + 10.0 * t as f64;
+        let back = vec![obs("w0", d, "r0"), obs("v", d, "r0")];
+        for need in f.observe_step(t as f64, back, &late) {
+            f.set_route(&need.id, &route(), 4.0, t as f64).unwrap();
+        }
+    }
+    let e = f.epoch(8.0);
+    let order: Vec<&str> = e.cars.iter().map(|c| c.id.as_str()).collect();
+    // Listed in creation order although v came back after w0 in the array.
+    assert_eq!(order, ["v~1", "w0"]);
+    assert!(e.cars[0].route.as_ref().unwrap()[0].id > old_max);
+    assert_eq!(e.cars[0].track.len(), 3);
+    assert!(f.take_events().contains(&FleetEvent::Reappeared {
+        old: "v".into(),
+        new: "v~1".into()
+    }));
+}
