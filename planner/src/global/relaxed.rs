@@ -21,11 +21,14 @@
 //! `bound(axis distance) + h(u)`, would take O(V^2); instead the axis distance is cut into bands
 //! at the steps of the (non-decreasing) bound, and band k keeps a grid of the least `h` of
 //! every waypoint already valued that is late enough for a flight of the band's inner radius,
-//! in cells twice the band's outer radius wide, so the at most four cells around a waypoint
-//! cover every waypoint of the band. Counting a waypoint in a farther band than its own, or
-//! in a cell beyond the band, only adds terms with costs at least its own band's, so the
-//! minimum is still a lower bound: the result is a (slightly weaker) lower bound of the relaxed
+//! in cells about two thirds of the band's outer radius wide, so the 4 x 4 cells from the
+//! first that the box of the outer radius around a waypoint meets cover every waypoint of the
+//! band (see [`Band`]). Counting a waypoint in a farther band than its own, or in a cell
+//! beyond the band, only adds terms with costs at least its own band's, so the minimum is
+//! still a lower bound: the result is a (slightly weaker) lower bound of the relaxed
 //! cost-to-go, consistent by the same argument. O(V x bands) after sorting by ETA.
+//! Coordinates are quantised once per waypoint, so that finding a cell in a band is a
+//! multiplication and a shift.
 //!
 //! Values are capped by a constant (the cost of the direct flight from the source): a vertex
 //! whose cost-to-go exceeds the cost of a known path is never expanded, and the minimum of a
@@ -49,22 +52,36 @@ const UNITS: f64 = 65535.0;
 /// The largest quantised coordinate (`UNITS`, plus one for rounding).
 const Q_MAX: u64 = 65536;
 /// Cells are found by a multiplication by `ceil(2^SHIFT / width)` and a shift, exact for
-/// the quantised range (see `Band::geometry`).
+/// the quantised range (see `Band::cell`).
 const SHIFT: u32 = 40;
+/// Cells of border on the low side of a band's grid (see `Band::query`).
+const PAD: usize = 2;
 
 /// One distance band: waypoints at axis distance in `inner..outer` cost at least `cost` to
 /// fly to and need at least `tau` seconds.
+///
+/// Geometry, in quantised units: a query must see every waypoint in the box
+/// `q - h ..= q + h` around it on each axis, `h = ceil(outer) + 1` (the quantisation moves a
+/// coordinate by less than one unit). Cells are `w = ceil(2 h / 3)` wide, so the box meets at
+/// most four cells per axis, and the grid keeps per entry (i, j) the least value of the
+/// 2 x 2 cells from cell (i, j): a query reads the four entries that tile the 4 x 4 cells
+/// from the box's first, and an insertion updates the four entries holding its cell. Four
+/// cells of width ~2/3 of the radius cover at most ~1.7 radii beyond the box, which keeps the
+/// values close to the exact relaxation; two cells twice the radius wide, one read each,
+/// cost about as much per query but cover up to three radii and give a third more
+/// expansions.
 #[derive(Debug, Default, Clone)]
 struct Band {
     cost: f64,
     tau: f64,
-    /// `ceil(2^SHIFT / width)` for a cell `width` units wide (0 for the last band: one cell).
+    /// `ceil(2^SHIFT / w)` (0 for the last band: one cell).
     magic: u64,
-    /// Half the cell width, in units.
-    half: u64,
-    /// Cells per side, border included (two more than the cells covering the box).
+    /// `PAD w - h`: added to a coordinate, it gives the box's first cell with the border.
+    offset: u64,
+    /// Entries per side: the cells covering the bounding box, the border of `PAD` below and
+    /// two above (room for the last query's entries).
     stride: usize,
-    /// Least value of the waypoints inserted so far, per cell.
+    /// Least value of the waypoints inserted so far, per entry of 2 x 2 cells.
     least: Vec<f64>,
     /// Position in the ETA order of the next waypoint to insert.
     next: usize,
@@ -73,20 +90,21 @@ struct Band {
 }
 
 impl Band {
-    /// The cell width in units for a band of outer radius `outer` metres, where a unit is
-    /// `1 / per_metre` metres: even, and at least twice the radius plus two units, so that
-    /// the quantisation (each coordinate floored, off by less than one unit) cannot move a
-    /// waypoint of the band out of the two cells a query reads. `None`: wider than the box
-    /// (one cell).
-    fn width(outer: f64, per_metre: f64) -> Option<u64> {
+    /// `(w, h)` of the geometry above for a band of outer radius `outer` metres, a unit
+    /// being `1 / per_metre` metres; `None` when the box is wider than the whole grid (one
+    /// cell).
+    fn width(outer: f64, per_metre: f64) -> Option<(u64, u64)> {
         let r = outer * per_metre;
         // Comparisons are false for NaN, which therefore means one cell too.
-        (r < Q_MAX as f64).then(|| 2 * (r.ceil() as u64 + 1))
+        (r < Q_MAX as f64).then(|| {
+            let h = r.ceil() as u64 + 1;
+            ((2 * h).div_ceil(3), h)
+        })
     }
 
-    /// Cells per side without the border for a cell `width` units wide.
-    fn side(width: Option<u64>) -> usize {
-        width.map_or(1, |w| (Q_MAX / w) as usize + 1)
+    /// Cells per side without the border.
+    fn side(width: Option<(u64, u64)>) -> usize {
+        width.map_or(1, |(w, _)| (Q_MAX / w) as usize + 1)
     }
 
     /// Insert the waypoints from `next` up to (not including) position `limit` whose ETA is
@@ -103,36 +121,40 @@ impl Band {
         }
     }
 
-    /// The cell of quantised coordinate `q`, floor(q / width), exactly: with
-    /// `magic = (2^SHIFT + e) / width`, `0 <= e < width`, the product overshoots q / width by
-    /// `q e / (width 2^SHIFT)`, and q, e < 2^18 make that less than 2^-4 / width, short of
-    /// the next multiple of 1 / width.
+    /// The cell of quantised coordinate `q`, floor(q / w), exactly: with
+    /// `magic = (2^SHIFT + e) / w`, `0 <= e < w`, the product overshoots q / w by
+    /// `q e / (w 2^SHIFT)`, and q, e < 2^18 make that less than 2^-4 / w, short of the next
+    /// multiple of 1 / w.
     #[inline]
     fn cell(&self, q: u64) -> usize {
         ((q * self.magic) >> SHIFT) as usize
     }
 
+    /// Lower the entries holding the cell of (qx, qy) to `h`: the cell is at
+    /// `cell + PAD <= side - 1 + PAD` with the border, in the entries from one before it.
     #[inline]
     fn insert(&mut self, qx: u32, qy: u32, h: f64) {
-        // The grid has a border of one cell on every side (see `query`), so cell (cx, cy)
-        // is at (cx + 1, cy + 1); cx <= Q_MAX / width = side - 1.
         let (cx, cy) = (self.cell(u64::from(qx)), self.cell(u64::from(qy)));
-        let c = &mut self.least[(cy + 1) * self.stride + cx + 1];
-        *c = lesser(*c, h);
+        let r0 = (cy + PAD - 1) * self.stride + cx + PAD - 1;
+        for r in [r0, r0 + self.stride] {
+            let e = &mut self.least[r..r + 2];
+            e[0] = lesser(e[0], h);
+            e[1] = lesser(e[1], h);
+        }
     }
 
-    /// The least value over the cells covering the half-width box around (qx, qy): in
-    /// units the box is `q - half ..= q + half`, covered by the cells `floor((q - half) /
-    /// width)` and the next on each axis; with the border that is padded cell
-    /// `floor((q + half) / width)` and the next, always inside the grid.
+    /// The least value over the box around (qx, qy): its first cell with the border is
+    /// `floor((q - h) / w) + PAD = floor((q + offset) / w)` (non-negative, as PAD w >= h),
+    /// and the entries there and two further tile four cells per axis. The last entry read
+    /// is at most `side - 1 + PAD + 2 = stride - 1`.
     #[inline]
     fn query(&self, qx: u32, qy: u32) -> f64 {
-        let ax = self.cell(u64::from(qx) + self.half);
-        let ay = self.cell(u64::from(qy) + self.half);
+        let ax = self.cell(u64::from(qx) + self.offset);
+        let ay = self.cell(u64::from(qy) + self.offset);
         let r0 = ay * self.stride + ax;
-        let r1 = r0 + self.stride;
-        let (a, b) = (&self.least[r0..r0 + 2], &self.least[r1..r1 + 2]);
-        lesser(lesser(a[0], a[1]), lesser(b[0], b[1]))
+        let r1 = r0 + 2 * self.stride;
+        let e = &self.least;
+        lesser(lesser(e[r0], e[r0 + 2]), lesser(e[r1], e[r1 + 2]))
     }
 }
 
@@ -368,11 +390,12 @@ impl Relaxed {
             band.tau = cfg.min_flight_time(inner);
             let width = Band::width(outer, per_metre);
             let n = Band::side(width);
-            (band.magic, band.half) =
-                width.map_or((0, 0), |w| ((1u64 << SHIFT).div_ceil(w), w / 2));
-            band.stride = n + 2;
+            (band.magic, band.offset) = width.map_or((0, 0), |(w, h)| {
+                ((1u64 << SHIFT).div_ceil(w), PAD as u64 * w - h)
+            });
+            band.stride = n + PAD + 2;
             band.least.clear();
-            band.least.resize((n + 2) * (n + 2), f64::INFINITY);
+            band.least.resize(band.stride * band.stride, f64::INFINITY);
             band.next = 0;
         }
     }

@@ -180,8 +180,10 @@ fn plans_keep_their_cost_and_expand_less() {
     assert!(on < off, "relaxed {on} expansions, plain {off}");
 }
 
-/// The exact relaxation, by brute force in ETA order: flights to every later waypoint at
-/// `flight_lower_bound_any` of the axis distance, allowed after `min_flight_time` of it.
+/// The exact relaxation, by brute force in ETA order: flights to every later waypoint at the
+/// any-time bound of the axis distance (the larger of `flight_lower_bound_any`, whose table
+/// may round a distance down a bucket, and the exact steps), allowed after
+/// `min_flight_time` of it.
 fn exact_relaxation<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f64) -> Vec<f64> {
     let act = active(g);
     let mut order: Vec<usize> = act
@@ -205,7 +207,9 @@ fn exact_relaxation<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f
         for &u in &done {
             let d = (g.pos[u][0] - pv[0]).abs().max((g.pos[u][1] - pv[1]).abs());
             if g.time[u] - cfg.min_flight_time(d) >= tv {
-                best = best.min(w.flight_lower_bound_any(d) + h[u]);
+                let steps = w.flight_bound_steps().iter().take_while(|s| s.0 <= d);
+                let bound = steps.fold(w.flight_lower_bound_any(d), |b, s| b.max(s.1));
+                best = best.min(bound + h[u]);
             }
         }
         h[v] = best;
