@@ -209,9 +209,10 @@ fn sort_descending(keys: &mut Vec<(u64, u32)>, spare: &mut Vec<(u64, u32)>) {
         keys.sort_unstable_by_key(|k| k.0);
         return;
     }
-    // Bucket b holds keys in [lo + b w, lo + (b + 1) w): order preserving.
-    let width = (hi - lo) / n as u64 + 1;
-    let bucket = |k: u64| ((k - lo) / width) as usize;
+    // Bucket (k - lo) n / (hi - lo + 1), by a multiplication (a 64-bit division per key
+    // costs more than the rest of the pass): order preserving, and below n.
+    let scale = ((n as u128) << 64) / (u128::from(hi - lo) + 1);
+    let bucket = |k: u64| ((u128::from(k - lo) * scale) >> 64) as usize;
     let mut start = vec![0u32; n + 1];
     for k in keys.iter() {
         start[bucket(k.0) + 1] += 1;

@@ -74,16 +74,28 @@ pub struct Planner {
 struct Scratch {
     excl_head: Vec<u32>,
     excl_nodes: Vec<(u32, u32)>,
-    /// Active cars with remaining waypoints, and each one's box and latest ETA.
+    /// Active cars with remaining waypoints.
     active: Vec<u32>,
-    lo: Vec<Vec2>,
-    hi: Vec<Vec2>,
-    last_eta: Vec<f64>,
+    /// The same cars with what the flight scan tests per car, side by side (one cache line
+    /// each instead of one per array).
+    boxes: Vec<CarBox>,
     excluded: Vec<u32>,
-    /// Heuristic of every vertex, and the least over each car's remaining waypoints.
+    /// Heuristic of every vertex.
     h: Vec<f64>,
-    hmin: Vec<f64>,
     relaxed: Relaxed,
+}
+
+/// An active car as the flight scan sees it.
+#[derive(Debug, Clone, Copy)]
+struct CarBox {
+    /// The box of its remaining waypoints.
+    lo: Vec2,
+    hi: Vec2,
+    /// Its latest ETA.
+    last_eta: f64,
+    /// The least heuristic over its remaining waypoints.
+    hmin: f64,
+    car: u32,
 }
 
 impl Planner {
@@ -153,11 +165,7 @@ impl Scratch {
         self.excl_head.resize(n, u32::MAX);
         self.excl_nodes.clear();
         self.active.clear();
-        let nc = graph.cars.len();
-        self.lo.resize(nc, [0.0; 2]);
-        self.hi.resize(nc, [0.0; 2]);
-        self.last_eta.resize(nc, 0.0);
-        self.hmin.resize(nc, 0.0);
+        self.boxes.clear();
         for (c, r) in graph.cars.iter().enumerate() {
             if !r.active || r.remaining >= r.end {
                 continue;
@@ -170,18 +178,22 @@ impl Scratch {
                     hi[i] = hi[i].max(p[i]);
                 }
             }
-            self.lo[c] = lo;
-            self.hi[c] = hi;
-            self.last_eta[c] = graph.time[r.end as usize - 1];
+            self.boxes.push(CarBox {
+                lo,
+                hi,
+                last_eta: graph.time[r.end as usize - 1],
+                hmin: f64::INFINITY,
+                car: c as u32,
+            });
             self.active.push(c as u32);
         }
         if cfg.relaxed_heuristic {
             let (active, h) = (&self.active, &mut self.h);
             self.relaxed.raise(graph, active, weights, cfg, cap, h);
         }
-        for &c in &self.active {
-            let r = &graph.cars[c as usize];
-            self.hmin[c as usize] = self.h[r.remaining as usize..r.end as usize]
+        for b in &mut self.boxes {
+            let r = &graph.cars[b.car as usize];
+            b.hmin = self.h[r.remaining as usize..r.end as usize]
                 .iter()
                 .copied()
                 .fold(f64::INFINITY, f64::min);
@@ -249,17 +261,15 @@ impl<W: EdgeWeights> Space<'_, W> {
         // Nothing reached through an edge whose f exceeds the goal's best g is ever popped
         // before the goal, so such edges need no pricing (the result is unchanged).
         let bound = g_cost[goal].min(gv + to_goal);
-        for &c in &self.s.active {
-            let ci = c as usize;
+        for b in &self.s.boxes {
+            let (c, ci) = (b.car, b.car as usize);
             if c == own || self.s.excluded.contains(&c) {
                 continue;
             }
-            let (lo, hi) = (self.s.lo[ci], self.s.hi[ci]);
+            let (lo, hi) = (b.lo, b.hi);
             let gap = SearchConfig::axis_gap(pv, lo, hi);
             let car_lb = gv + self.weights.flight_lower_bound_any(gap);
-            if car_lb + self.s.hmin[ci] >= bound
-                || !self.cfg.box_feasible(pv, lo, hi, self.s.last_eta[ci] - tv)
-            {
+            if car_lb + b.hmin >= bound || !self.cfg.box_feasible(pv, lo, hi, b.last_eta - tv) {
                 continue;
             }
             let r = &g.cars[ci];

@@ -271,3 +271,22 @@ fn never_above_the_exact_relaxation() {
         );
     }
 }
+
+proptest::proptest! {
+    /// The bucket sort orders keys like the library sort, for spreads from a single value to
+    /// the whole u64 range, crowded buckets (the fallback) and the small-input path.
+    #[test]
+    fn bucket_sort_orders_keys(
+        keys in proptest::collection::vec((proptest::prelude::any::<u64>(), 0u32..8), 0..300),
+        spread in 0u32..64,
+    ) {
+        let mut keys: Vec<(u64, u32)> = keys.into_iter().map(|(k, v)| (k >> spread, v)).collect();
+        let mut want = keys.clone();
+        want.sort_by_key(|k| k.0);
+        let mut spare = Vec::new();
+        sort_descending(&mut keys, &mut spare);
+        let got: Vec<u64> = keys.iter().map(|k| k.0).collect();
+        let want: Vec<u64> = want.iter().map(|k| k.0).collect();
+        proptest::prop_assert_eq!(got, want);
+    }
+}
