@@ -336,15 +336,35 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
         std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut writer = EpisodeWriter::new(std::io::BufWriter::new(file), &header)
         .context("writing the episode")?;
+    // A Ctrl-C, or SUMO failing, ends the export with the epochs so far as a valid (shorter)
+    // episode file and a failing exit, as `run` keeps its partial trace.
+    catch_interrupts();
     let bar = epoch_bar((t.minutes * 60.0) as u64, "exporting");
     let mut epochs = 0;
-    while let Some(e) = feed.next_epoch().context("running SUMO")? {
-        bar.set_position(e.time as u64);
-        writer.write_epoch(&e).context("writing the episode")?;
-        epochs += 1;
-    }
+    let failure = loop {
+        if INTERRUPTED.load(Ordering::SeqCst) {
+            break Some(anyhow::anyhow!("interrupted (Ctrl-C)"));
+        }
+        match feed.next_epoch() {
+            Ok(Some(e)) => {
+                bar.set_position(e.time as u64);
+                if let Err(err) = writer.write_epoch(&e) {
+                    break Some(anyhow::Error::new(err).context("writing the episode"));
+                }
+                epochs += 1;
+            }
+            Ok(None) => break None,
+            Err(err) => break Some(anyhow::Error::new(err).context("running SUMO")),
+        }
+    };
     bar.finish_and_clear();
     writer.finish().context("writing the episode")?;
+    if let Some(err) = failure {
+        return Err(err.context(format!(
+            "export cut short: {} holds the {epochs} epochs before, as a valid episode",
+            out.display()
+        )));
+    }
     feed.close().context("closing SUMO")?;
     println!(
         "{}: {epochs} epochs of SUMO traffic written to {}",

@@ -753,6 +753,48 @@ fn export_episode_writes_sumo_traffic_the_planner_reads() {
     assert!(cars > 50, "{cars} cars with routes");
 }
 
+/// A Ctrl-C ends `dreamr export-episode` with the epochs so far as a valid episode file (the
+/// planner reads every one) and exit status 1.
+#[test]
+fn ctrl_c_ends_export_episode_with_a_valid_shorter_episode() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("ep.json");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args(["export-episode", "--minutes", "60", "--out"])
+        .arg(&file)
+        .env("SUMO_HOME", &sumo.home)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn dreamr");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 2_000_000 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no episode after 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    send_signal("-INT", &child.id().to_string());
+    let done = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("interrupted") && stderr.contains("valid episode"),
+        "{stderr}"
+    );
+    let mut reader = dreamr_planner::episode::EpisodeReader::open(&file).expect("readable");
+    assert_eq!(reader.header().num_epochs, 720);
+    let mut n = 0;
+    while reader.next_epoch().expect("epoch parses").is_some() {
+        n += 1;
+    }
+    assert!((1..721).contains(&n), "{n} epochs");
+}
+
 #[test]
 fn a_pickup_request_stops_the_car_at_the_waypoint() {
     let Some(sumo) = crate::support::sumo() else {
