@@ -37,6 +37,9 @@
 use super::graph::Graph;
 use super::weights::{EdgeWeights, SearchConfig};
 
+/// The mark of a key's vertex that has a ride edge (see `raise`).
+const RIDES: u32 = 1 << 31;
+
 /// Waypoints valued per block (see `raise`).
 const BLOCK: usize = 16;
 
@@ -259,10 +262,12 @@ impl Relaxed {
         for &c in active {
             let r = &graph.cars[c as usize];
             let times = &graph.time[r.remaining as usize..r.end as usize];
+            // The last waypoint has no ride edge: marked in the vertex's top bit, so that the
+            // pass in ETA order need not look the car up (vertex ids are below 2^31).
             self.keys.extend(
                 (r.remaining..r.end)
                     .zip(times)
-                    .map(|(v, &t)| (descending(t), v)),
+                    .map(|(v, &t)| (descending(t), v | (u32::from(v + 1 < r.end) << 31))),
             );
         }
         if self.keys.is_empty() {
@@ -292,11 +297,10 @@ impl Relaxed {
                 }
             }
             for i in b..e {
-                let v = keys[i].1 as usize;
+                let (v, ride) = ((keys[i].1 & !RIDES) as usize, keys[i].1 & RIDES != 0);
                 let Node { qx, qy, t, .. } = nodes[i];
                 let mut best = lesser(cap, weights.to_goal_at_rest(graph.pos[v], goal));
-                let end = graph.cars[graph.car_of[v] as usize].end as usize;
-                if v + 1 < end {
+                if ride {
                     best = lesser(best, weights.ride(graph.time[v + 1] - t) + h[v + 1]);
                 }
                 for band in bands.iter_mut() {
@@ -322,7 +326,7 @@ impl Relaxed {
     fn lay_out(&mut self, graph: &Graph, h: &[f64]) -> (f64, f64) {
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for &(_, v) in &self.keys {
-            let p = graph.pos[v as usize];
+            let p = graph.pos[(v & !RIDES) as usize];
             lo = [lo[0].min(p[0]), lo[1].min(p[1])];
             hi = [hi[0].max(p[0]), hi[1].max(p[1])];
         }
@@ -336,7 +340,8 @@ impl Relaxed {
         };
         self.nodes.clear();
         self.nodes.extend(self.keys.iter().map(|&(_, v)| {
-            let (v, p) = (v as usize, graph.pos[v as usize]);
+            let v = (v & !RIDES) as usize;
+            let p = graph.pos[v];
             // Non-negative (p >= lo), so the saturating cast is the floor, at most UNITS
             // plus rounding.
             Node {
