@@ -477,29 +477,6 @@ impl Fleet {
         self.spare_rows.renumber(&new);
     }
 
-    /// The edges ahead of every active vehicle (sorted, unique): whose travel times to fetch.
-    pub fn edges_ahead(&self) -> Vec<EdgeIdx> {
-        // One flag per network edge instead of sorting every car's remaining route (tens of
-        // thousands of entries at 500 cars): same sorted, unique list, in linear time.
-        let mut ahead = vec![false; self.net.edges.len()];
-        let live = self.live.iter().map(|&k| &self.cars[k]);
-        for car in live.filter(|c| c.active) {
-            let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
-                continue;
-            };
-            let i = o.route_index.max(0) as usize;
-            for e in plan.edges.iter().skip(i + 1) {
-                if let Some(flag) = ahead.get_mut(e.0 as usize) {
-                    *flag = true;
-                }
-            }
-        }
-        (0..ahead.len())
-            .filter(|&i| ahead[i])
-            .map(|i| EdgeIdx(i as u32))
-            .collect()
-    }
-
     /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
@@ -591,6 +568,7 @@ impl Fleet {
     }
 }
 
+mod ahead;
 mod car;
 mod rows;
 mod step;

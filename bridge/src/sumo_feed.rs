@@ -171,6 +171,8 @@ pub struct SumoFeed {
     /// Every traffic light's phase and next-switch queries, and their handles.
     lights: Batch,
     light_handles: Vec<(Handle<i32>, Handle<f64>)>,
+    /// Scratch buffers of the edges ahead (kept from epoch to epoch).
+    ahead: (Vec<bool>, Vec<crate::net::EdgeIdx>),
     timings: FeedTimings,
 }
 
@@ -236,6 +238,7 @@ impl SumoFeed {
             renames_seen: 0,
             lights,
             light_handles,
+            ahead: Default::default(),
             timings: FeedTimings::default(),
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
@@ -373,8 +376,10 @@ impl SumoFeed {
     /// not learned yet (learned span times replace them, see [`crate::travel_times`]), and every
     /// traffic light's phase and next switch.
     fn fetch_times(&mut self) -> Result<(), BridgeError> {
-        let mut ahead = self.fleet.edges_ahead();
-        ahead.retain(|&e| !self.fleet.times().is_learned(e));
+        let (mut flags, mut ahead) = std::mem::take(&mut self.ahead);
+        let times = self.fleet.times();
+        self.fleet
+            .edges_ahead_into(&mut flags, &mut ahead, |e| !times.is_learned(e));
         // The lights' queries never change: encoded once, copied per epoch.
         let mut b = self.lights.clone();
         let net = self.fleet.net();
@@ -383,6 +388,7 @@ impl SumoFeed {
             .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
             .collect();
         if b.is_empty() {
+            self.ahead = (flags, ahead);
             return Ok(());
         }
         let t0 = self.t0;
@@ -405,6 +411,7 @@ impl SumoFeed {
                 *slot = state;
             }
         }
+        self.ahead = (flags, ahead);
         Ok(())
     }
 
