@@ -1,0 +1,288 @@
+//! `dreamr run` and `dreamr export-episode` as a user runs them, with the HHP agent on the grid
+//! and sf-north: whole episodes, determinism, Ctrl-C, SUMO killed under a run, the export read
+//! back by the planner.
+
+use dreamr_planner::feed::TransitFeed;
+use traci_client::sumo::Sumo;
+
+fn dreamr_run(sumo: &Sumo, out: &std::path::Path, args: &[&str]) -> std::process::Command {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    cmd.arg("run")
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .env("SUMO_HOME", &sumo.home);
+    cmd
+}
+
+fn json_file(path: &std::path::Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn check_hhp_episode(network: &str) {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = dreamr_run(&sumo, &out, &["--network", network])
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(
+        run.status.success(),
+        "dreamr run --network {network}: {stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("reached the goal"), "{stdout}");
+    let m = json_file(&out.join("metrics.json"));
+    assert_eq!(m["metrics"]["success"], true, "{m}");
+    let rides = m["rides"].as_array().unwrap();
+    let carried: f64 = rides.iter().map(|r| r["distance"].as_f64().unwrap()).sum();
+    assert!(!rides.is_empty() && carried > 500.0, "{rides:?}");
+    // Riding pays: the drone spends clearly less energy than flying the straight line would.
+    let (energy, straight) = (
+        m["metrics"]["energy"].as_f64().unwrap(),
+        m["metrics"]["straight_line"].as_f64().unwrap(),
+    );
+    assert!(
+        energy < 0.8 * straight,
+        "energy {energy} for a {straight} m straight line"
+    );
+    let trace = json_file(&out.join("trace.json"));
+    assert_eq!(trace["success"], true);
+    let svg = std::fs::read_to_string(out.join("map.svg")).unwrap();
+    assert!(svg.contains("class=\"ride\""));
+    if network.starts_with("sf-") {
+        assert!(
+            svg.contains("OpenStreetMap contributors"),
+            "ODbL attribution on SF maps"
+        );
+        assert!(m["start_goal_lonlat"][0][0].as_f64().unwrap() < -122.3);
+    }
+}
+
+#[test]
+fn dreamr_run_on_the_grid_rides_and_reaches_the_goal() {
+    check_hhp_episode("grid");
+}
+
+#[test]
+fn dreamr_run_on_sf_north_rides_and_reaches_the_goal() {
+    check_hhp_episode("sf-north");
+}
+
+#[test]
+fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let trace = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let args = [&["--seed", "3", "--minutes", "4"][..], extra].concat();
+        let run = dreamr_run(&sumo, &out, &args).output().expect("run");
+        assert!(
+            run.status.success(),
+            "{}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        out
+    };
+    let read = |out: std::path::PathBuf| std::fs::read(out.join("trace.json")).unwrap();
+    let (a, b) = (read(trace("a", &[])), read(trace("b", &[])));
+    assert!(a.len() > 10_000);
+    assert!(a == b, "traces of the same seed differ");
+    // --compress-trace: the same bytes, gzip-compressed into trace.json.gz.
+    let gz = trace("c", &["--compress-trace"]);
+    assert!(!gz.join("trace.json").exists());
+    let mut c = Vec::new();
+    let file = std::fs::File::open(gz.join("trace.json.gz")).unwrap();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(file), &mut c).unwrap();
+    assert!(a == c, "the compressed trace holds other bytes");
+}
+
+/// `dreamr run` spawned with its stderr piped, returned once its trace holds `bytes` bytes
+/// (the episode under way); panics after `secs` seconds without.
+fn spawn_until_traced(
+    sumo: &Sumo,
+    out: &std::path::Path,
+    args: &[&str],
+    bytes: u64,
+    secs: u64,
+) -> std::process::Child {
+    let child = dreamr_run(sumo, out, args)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn dreamr");
+    let trace = out.join("trace.json");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
+    while std::fs::metadata(&trace).map_or(0, |m| m.len()) < bytes {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no trace after {secs} s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child
+}
+
+/// `kill -<signal> <pid>`.
+fn send_signal(signal: &str, pid: &str) {
+    let sent = std::process::Command::new("kill")
+        .args([signal, pid])
+        .status()
+        .expect("kill");
+    assert!(sent.success(), "kill {signal} {pid}");
+}
+
+#[test]
+fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // Interrupt once the co-simulation is under way (SUMO started, a few epochs traced).
+    let child = spawn_until_traced(&sumo, &out, &["--minutes", "60"], 20_000, 300);
+    let trace_path = out.join("trace.json");
+    send_signal("-INT", &child.id().to_string());
+    let run = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    let trace = json_file(&trace_path);
+    assert_eq!(trace["success"], false);
+    assert!(trace["error"].as_str().unwrap().contains("interrupted"));
+    let m = json_file(&out.join("metrics.json"));
+    assert!(m["error"].as_str().unwrap().contains("interrupted"), "{m}");
+    assert!(m["metrics"]["steps"].as_u64().unwrap() >= 1, "{m}");
+}
+
+/// The pid of the `sumo` process among `pid`'s children.
+fn sumo_child(pid: u32) -> Option<String> {
+    for t in std::fs::read_dir(format!("/proc/{pid}/task"))
+        .ok()?
+        .flatten()
+    {
+        let children = std::fs::read_to_string(t.path().join("children")).unwrap_or_default();
+        for c in children.split_whitespace() {
+            let comm = std::fs::read_to_string(format!("/proc/{c}/comm")).unwrap_or_default();
+            if comm.trim() == "sumo" {
+                return Some(c.to_owned());
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    // Wait until a few epochs are in the trace, then kill SUMO under the running episode.
+    let child = spawn_until_traced(&sumo, &out, &["--seed", "5"], 400_000, 120);
+    let trace = out.join("trace.json");
+    let pid = sumo_child(child.id()).expect("dreamr runs sumo");
+    send_signal("-9", &pid);
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert!(!done.status.success(), "dreamr must fail: {stderr}");
+    assert!(
+        stderr.contains("sumo died") && stderr.contains("partial trace kept"),
+        "{stderr}"
+    );
+    let t = json_file(&trace);
+    assert_eq!(t["success"], false);
+    assert!(
+        t["num_epochs"].as_u64().unwrap() >= 3,
+        "{}",
+        t["num_epochs"]
+    );
+    assert!(t["error"].as_str().unwrap().contains("sumo died"));
+}
+
+#[test]
+fn export_episode_writes_sumo_traffic_the_planner_reads() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("ep.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args([
+            "export-episode",
+            "--network",
+            "sf-north",
+            "--minutes",
+            "2",
+            "--out",
+        ])
+        .arg(&file)
+        .env("SUMO_HOME", &sumo.home)
+        .output()
+        .expect("run dreamr");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut reader =
+        dreamr_planner::episode::EpisodeReader::open(&file).expect("the planner reads it");
+    assert_eq!(reader.header().num_epochs, 24);
+    let mut n = 0;
+    let mut cars = 0;
+    while let Some(e) = reader.next_epoch().expect("epoch parses") {
+        n += 1;
+        cars = cars.max(e.cars.iter().filter(|c| c.route.is_some()).count());
+    }
+    assert_eq!(n, 25);
+    assert!(cars > 50, "{cars} cars with routes");
+}
+
+/// A Ctrl-C ends `dreamr export-episode` with the epochs so far as a valid episode file (the
+/// planner reads every one) and exit status 1.
+#[test]
+fn ctrl_c_ends_export_episode_with_a_valid_shorter_episode() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("ep.json");
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args(["export-episode", "--minutes", "60", "--out"])
+        .arg(&file)
+        .env("SUMO_HOME", &sumo.home)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn dreamr");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
+    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 2_000_000 {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no episode after 300 s"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    send_signal("-INT", &child.id().to_string());
+    let done = child.wait_with_output().expect("wait");
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("interrupted") && stderr.contains("valid episode"),
+        "{stderr}"
+    );
+    let mut reader = dreamr_planner::episode::EpisodeReader::open(&file).expect("readable");
+    assert_eq!(reader.header().num_epochs, 720);
+    let mut n = 0;
+    while reader.next_epoch().expect("epoch parses").is_some() {
+        n += 1;
+    }
+    assert!((1..721).contains(&n), "{n} epochs");
+}
