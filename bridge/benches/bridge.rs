@@ -2,10 +2,10 @@
 //!
 //! - `cargo bench -p dreamr-bridge --bench bridge -- net <file.net.xml[.gz]>...`: network parse.
 //! - `cargo bench -p dreamr-bridge --bench bridge -- feed <name.sumocfg> <name.net.xml> [minutes]
-//!   [warm-up s]`: a whole episode of the SUMO feed (default 30 minutes after a 120 s warm-up),
+//!   [warm-up s] [pin]`: a whole episode of the SUMO feed (default 30 minutes after a 120 s warm-up),
 //!   no agent: wall time against real time, where it went per epoch, the bridge's own cost per
 //!   epoch (wall time of `next_epoch` minus its waits on the socket) by number of vehicles, and
-//!   the ETA error table.
+//!   the ETA error table. `pin`: SUMO on CPU 1, the feed on CPU 0 (`FeedConfig::pin_cpus`).
 //! - `cargo bench -p dreamr-bridge --bench bridge -- fleet <name.net.xml> [vehicles] [flush MB]`: the bridge's
 //!   own cost per epoch (five 1 s steps of observations plus the epoch), no SUMO, at a fixed
 //!   number of vehicles (default 500) driving seeded random routes of the network. With a
@@ -113,12 +113,13 @@ fn bench_net(path: &Path) {
     );
 }
 
-fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64) {
+fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool) {
     let sumo = traci_client::sumo::locate(&Default::default()).expect("SUMO is installed");
     let net = Arc::new(read_net(net).expect("net parses"));
     let config = FeedConfig {
         horizon: minutes * 60.0,
         warmup,
+        pin_cpus,
         ..FeedConfig::default()
     };
     let wall = Instant::now();
@@ -335,7 +336,14 @@ fn main() {
         Some("feed") if args.len() >= 3 => {
             let minutes = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(30.0);
             let warmup = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(120.0);
-            bench_feed(Path::new(&args[1]), Path::new(&args[2]), minutes, warmup);
+            let pin = args.get(5).is_some_and(|a| a == "pin");
+            bench_feed(
+                Path::new(&args[1]),
+                Path::new(&args[2]),
+                minutes,
+                warmup,
+                pin,
+            );
         }
         Some("fleet") if args.len() >= 2 => {
             let n = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(500);
@@ -343,7 +351,7 @@ fn main() {
             bench_fleet(Path::new(&args[1]), n, flush);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] | fleet <net.xml> [vehicles] [flush MB]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB]"
         ),
     }
 }

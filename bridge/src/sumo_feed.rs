@@ -77,6 +77,9 @@ pub struct FeedConfig {
     pub sumo_args: Vec<OsString>,
     /// Where SUMO's log goes (default: a temp file).
     pub log_path: Option<PathBuf>,
+    /// Pin SUMO to CPU 1 and the thread driving the feed to CPU 0 (Linux, `taskset`; opt-in,
+    /// see [`pin_cpus`]).
+    pub pin_cpus: bool,
 }
 
 impl Default for FeedConfig {
@@ -91,6 +94,7 @@ impl Default for FeedConfig {
             drone_poi: false,
             sumo_args: Vec::new(),
             log_path: None,
+            pin_cpus: false,
         }
     }
 }
@@ -196,6 +200,9 @@ impl SumoFeed {
             .extend(["--no-step-log".into(), "--duration-log.disable".into()]);
         opts.args.extend(cfg.sumo_args.iter().cloned());
         let mut sim = traci_client::launch(sumo, &opts)?;
+        if cfg.pin_cpus {
+            pin_cpus(sim.process.pid());
+        }
         let client = sim.client();
         let step_length = client.get(simulation::DELTA_T, "").map_err(client_err)?;
         let all = client
@@ -472,6 +479,38 @@ impl SumoFeed {
             b.poi_add("drone", pos, red, "drone", 100);
             self.poi = true;
         }
+    }
+}
+
+/// Pins SUMO (process `sumo_pid`, every thread) to CPU 1 and the calling thread to CPU 0, with
+/// util-linux's `taskset`; on failure (not Linux, no `taskset`, fewer than two CPUs, CPUs 0
+/// and 1 not allowed) it logs a warning and leaves both unpinned.
+///
+/// Why: SUMO and the bridge take turns (lockstep over the socket), and on one core each
+/// evicts the other's data from that core's L1 and L2: the bridge then pays a cache miss for
+/// every car it touches. On their own cores each keeps its caches (see the bridge README).
+/// Threads this thread starts afterwards inherit CPU 0 only, so this is opt-in.
+pub fn pin_cpus(sumo_pid: u32) {
+    if std::thread::available_parallelism().map_or(1, |n| n.get()) < 2 {
+        tracing::warn!("pinning CPUs: fewer than 2 CPUs available, not pinned");
+        return;
+    }
+    let taskset = |args: &[&str]| {
+        std::process::Command::new("taskset")
+            .args(args)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    // `/proc/thread-self` links to `<pid>/task/<tid>`.
+    let tid = std::fs::read_link("/proc/thread-self")
+        .ok()
+        .and_then(|p| p.file_name()?.to_str()?.parse::<u32>().ok());
+    let pinned = taskset(&["-a", "-p", "-c", "1", &sumo_pid.to_string()])
+        && tid.is_some_and(|t| taskset(&["-p", "-c", "0", &t.to_string()]));
+    if !pinned {
+        tracing::warn!("pinning CPUs: taskset failed (util-linux, Linux only); not pinned");
     }
 }
 

@@ -51,6 +51,10 @@ pub struct TrafficArgs {
     /// Drone goal "x,y" in the planner frame [default: near a corner, drawn with the seed].
     #[arg(long, value_parser = parse_xy)]
     goal: Option<Vec2>,
+    /// Pin SUMO to CPU 1 and this process's main thread to CPU 0 (Linux, needs `taskset`):
+    /// less bridge cost per epoch; threads started later share CPU 0 (see bridge/README.md).
+    #[arg(long)]
+    pin_cpus: bool,
     #[command(flatten)]
     version: VersionArgs,
 }
@@ -181,6 +185,7 @@ fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
     };
     cfg.waypoints.min_spacing = t.waypoint_spacing;
     cfg.sumo_args = vec!["--seed".into(), t.seed.to_string().into()];
+    cfg.pin_cpus = t.pin_cpus;
     Ok(cfg)
 }
 
