@@ -506,7 +506,8 @@ impl Fleet {
             };
             let mut route = Vec::with_capacity(plan.waypoints.len());
             let frames = &self.frames;
-            plan.for_each_eta(&self.net, &state, &self.times, time, |w, eta| {
+            let hint = (car.seg, car.wp_bounds);
+            plan.for_each_eta_hinted(&self.net, &state, hint, &self.times, time, |w, eta| {
                 route.push(Waypoint {
                     id: w.id,
                     pos: frames.sumo_to_planner(w.pos),

@@ -244,11 +244,34 @@ impl RoutePlan {
         state: &VehicleState,
         times: &TravelTimes,
         now: f64,
+        f: impl FnMut(&PlannedWaypoint, f64),
+    ) -> usize {
+        self.for_each_eta_hinted(net, state, (None, None), times, now, f)
+    }
+
+    /// [`Self::for_each_eta`] given what the vehicle kept from its last step: its edge's
+    /// [`Segment`] and the [`Bounds`] around its centre. Each is used only where it still holds
+    /// (the same route index; the centre inside the bounds), so the ETAs are the same; they
+    /// spare the epoch the edge's record and the search of the waypoints, cache misses each.
+    pub fn for_each_eta_hinted(
+        &self,
+        net: &Network,
+        state: &VehicleState,
+        hint: (Option<Segment>, Option<Bounds>),
+        times: &TravelTimes,
+        now: f64,
         mut f: impl FnMut(&PlannedWaypoint, f64),
     ) -> usize {
-        let front = self.front_dist(net, state);
+        let front = match hint.0 {
+            Some(seg) if seg.route_index == state.route_index => seg.front_dist(state),
+            _ => self.front_dist(net, state),
+        };
         let half = self.length / 2.0;
-        let remaining = self.remaining(front - half);
+        let centre = front - half;
+        let remaining = match hint.1 {
+            Some(b) if b.fits(centre) => self.waypoints.get(b.index..).unwrap_or(&[]),
+            _ => self.remaining(centre),
+        };
         let mut clock = TimeAlong::new(self, net, state, times, front, now);
         for w in remaining {
             let t = clock.time_to(w.centre_dist + half);
