@@ -266,7 +266,7 @@ fn never_above_the_exact_relaxation() {
     for seed in 7..10 {
         let [banded, exact] = compare_with_exact(&graph(80, seed, 2), &w, &cfg);
         assert!(
-            banded > 0.7 * exact,
+            banded > 0.8 * exact,
             "HHP: banded {banded} against exact {exact}"
         );
     }
