@@ -69,10 +69,10 @@ const PAD: usize = 2;
 /// most four cells per axis, and the grid keeps per entry (i, j) the least value of the
 /// 2 x 2 cells from cell (i, j): a query reads the four entries that tile the 4 x 4 cells
 /// from the box's first, and an insertion updates the four entries holding its cell. Four
-/// cells of width ~2/3 of the radius cover at most ~1.7 radii beyond the box, which keeps the
+/// cells of ~2/3 of the radius reach at most ~1.7 radii from the waypoint, which keeps the
 /// values close to the exact relaxation; two cells twice the radius wide, one read each,
-/// cost about as much per query but cover up to three radii and give a third more
-/// expansions.
+/// cost about as much per query but reach three radii, and A* then expanded nearly twice as
+/// many vertices (38 against 20 per first search at |V| = 1000).
 #[derive(Debug, Default, Clone)]
 struct Band {
     cost: f64,
