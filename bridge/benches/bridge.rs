@@ -12,7 +12,7 @@
 //!   third argument `flush MB`, a buffer of that size is written and read between two steps
 //!   (outside the timing), standing in for SUMO's step that evicts the fleet from the caches.
 
-use dreamr_bridge::fleet::{Fleet, StepEvents, StepObs};
+use dreamr_bridge::fleet::{Fleet, RawObs, StepEvents};
 use dreamr_bridge::frames::Frames;
 use dreamr_bridge::net::{EdgeIdx, Network, read_net};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
@@ -272,7 +272,7 @@ fn bench_fleet(path: &Path, vehicles: usize, flush_mb: usize) {
                 evict(&mut flush, t as u64);
             }
             // The bench's own generation of observations is not the bridge's cost.
-            let obs: Vec<StepObs> = (0..vehicles)
+            let obs: Vec<RawObs> = (0..vehicles)
                 .filter_map(|k| observe(&net, &plans[k], &ids[k], t))
                 .collect();
             let clock = Instant::now();
@@ -306,7 +306,7 @@ fn bench_fleet(path: &Path, vehicles: usize, flush_mb: usize) {
 }
 
 /// Vehicle `k` driving its route at 10 m/s from the start, at time `t` (None once past the end).
-fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<StepObs<'a>> {
+fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<RawObs<'a>> {
     let d = 5.0 + 10.0 * (t % (plan.total() / 10.0 - 1.0)).max(0.0);
     let i = (0..plan.edges.len())
         .rev()
@@ -314,15 +314,15 @@ fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<S
     let edge = net.edge(plan.edges[i]);
     let lane_pos = (d - plan.edge_start(i)?).min(edge.length());
     let front = edge.lanes.first()?.point_at(lane_pos);
-    Some(StepObs {
-        id,
+    Some(RawObs {
+        id: id.as_bytes(),
+        route_id: b"r",
         front,
         angle: 0.0,
         speed: 10.0,
         on_internal: false,
         lane_pos,
         route_index: i as i32,
-        route_id: "r",
     })
 }
 

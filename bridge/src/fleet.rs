@@ -19,32 +19,10 @@ use car::{Car, Seen};
 use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
 use rows::StepRows;
 
-/// One vehicle as one SUMO step reports it (a subscription result), borrowing its strings from
-/// the step's reply so a step allocates nothing per vehicle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StepObs<'a> {
-    /// SUMO vehicle id.
-    pub id: &'a str,
-    /// Front-bumper position (SUMO x/y).
-    pub front: XY,
-    /// Heading, degrees clockwise from north.
-    pub angle: f64,
-    /// Speed (m/s).
-    pub speed: f64,
-    /// Whether the vehicle is on an internal lane (inside a junction; SUMO's road id starts
-    /// with `:`).
-    pub on_internal: bool,
-    /// Front position on the current lane (m).
-    pub lane_pos: f64,
-    /// Index of the current edge in the route.
-    pub route_index: i32,
-    /// Route id; a change means the vehicle was rerouted.
-    pub route_id: &'a str,
-}
-
-/// One vehicle of a step as the SUMO shell's fast path reads it: its id and route id are the
-/// reply's raw bytes, checked for UTF-8 only when the fleet has not seen them before (a new
-/// vehicle, a changed route), which is rare: every other step compares bytes.
+/// One vehicle as one SUMO step reports it (a subscription result), borrowed from the step's
+/// reply so a step allocates nothing per vehicle: its id and route id are the reply's raw
+/// bytes, checked for UTF-8 only when the fleet has not seen them before (a new vehicle, a
+/// changed route), which is rare: every other step compares bytes.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RawObs<'a> {
     /// SUMO vehicle id (bytes).
@@ -63,21 +41,6 @@ pub struct RawObs<'a> {
     pub lane_pos: f64,
     /// Index of the current edge in the route.
     pub route_index: i32,
-}
-
-impl<'a> From<StepObs<'a>> for RawObs<'a> {
-    fn from(o: StepObs<'a>) -> Self {
-        RawObs {
-            id: o.id.as_bytes(),
-            route_id: o.route_id.as_bytes(),
-            front: o.front,
-            angle: o.angle,
-            speed: o.speed,
-            on_internal: o.on_internal,
-            lane_pos: o.lane_pos,
-            route_index: o.route_index,
-        }
-    }
 }
 
 /// What happened to a vehicle, for the run log and the event tests.
@@ -280,18 +243,6 @@ impl Fleet {
     /// Number of vehicles on the network with a route.
     pub fn active_count(&self) -> usize {
         self.cars.iter().filter(|c| c.active).count()
-    }
-
-    /// Feeds one SUMO step at `time`: every vehicle's observation (all vehicles on the network)
-    /// and the step's event lists. Returns the vehicles whose route must be fetched (new,
-    /// rerouted, back from a teleport), to be answered with [`Fleet::set_route`].
-    pub fn observe_step(
-        &mut self,
-        time: f64,
-        obs: Vec<StepObs<'_>>,
-        ev: &StepEvents,
-    ) -> Vec<RouteNeeded> {
-        self.observe_raw(time, obs.into_iter().map(RawObs::from), ev)
     }
 
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by

@@ -143,7 +143,7 @@ pub struct FeedTimings {
     pub last_bridge: Duration,
     /// Part of `bridge`: decoding the step replies (the fast-path table, the event lists).
     pub decode: Duration,
-    /// Part of `bridge`: the fleet's per-step update (`observe_raw`, new routes' waypoints).
+    /// Part of `bridge`: the fleet's per-step update (`observe_step`, new routes' waypoints).
     pub observe: Duration,
     /// Part of `bridge`: building the epoch (ETAs along every route, the ETA tracker).
     pub epoch: Duration,
@@ -337,7 +337,7 @@ impl SumoFeed {
         let t = self.sumo_time - self.t0;
         let decoded = Instant::now();
         let obs = table.iter().flat_map(ObsColumns::rows);
-        let needed = self.fleet.observe_raw(t, obs, &ev);
+        let needed = self.fleet.observe_step(t, obs, &ev);
         let step_wait = self.sim.client().io_wait() - waited;
         self.timings.sumo_step += step_wait;
         self.timings.decode += (decoded - clock).saturating_sub(step_wait);

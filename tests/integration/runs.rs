@@ -104,6 +104,7 @@ fn dreamr_run_twice_with_a_seed_writes_the_same_trace_bytes() {
 }
 
 /// `dreamr run` spawned with its stderr piped, returned once its trace holds `bytes` bytes
+/// `dreamr run` spawned with its stderr piped, returned once its trace holds `bytes` bytes
 /// (the episode under way); panics after `secs` seconds without.
 fn spawn_until_traced(
     sumo: &Sumo,
@@ -112,17 +113,33 @@ fn spawn_until_traced(
     bytes: u64,
     secs: u64,
 ) -> std::process::Child {
-    let child = dreamr_run(sumo, out, args)
+    spawn_until_written(
+        dreamr_run(sumo, out, args),
+        &out.join("trace.json"),
+        bytes,
+        secs,
+    )
+}
+
+/// `cmd` spawned with its stderr piped, returned once `file` holds `bytes` bytes; panics after
+/// `secs` seconds without.
+fn spawn_until_written(
+    mut cmd: std::process::Command,
+    file: &std::path::Path,
+    bytes: u64,
+    secs: u64,
+) -> std::process::Child {
+    let child = cmd
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .expect("spawn dreamr");
-    let trace = out.join("trace.json");
     let deadline = std::time::Instant::now() + std::time::Duration::from_secs(secs);
-    while std::fs::metadata(&trace).map_or(0, |m| m.len()) < bytes {
+    while std::fs::metadata(file).map_or(0, |m| m.len()) < bytes {
         assert!(
             std::time::Instant::now() < deadline,
-            "no trace after {secs} s"
+            "no {} after {secs} s",
+            file.display()
         );
         std::thread::sleep(std::time::Duration::from_millis(50));
     }
@@ -254,22 +271,12 @@ fn ctrl_c_ends_export_episode_with_a_valid_shorter_episode() {
     };
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("ep.json");
-    let child = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+    let mut export = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    export
         .args(["export-episode", "--minutes", "60", "--out"])
         .arg(&file)
-        .env("SUMO_HOME", &sumo.home)
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .expect("spawn dreamr");
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(300);
-    while std::fs::metadata(&file).map_or(0, |m| m.len()) < 2_000_000 {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "no episode after 300 s"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+        .env("SUMO_HOME", &sumo.home);
+    let child = spawn_until_written(export, &file, 2_000_000, 300);
     send_signal("-INT", &child.id().to_string());
     let done = child.wait_with_output().expect("wait");
     let stderr = String::from_utf8_lossy(&done.stderr);

@@ -11,9 +11,11 @@ use crate::fleet::FleetEvent;
 use dreamr_planner::feed::TrackPoint;
 
 impl Fleet {
-    /// [`Fleet::observe_step`] on the fast path's raw observations (ids as bytes). A new id
-    /// or a changed route id that is not UTF-8 is logged and its observation skipped.
-    pub fn observe_raw<'a>(
+    /// Feeds one SUMO step at `time`: every vehicle's observation (all vehicles on the
+    /// network) and the step's event lists. Returns the vehicles whose route must be fetched
+    /// (new, rerouted, back from a teleport), to be answered with [`Fleet::set_route`]. A new
+    /// id or a changed route id that is not UTF-8 is logged and its observation skipped.
+    pub fn observe_step<'a>(
         &mut self,
         time: f64,
         obs: impl IntoIterator<Item = RawObs<'a>>,

@@ -12,7 +12,7 @@ fn fleet() -> Fleet {
 }
 
 /// A vehicle driving east along a b c at 10 m/s: its observation at front route distance `d`.
-fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> StepObs<'a> {
+fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> RawObs<'a> {
     let (on_internal, route_index, lane_pos) = if d < 300.0 {
         (false, 0, d)
     } else if d < 310.0 {
@@ -22,15 +22,15 @@ fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> StepObs<'a> {
     } else {
         (false, 2, d - 620.0)
     };
-    StepObs {
-        id,
+    RawObs {
+        id: id.as_bytes(),
+        route_id: route_id.as_bytes(),
         front: [d, 0.0],
         angle: 90.0,
         speed: 10.0,
         on_internal,
         lane_pos,
         route_index,
-        route_id,
     }
 }
 
@@ -188,7 +188,7 @@ fn cars_done_with_are_parked_and_one_back_from_a_teleport_keeps_its_ids_and_orde
         .collect();
     for t in 0..=3 {
         let d = 5.0 + 10.0 * t as f64;
-        let all = ids.iter().map(|id| obs(id, d, "r0")).collect();
+        let all: Vec<_> = ids.iter().map(|id| obs(id, d, "r0")).collect();
         for need in f.observe_step(t as f64, all, &StepEvents::default()) {
             f.set_route(&need.id, &route(), 4.0, t as f64).unwrap();
         }

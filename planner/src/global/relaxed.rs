@@ -252,14 +252,14 @@ impl Relaxed {
     pub(crate) fn raise<W: EdgeWeights>(
         &mut self,
         graph: &Graph,
-        active: &[u32],
+        active: impl IntoIterator<Item = u32>,
         weights: &W,
         cfg: &SearchConfig,
         cap: f64,
         h: &mut [f64],
     ) {
         self.keys.clear();
-        for &c in active {
+        for c in active {
             let r = &graph.cars[c as usize];
             let times = &graph.time[r.remaining as usize..r.end as usize];
             // The last waypoint has no ride edge: marked in the vertex's top bit, so that the

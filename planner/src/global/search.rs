@@ -74,10 +74,8 @@ pub struct Planner {
 struct Scratch {
     excl_head: Vec<u32>,
     excl_nodes: Vec<(u32, u32)>,
-    /// Active cars with remaining waypoints.
-    active: Vec<u32>,
-    /// The same cars with what the flight scan tests per car, side by side (one cache line
-    /// each instead of one per array).
+    /// Active cars with remaining waypoints, with what the flight scan tests per car side by
+    /// side (one cache line each instead of one per array).
     boxes: Vec<CarBox>,
     excluded: Vec<u32>,
     /// Heuristic of every vertex.
@@ -164,7 +162,6 @@ impl Scratch {
         self.excl_head.clear();
         self.excl_head.resize(n, u32::MAX);
         self.excl_nodes.clear();
-        self.active.clear();
         self.boxes.clear();
         for (c, r) in graph.cars.iter().enumerate() {
             if !r.active || r.remaining >= r.end {
@@ -185,11 +182,11 @@ impl Scratch {
                 hmin: f64::INFINITY,
                 car: c as u32,
             });
-            self.active.push(c as u32);
         }
         if cfg.relaxed_heuristic {
-            let (active, h) = (&self.active, &mut self.h);
-            self.relaxed.raise(graph, active, weights, cfg, cap, h);
+            let active = self.boxes.iter().map(|b| b.car);
+            self.relaxed
+                .raise(graph, active, weights, cfg, cap, &mut self.h);
         }
         for b in &mut self.boxes {
             let r = &graph.cars[b.car as usize];

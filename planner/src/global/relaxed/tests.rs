@@ -39,7 +39,7 @@ fn active(g: &Graph) -> Vec<u32> {
 fn check_consistent<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f64) -> usize {
     let act = active(g);
     let mut h = vec![0.0; g.len()];
-    Relaxed::default().raise(g, &act, w, cfg, cap, &mut h);
+    Relaxed::default().raise(g, act.iter().copied(), w, cfg, cap, &mut h);
     let goal = g.pos[g.goal().0 as usize];
     let tol = |x: f64| 1e-9 * x.abs().max(1.0);
     let mut raised = 0;
@@ -224,7 +224,7 @@ fn compare_with_exact<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig) -> [
     let cap = 1e6;
     let exact = exact_relaxation(g, w, cfg, cap);
     let mut h = vec![0.0; g.len()];
-    Relaxed::default().raise(g, &active(g), w, cfg, cap, &mut h);
+    Relaxed::default().raise(g, active(g), w, cfg, cap, &mut h);
     let mut sum = [0.0; 2];
     for c in active(g) {
         let r = &g.cars[c as usize];
