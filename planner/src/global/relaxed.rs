@@ -77,6 +77,8 @@ const PAD: usize = 2;
 struct Band {
     cost: f64,
     tau: f64,
+    /// The cap of the values (see `advance`).
+    cap: f64,
     /// `ceil(2^SHIFT / w)` (0 for the last band: one cell).
     magic: u64,
     /// `PAD w - h`: added to a coordinate, it gives the box's first cell with the border.
@@ -119,7 +121,11 @@ impl Band {
             if u.t - self.tau < t {
                 break;
             }
-            self.insert(u.qx, u.qy, u.value);
+            // A waypoint this band could only offer at the cap or more never lowers a value
+            // (each starts at the cap or less): left out, the queries give the same results.
+            if self.cost + u.value < self.cap {
+                self.insert(u.qx, u.qy, u.value);
+            }
             self.next += 1;
         }
     }
@@ -393,6 +399,7 @@ impl Relaxed {
             let (inner, cost) = self.radii[k];
             let outer = self.radii.get(k + 1).map_or(f64::INFINITY, |r| r.0);
             band.cost = cost;
+            band.cap = cap;
             band.tau = cfg.min_flight_time(inner);
             let width = Band::width(outer, per_metre);
             let n = Band::side(width);
