@@ -11,7 +11,7 @@
 //! (V plus a non-negative penalty term that `cf_value` subtracts) still gets valid, merely
 //! looser, bounds; the tests check them against `cf_edge_cost` itself.
 
-use super::weights::EdgeWeights;
+use super::weights::{EdgeWeights, greater, lesser};
 use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 use crate::params::Fidelity;
@@ -277,7 +277,9 @@ impl CellAxis {
         if n < 2 {
             return (0, 0.0);
         }
-        let x = x.clamp(c[0], c[n - 1]);
+        // Not `f64::clamp`, which also checks its bounds' order (the cuts are sorted); the
+        // same value, NaN included.
+        let x = greater(lesser(x, c[n - 1]), c[0]);
         let b = fast_index((x - c[0]) * self.scale).min(CELL_BUCKETS - 1);
         let t = usize::from(self.table[b]);
         let mut lo = (t + usize::from(c[t + 1] <= x)).min(n - 2);

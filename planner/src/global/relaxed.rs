@@ -35,7 +35,7 @@
 //! consistent heuristic and a constant is consistent.
 
 use super::graph::Graph;
-use super::weights::{EdgeWeights, SearchConfig};
+use super::weights::{EdgeWeights, SearchConfig, greater, lesser};
 
 /// The mark of a key's vertex that has a ride edge (see `raise`).
 const RIDES: u32 = 1 << 31;
@@ -190,13 +190,6 @@ pub(crate) struct Relaxed {
     radii: Vec<(f64, f64)>,
 }
 
-/// The lesser of two values, one comparison (`f64::min` also handles NaN, which costs several
-/// instructions in this loop; a NaN here only makes the bound weaker).
-#[inline]
-fn lesser(a: f64, b: f64) -> f64 {
-    if b < a { b } else { a }
-}
-
 /// A key that sorts ascending as `t` descends (the order-preserving map of f64 to u64,
 /// complemented).
 fn descending(t: f64) -> u64 {
@@ -333,8 +326,8 @@ impl Relaxed {
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for &(_, v) in &self.keys {
             let p = graph.pos[(v & !RIDES) as usize];
-            lo = [lo[0].min(p[0]), lo[1].min(p[1])];
-            hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+            lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
+            hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
         }
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0);
         // A degenerate box (one point, or a wild coordinate) gets one unit: every band

@@ -17,7 +17,7 @@
 use super::astar::{AStar, Counts, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
 use super::relaxed::Relaxed;
-use super::weights::{EdgeWeights, SearchConfig};
+use super::weights::{EdgeWeights, SearchConfig, greater, lesser};
 use crate::dynamics::{DroneState, distance};
 use crate::feed::Vec2;
 
@@ -168,12 +168,9 @@ impl Scratch {
                 continue;
             }
             let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for v in r.remaining as usize..r.end as usize {
-                let p = graph.pos[v];
-                for i in 0..2 {
-                    lo[i] = lo[i].min(p[i]);
-                    hi[i] = hi[i].max(p[i]);
-                }
+            for p in &graph.pos[r.remaining as usize..r.end as usize] {
+                lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
+                hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
             }
             self.boxes.push(CarBox {
                 lo,
@@ -192,8 +189,7 @@ impl Scratch {
             let r = &graph.cars[b.car as usize];
             b.hmin = self.h[r.remaining as usize..r.end as usize]
                 .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min);
+                .fold(f64::INFINITY, |m, &h| lesser(m, h));
         }
     }
 }
@@ -282,7 +278,7 @@ impl<W: EdgeWeights> Space<'_, W> {
                 if car_lb + self.s.h[w] >= bound {
                     continue;
                 }
-                let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());
+                let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
                 let lb = gv + self.weights.flight_lower_bound_any(axis);
                 if lb + self.s.h[w] >= bound || lb >= g_cost[w] || !self.cfg.feasible(pv, pw, dt) {
                     continue;
@@ -333,7 +329,7 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
         let g = self.graph;
         let (pv, pw) = (g.pos[v], g.pos[w]);
         let at_rest = v != self.source || self.source_state.vel == [0.0, 0.0];
-        let axis = (pw[0] - pv[0]).abs().max((pw[1] - pv[1]).abs());
+        let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
         let rel = at_rest.then(|| [pv[0] - pw[0], pv[1] - pw[1]]);
         let (dt, std) = (g.time[w] - g.time[v], g.eta_stats[w].std());
         Some(self.weights.flight_lower_bound(rel, axis, dt, std))

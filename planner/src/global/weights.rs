@@ -189,10 +189,10 @@ impl SearchConfig {
         }
         let r = self.ratio;
         match self.feasibility {
-            Feasibility::PerAxis { speed } => speed * dt > r * dx.max(dy),
+            Feasibility::PerAxis { speed } => speed * dt > r * greater(dx, dy),
             Feasibility::Euclidean { speed } => (speed * dt).powi(2) > r * r * (dx * dx + dy * dy),
             Feasibility::MinTime { speed, accel } => {
-                let d = dx.max(dy);
+                let d = greater(dx, dy);
                 if d * accel <= speed * speed {
                     // dt / r > 2 sqrt(d / a)
                     dt * dt * accel > 4.0 * d * r * r
@@ -208,7 +208,7 @@ impl SearchConfig {
     /// (the filter is monotone in the offsets, so the box's nearest point decides).
     #[inline]
     pub(crate) fn box_feasible(&self, from: Vec2, lo: Vec2, hi: Vec2, dt: f64) -> bool {
-        let gap = |i: usize| (lo[i] - from[i]).max(from[i] - hi[i]).max(0.0);
+        let gap = |i: usize| greater(greater(lo[i] - from[i], from[i] - hi[i]), 0.0);
         // Shrink the gaps a hair so rounding can never prune a feasible waypoint.
         self.feasible_offsets(gap(0) * (1.0 - 1e-9), gap(1) * (1.0 - 1e-9), dt)
     }
@@ -216,9 +216,23 @@ impl SearchConfig {
     /// The larger axis gap between a point and a box (0 inside).
     #[inline]
     pub(crate) fn axis_gap(from: Vec2, lo: Vec2, hi: Vec2) -> f64 {
-        let gap = |i: usize| (lo[i] - from[i]).max(from[i] - hi[i]).max(0.0);
-        gap(0).max(gap(1))
+        let gap = |i: usize| greater(greater(lo[i] - from[i], from[i] - hi[i]), 0.0);
+        greater(gap(0), gap(1))
     }
+}
+
+/// The lesser of two values, one comparison: `f64::min` also handles NaN, which costs several
+/// instructions in the search's hot loops (a NaN `b` is ignored, as `f64::min` does; only
+/// a NaN `a` differs, and no coordinate, time or cost here is NaN).
+#[inline]
+pub(crate) fn lesser(a: f64, b: f64) -> f64 {
+    if b < a { b } else { a }
+}
+
+/// The greater of two values, one comparison (a NaN `b` is ignored, like `f64::max` does).
+#[inline]
+pub(crate) fn greater(a: f64, b: f64) -> f64 {
+    if b > a { b } else { a }
 }
 
 /// The factor on time terms outside the MDPs (ride edges, heuristic): 1 - alpha when corrected
