@@ -77,8 +77,6 @@ const PAD: usize = 2;
 struct Band {
     cost: f64,
     tau: f64,
-    /// The cap of the values (see `advance`).
-    cap: f64,
     /// `ceil(2^SHIFT / w)` (0 for the last band: one cell).
     magic: u64,
     /// `PAD w - h`: added to a coordinate, it gives the box's first cell with the border.
@@ -121,11 +119,10 @@ impl Band {
             if u.t - self.tau < t {
                 break;
             }
-            // A waypoint this band could only offer at the cap or more never lowers a value
-            // (each starts at the cap or less): left out, the queries give the same results.
-            if self.cost + u.value < self.cap {
-                self.insert(u.qx, u.qy, u.value);
-            }
+            // Every waypoint, even one that could only offer the cap or more (40% of them at
+            // |V| = 1000): leaving those out saves 5% of the instructions but the branch is
+            // unpredictable, and the first search took 8% longer.
+            self.insert(u.qx, u.qy, u.value);
             self.next += 1;
         }
     }
@@ -392,7 +389,6 @@ impl Relaxed {
             let (inner, cost) = self.radii[k];
             let outer = self.radii.get(k + 1).map_or(f64::INFINITY, |r| r.0);
             band.cost = cost;
-            band.cap = cap;
             band.tau = cfg.min_flight_time(inner);
             let width = Band::width(outer, per_metre);
             let n = Band::side(width);
