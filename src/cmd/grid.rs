@@ -6,6 +6,7 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::{Args, ValueEnum};
+use dreamr_bridge::trace::TraceWriter;
 use dreamr_planner::agent::{AgentConfig, DirectAgent, HhpAgent};
 use dreamr_planner::dynamics::DroneModel;
 use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};
@@ -152,6 +153,11 @@ pub struct SimulateArgs {
     /// Also write the per-epoch trace, one JSON line per epoch.
     #[arg(long, value_name = "FILE")]
     trace: Option<PathBuf>,
+    /// Also write each episode as the DreamrHHP solver's log, `DIR/<episode>-output.json`
+    /// (every epoch's cars and the drone after each step; the authors' solution_plotter.jl
+    /// reads it, and `dreamr run` writes the same format as its trace.json).
+    #[arg(long, value_name = "DIR")]
+    solver_log: Option<PathBuf>,
 }
 
 /// One metrics line of `dreamr simulate`.
@@ -181,6 +187,10 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         }
         None => Params::paper(),
     };
+    if let Some(dir) = &args.solver_log {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating the solver log directory {}", dir.display()))?;
+    }
     let set = Arc::new(load_policies(&args, &params)?);
     let bounds = Arc::new(HhpBounds::new(&set));
     let mut out: Box<dyn Write> = match &args.out {
@@ -211,7 +221,7 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
             max_steps: args
                 .max_steps
                 .unwrap_or(header.num_epochs.saturating_sub(1)),
-            trace: trace.is_some(),
+            trace: trace.is_some() || args.solver_log.is_some(),
         };
         let (model, rules) = (
             DroneModel::new(set.params()),
@@ -240,6 +250,18 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         };
         serde_json::to_writer(&mut out, &line)?;
         writeln!(out).context("writing metrics")?;
+        if let Some(dir) = &args.solver_log {
+            let path = dir.join(format!("{name}-output.json"));
+            let (_, _, replay) = open_episode(&args, &cfg, i)?;
+            write_solver_log(
+                &path,
+                &header,
+                replay,
+                &result.trace,
+                result.metrics.success,
+            )
+            .with_context(|| format!("writing the solver log {}", path.display()))?;
+        }
         if let Some(t) = trace.as_mut() {
             for row in &result.trace {
                 serde_json::to_writer(
@@ -259,6 +281,37 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(mut t) = trace {
         t.flush().context("writing the trace")?;
     }
+    Ok(())
+}
+
+/// The DreamrHHP solver log of one episode: its epochs read again from `feed` (the episode
+/// file, or the generator with the same seed), each beside the drone after the step that
+/// reached it.
+fn write_solver_log(
+    path: &Path,
+    header: &EpisodeHeader,
+    mut feed: Box<dyn TransitFeed>,
+    trace: &[TraceRow],
+    success: bool,
+) -> anyhow::Result<()> {
+    let file = File::create(path).context("creating the file")?;
+    let mut log = TraceWriter::new(
+        BufWriter::new(file),
+        header.start,
+        header.goal,
+        feed.epoch_duration(),
+    )?;
+    let mut epoch = feed.next_epoch()?;
+    for row in trace {
+        while epoch.as_ref().is_some_and(|e| e.index < row.epoch) {
+            epoch = feed.next_epoch()?;
+        }
+        let Some(e) = epoch.as_ref().filter(|e| e.index == row.epoch) else {
+            anyhow::bail!("the episode has no epoch {} to replay", row.epoch);
+        };
+        log.epoch(e, row.pos, row.car.as_deref())?;
+    }
+    log.finish(success, None)?;
     Ok(())
 }
 

@@ -6,6 +6,7 @@
 mod bridge;
 mod cli;
 mod networks;
+mod offline;
 mod runs;
 mod support;
 mod tidy;

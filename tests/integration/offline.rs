@@ -1,0 +1,110 @@
+//! `dreamr grid` and `dreamr simulate` as a user runs them (no SUMO): an episode file written,
+//! an agent run on it, and the DreamrHHP solver log checked against both.
+
+use std::path::Path;
+use std::process::Command;
+
+fn dreamr(args: &[&str]) -> std::process::Output {
+    let out = Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args(args)
+        .output()
+        .expect("run dreamr");
+    assert!(
+        out.status.success(),
+        "dreamr {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Two numbers equal up to the rounding of a unit conversion (false if either is missing).
+fn close(a: &serde_json::Value, b: &serde_json::Value) -> bool {
+    match (a.as_f64(), b.as_f64()) {
+        (Some(a), Some(b)) => (a - b).abs() <= 1e-12 * a.abs().max(1.0),
+        _ => false,
+    }
+}
+
+/// The solver log holds, for every step of the run, the episode file's epoch it reached (the
+/// same cars, positions and ETAs) and the drone where the trace has it, with the run's outcome.
+#[test]
+fn simulate_writes_the_solver_log_of_the_episode_it_ran() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p).to_str().unwrap().to_owned();
+    let cars = ["--min-cars", "100", "--max-cars", "200"];
+    dreamr(
+        &[
+            &["grid", "--out", &d("eps"), "--prefix", "small"][..],
+            &cars,
+        ]
+        .concat(),
+    );
+    let (episode, log) = (d("eps/small-1.json"), d("logs"));
+    let (metrics, trace) = (d("m.jsonl"), d("t.jsonl"));
+    dreamr(&[
+        "simulate",
+        "--episode",
+        &episode,
+        "--solver-log",
+        &log,
+        "--out",
+        &metrics,
+        "--trace",
+        &trace,
+    ]);
+    let input = json(Path::new(&episode));
+    let output = json(&dir.path().join("logs/small-1-output.json"));
+    let m: serde_json::Value =
+        serde_json::from_str(std::fs::read_to_string(&metrics).unwrap().trim()).unwrap();
+    let rows: Vec<serde_json::Value> = std::fs::read_to_string(&trace)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(output["success"], m["success"]);
+    assert_eq!(output["goal_pos"], input["goal_pos"]);
+    assert_eq!(output["num_epochs"].as_u64().unwrap() as usize, rows.len());
+    // The seeded run rides, so the drone's car is checked too.
+    assert!(m["hops_successful"].as_u64().unwrap() > 0, "{m}");
+    for row in &rows {
+        let k = row["epoch"].to_string();
+        let (got, want) = (&output["epochs"][&k], &input["epochs"][&k]);
+        assert!(close(&got["time"], &want["time"]), "epoch {k} time");
+        let (gc, wc) = (
+            got["car-info"].as_object().unwrap(),
+            want["car-info"].as_object().unwrap(),
+        );
+        assert_eq!(gc.len(), wc.len(), "epoch {k}: cars");
+        for (id, car) in wc {
+            let g = &gc[id];
+            assert!(close(&g["pos"][0], &car["pos"][0]), "epoch {k} car {id}");
+            match car["route"].as_object() {
+                None => assert!(g["route"].is_null(), "epoch {k} car {id}: finished"),
+                Some(route) => {
+                    for (wp, at) in route {
+                        let gw = &g["route"][wp];
+                        assert!(
+                            close(&gw[0][1], &at[0][1]) && close(&gw[1], &at[1]),
+                            "{k} {id} {wp}"
+                        );
+                    }
+                    assert_eq!(g["route"].as_object().unwrap().len(), route.len());
+                }
+            }
+        }
+        // The trace is in metres, the log in DreamrHHP units (5 km).
+        let drone = &got["drone-info"];
+        let x = row["pos"][0].as_f64().unwrap() / 5000.0;
+        assert!(
+            (drone["pos"][0].as_f64().unwrap() - x).abs() < 1e-12,
+            "epoch {k} drone"
+        );
+        let car = row["car"].as_str().unwrap_or("");
+        assert_eq!(drone["on_car"], car, "epoch {k}");
+    }
+}
