@@ -47,29 +47,48 @@ fn thread_cpu_ns() -> u64 {
         .unwrap_or(0)
 }
 
-/// One epoch of the feed bench: vehicles, own cost (wall minus socket waits, ms), CPU time of
-/// the thread in `next_epoch` (ms).
-type EpochCost = (usize, f64, f64);
+/// Time the threads of process `pid` have run so far (ns; the sum of each thread's
+/// `/proc/<pid>/task/<tid>/schedstat`, 0 elsewhere): time waiting for a core is not in it.
+fn process_run_ns(pid: u32) -> u64 {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
+        return 0;
+    };
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .sum()
+}
+
+/// One epoch of the feed bench: vehicles, own cost (wall minus the time a request was
+/// outstanding at SUMO: SUMO waiting for the bridge, ms), the bridge's whole work (wall minus
+/// socket waits, ms), CPU time of the thread in `next_epoch` (ms), and the wall time of `next_epoch` minus the time SUMO ran
+/// meanwhile (ms): what the bridge adds to the episode's wall time, its work hidden behind
+/// SUMO's steps (the next step sent before a step's observations are fed) not counted.
+type EpochCost = (usize, f64, f64, f64, f64);
 
 /// The bridge's own cost per epoch by number of vehicles: per 100-vehicle bin, the 450-550
 /// band the goal names, and all epochs.
 fn cost_by_vehicles(epochs: &[EpochCost]) {
     println!(
-        "| vehicles in the epoch | epochs | own cost median ms | p90 ms | median / 2 ms goal | thread CPU median ms | p90 ms |"
+        "| vehicles in the epoch | epochs | own cost median ms | p90 ms | median / 2 ms goal | whole work median ms | thread CPU median ms | p90 ms | wall - SUMO run median ms | p90 ms |"
     );
-    println!("|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let row = |name: String, lo: usize, hi: usize| {
         let band: Vec<&EpochCost> = epochs.iter().filter(|e| (lo..hi).contains(&e.0)).collect();
         if band.is_empty() {
             return;
         }
         let own: Vec<f64> = band.iter().map(|e| e.1).collect();
-        let cpu: Vec<f64> = band.iter().map(|e| e.2).collect();
+        let work: Vec<f64> = band.iter().map(|e| e.2).collect();
+        let cpu: Vec<f64> = band.iter().map(|e| e.3).collect();
         let (n, med, p90) = (own.len(), median(own.clone()), quantile(own, 0.9));
         let (cmed, cp90) = (median(cpu.clone()), quantile(cpu, 0.9));
+        let added: Vec<f64> = band.iter().map(|e| e.4).collect();
+        let (amed, ap90) = (median(added.clone()), quantile(added, 0.9));
         println!(
-            "| {name} | {n} | {med:.3} | {p90:.3} | {:.2} | {cmed:.3} | {cp90:.3} |",
-            med / 2.0
+            "| {name} | {n} | {med:.3} | {p90:.3} | {:.2} | {:.3} | {cmed:.3} | {cp90:.3} | {amed:.3} | {ap90:.3} |",
+            med / 2.0,
+            median(work)
         );
     };
     let top = epochs.iter().map(|e| e.0).max().unwrap_or(0);
@@ -129,18 +148,24 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
     let mut per_epoch = Vec::new();
     let mut own = Vec::new();
     let mut max_cars = 0;
+    let sumo_pid = feed.sumo_pid();
     loop {
+        let sumo_ran = process_run_ns(sumo_pid);
         let t = Instant::now();
         let cpu = thread_cpu_ns();
         let Some(e) = feed.next_epoch().expect("epoch") else {
             break;
         };
         let cpu = thread_cpu_ns().saturating_sub(cpu) as f64 / 1e6;
-        per_epoch.push(t.elapsed().as_secs_f64() * 1e3);
+        let took = t.elapsed().as_secs_f64() * 1e3;
+        let sumo_ran = process_run_ns(sumo_pid).saturating_sub(sumo_ran) as f64 / 1e6;
+        per_epoch.push(took);
         own.push((
             e.cars.len(),
             feed.timings().last_bridge.as_secs_f64() * 1e3,
+            feed.timings().last_work.as_secs_f64() * 1e3,
             cpu,
+            took - sumo_ran,
         ));
         max_cars = max_cars.max(e.cars.len());
     }
@@ -174,11 +199,15 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         ms(t.queries)
     );
     println!(
-        "| bridge own cost, mean (decoding, fleet, epoch, batches; no waits) | {:.3} |",
+        "| bridge own cost, mean (SUMO waiting for the bridge: decoding, fleet, epoch, batches) | {:.3} |",
         ms(t.bridge)
     );
     println!(
-        "| - of which decoding the step replies | {:.3} |",
+        "| bridge work done while SUMO stepped (not in the own cost) | {:.3} |",
+        ms(t.overlapped)
+    );
+    println!(
+        "| - of the whole work (own + while SUMO stepped): decoding the step replies | {:.3} |",
         ms(t.decode)
     );
     println!(
@@ -191,7 +220,15 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
     );
     println!(
         "| - of which the rest (batches' encoding and decoding, edges ahead, routes) | {:.3} |",
-        ms(t.bridge.saturating_sub(t.decode + t.observe + t.epoch))
+        ms((t.bridge + t.overlapped).saturating_sub(t.decode + t.observe + t.epoch))
+    );
+    println!(
+        "| steps sent before the last one's observations were fed | {} of {} |",
+        t.steps_sent_early, t.steps
+    );
+    println!(
+        "| routes fetched before sending a step / then asked for | {} / {} |",
+        t.routes_prefetched, t.routes_used
     );
     let (sumo_cpu, own_cpu) = (
         cpu_seconds(feed.sumo_pid()),

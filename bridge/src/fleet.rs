@@ -346,6 +346,11 @@ impl Fleet {
         car.last_centre_dist = None;
         car.entered = None;
         car.span_stopped = 0.0;
+        // Active with the route id of its row now (see `may_need_routes`).
+        let row = car.row;
+        if self.rows.car(row) == Some(k) {
+            self.rows.settle(row);
+        }
         self.advance(k, time);
         Ok(())
     }

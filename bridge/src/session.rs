@@ -254,7 +254,7 @@ pub fn run_session(
         timings: RunTimings {
             wall: wall.elapsed().as_secs_f64(),
             sumo_steps: timings.sumo_step.as_secs_f64(),
-            bridge: timings.bridge.as_secs_f64(),
+            bridge: (timings.bridge + timings.overlapped).as_secs_f64(),
             queries: timings.queries.as_secs_f64(),
             epochs: timings.epochs,
         },

@@ -7,6 +7,11 @@
 //! travel times of every edge ahead; requests (cooperative pickup stops, the drone POI) go in one
 //! batch before the next step. Everything else is the pure [`Fleet`].
 //!
+//! Within an epoch the next step is sent before a step's observations are fed to the fleet
+//! (the routes they may need are fetched first, at that step's state), so SUMO steps on one
+//! core while the fleet works on the other; SUMO gets the same commands in the same order as
+//! without it, so the outputs are the same (see `SumoFeed::step_to`).
+//!
 //! The all-vehicles result takes traci-client's typed fast path (`subscribe_all_vehicles_table`):
 //! one pass over the reply into columns, ids and route ids left as bytes that the fleet compares
 //! with what it knows, so a step validates no string it has seen before.
@@ -134,24 +139,48 @@ pub struct FeedTimings {
     /// Waiting for `simulationStep` round trips (SUMO stepping and serving the subscriptions,
     /// the reply's bytes on the socket).
     pub sumo_step: Duration,
-    /// The bridge's own cost in epochs: the wall time of `next_epoch` minus every wait on the
-    /// socket (decoding the replies, the fleet, the epoch, encoding and decoding the batches).
+    /// The bridge's own cost in epochs: the wall time of `next_epoch` minus the time a request
+    /// was outstanding at SUMO (`Client::sumo_busy`): the time SUMO waited for the bridge
+    /// (decoding the replies, the fleet, the epoch, encoding and decoding the batches), its
+    /// work while SUMO steps (see `overlapped`) not counted.
     pub bridge: Duration,
+    /// The bridge's work done while SUMO stepped (a step's observations fed after the next
+    /// step was sent): `bridge` plus this is the wall time of `next_epoch` minus every wait
+    /// on the socket, the whole of the bridge's work.
+    pub overlapped: Duration,
     /// Waiting for the other round trips: routes of new vehicles, travel times, requests.
     pub queries: Duration,
     /// The bridge's own cost in the last epoch (as `bridge`).
     pub last_bridge: Duration,
-    /// Part of `bridge`: decoding the step replies (the fast-path table, the event lists).
+    /// The bridge's whole work in the last epoch (`bridge` plus `overlapped`).
+    pub last_work: Duration,
+    /// Part of the whole work (`bridge` + `overlapped`): decoding the step replies (the
+    /// fast-path table, the event lists).
     pub decode: Duration,
-    /// Part of `bridge`: the fleet's per-step update (`observe_step`, new routes' waypoints).
+    /// Part of the whole work (`bridge` + `overlapped`): the fleet's per-step update
+    /// (`observe_step`, new routes' waypoints).
     pub observe: Duration,
-    /// Part of `bridge`: building the epoch (ETAs along every route, the ETA tracker).
+    /// Part of the whole work (`bridge` + `overlapped`): building the epoch (ETAs along
+    /// every route, the ETA tracker).
     pub epoch: Duration,
+    /// SUMO steps in epochs, and how many of them were sent before the last step's
+    /// observations were fed (all but each epoch's last).
+    pub steps: u32,
+    /// See `steps`.
+    pub steps_sent_early: u32,
+    /// Routes fetched before sending a step (`Fleet::may_need_routes`), and how many of them
+    /// the fleet then asked for.
+    pub routes_prefetched: u32,
+    /// See `routes_prefetched`.
+    pub routes_used: u32,
     /// Epochs produced.
     pub epochs: u32,
     /// Sum over epochs of the number of active vehicles.
     pub vehicle_epochs: u64,
 }
+
+/// A vehicle's route as fetched: (SUMO id, (edge ids, length) or SUMO's error).
+type FetchedRoute = (String, Result<(Vec<String>, f64), String>);
 
 /// The SUMO-backed transit feed.
 #[derive(Debug)]
@@ -249,7 +278,7 @@ impl SumoFeed {
             timings: FeedTimings::default(),
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
-        feed.step_to(warm)?;
+        feed.step_to(false, warm, warm)?;
         feed.t0 = feed.sumo_time;
         Ok(feed)
     }
@@ -311,17 +340,75 @@ impl SumoFeed {
         }
     }
 
-    /// One SUMO step to `target` (0 = one step), with the observations fed to the fleet.
-    fn step_to(&mut self, target: f64) -> Result<(), BridgeError> {
+    /// One SUMO step to `target` (0 = one step; its reply only received when `sent`: then
+    /// the step before sent it),
+    /// with the observations fed to the fleet. When another step of the epoch follows (SUMO
+    /// time short of `epoch_end`), it is sent before the observations are fed, so SUMO steps
+    /// while the fleet works; the routes the fleet may ask for are fetched before that, at the
+    /// state of this step, as always. Returns whether the next step was sent.
+    ///
+    /// SUMO gets the same commands in the same order either way (only reads come between two
+    /// steps), and the fleet the same calls in the same order, so the outputs are the same.
+    fn step_to(&mut self, sent: bool, target: f64, epoch_end: f64) -> Result<bool, BridgeError> {
         let clock = Instant::now();
         let waited = self.sim.client().io_wait();
-        let res = match self.sim.client().simulation_step(target) {
-            Ok(r) => r,
-            Err(e) => return Err(self.died(e)),
+        let got = if sent {
+            self.sim.client().recv_step().map(drop)
+        } else {
+            self.sim.client().simulation_step(target).map(drop)
         };
-        let table = self.all.table(res).and_then(ObsColumns::new);
+        if let Err(e) = got {
+            return Err(self.died(e));
+        }
+        let step_wait = self.sim.client().io_wait() - waited;
+        let ev = self.step_events();
+        let t = self.sumo_time - self.t0;
+        let more = self.sumo_time + 1e-6 < epoch_end;
+        let mut fetched = Vec::new();
+        if more {
+            let client: &traci_client::Client = self.sim.client();
+            let table = self.all.table(client.results()).and_then(ObsColumns::new);
+            let obs = table.iter().flat_map(ObsColumns::rows);
+            let ids = self.fleet.may_need_routes(obs, &ev);
+            if !ids.is_empty() {
+                fetched = self.route_data(&ids)?;
+            }
+            self.timings.routes_prefetched += ids.len() as u32;
+            self.timings.steps_sent_early += 1;
+            if let Err(e) = self.sim.client().send_step(0.0) {
+                return Err(self.died(e));
+            }
+        }
+        let decoded = Instant::now();
+        let client: &traci_client::Client = self.sim.client();
+        let table = self.all.table(client.results()).and_then(ObsColumns::new);
+        let obs = table.iter().flat_map(ObsColumns::rows);
+        let needed = self.fleet.observe_step(t, obs, &ev);
+        let io = self.sim.client().io_wait() - waited;
+        self.timings.sumo_step += step_wait;
+        self.timings.decode += (decoded - clock).saturating_sub(io);
+        self.timings.observe += decoded.elapsed();
+        if !needed.is_empty() {
+            let ids: Vec<String> = needed.into_iter().map(|n| n.id).collect();
+            if more {
+                self.timings.routes_used += ids.len() as u32;
+                self.set_fetched(&ids, &mut fetched, t);
+            } else {
+                let routes = self.route_data(&ids)?;
+                self.set_routes(routes, t);
+            }
+        }
+        for e in self.fleet.take_events() {
+            self.events.push((t, e));
+        }
+        Ok(more)
+    }
+
+    /// The step's arrivals and teleports from the last reply; sets `sumo_time` from it.
+    fn step_events(&mut self) -> StepEvents {
         let mut ev = StepEvents::default();
-        if let Some(s) = self.simsub.find(res).and_then(|s| s.object()) {
+        let client: &traci_client::Client = self.sim.client();
+        if let Some(s) = self.simsub.find(client.results()).and_then(|s| s.object()) {
             self.sumo_time = s
                 .get(simulation::TIME)
                 .unwrap_or(self.sumo_time + self.step_length);
@@ -334,25 +421,39 @@ impl SumoFeed {
                 .map(|l| l.to_vec())
                 .unwrap_or_default();
         }
-        let t = self.sumo_time - self.t0;
-        let decoded = Instant::now();
-        let obs = table.iter().flat_map(ObsColumns::rows);
-        let needed = self.fleet.observe_step(t, obs, &ev);
-        let step_wait = self.sim.client().io_wait() - waited;
-        self.timings.sumo_step += step_wait;
-        self.timings.decode += (decoded - clock).saturating_sub(step_wait);
-        self.timings.observe += decoded.elapsed();
-        if !needed.is_empty() {
-            self.fetch_routes(&needed.iter().map(|n| n.id.clone()).collect::<Vec<_>>(), t)?;
-        }
-        for e in self.fleet.take_events() {
-            self.events.push((t, e));
-        }
-        Ok(())
+        ev
     }
 
-    /// Routes and lengths of `ids` in one round trip.
-    fn fetch_routes(&mut self, ids: &[String], t: f64) -> Result<(), BridgeError> {
+    /// Sets the routes of `ids` (in that order) from those fetched before the next step was
+    /// sent; `may_need_routes` fetched a superset, so each is there.
+    fn set_fetched(&mut self, ids: &[String], fetched: &mut Vec<FetchedRoute>, t: f64) {
+        let mut ordered = Vec::with_capacity(ids.len());
+        for id in ids {
+            match fetched.iter().position(|f| &f.0 == id) {
+                Some(i) => ordered.push(fetched.swap_remove(i)),
+                // Not reachable by `may_need_routes`' contract; said loudly should it happen.
+                None => tracing::error!("vehicle {id}: route needed but not fetched"),
+            }
+        }
+        self.set_routes(ordered, t);
+    }
+
+    /// Hands fetched routes to the fleet, in order; a refused one is logged.
+    fn set_routes(&mut self, routes: Vec<FetchedRoute>, t: f64) {
+        for (id, route) in routes {
+            match route {
+                Ok((edges, len)) => {
+                    if let Err(e) = self.fleet.set_route(&id, &edges, len, t) {
+                        tracing::warn!("{e}");
+                    }
+                }
+                Err(e) => tracing::warn!("vehicle {id}: no route: {e}"),
+            }
+        }
+    }
+
+    /// Routes (edge ids) and lengths of `ids` in one round trip, or SUMO's error for each.
+    fn route_data(&mut self, ids: &[String]) -> Result<Vec<FetchedRoute>, BridgeError> {
         let mut b = Batch::new();
         let handles: Vec<_> = ids
             .iter()
@@ -362,21 +463,18 @@ impl SumoFeed {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
         };
-        // The edge ids are read in place from the reply (no string per edge).
-        let mut edges: Vec<&str> = Vec::new();
-        for (id, (r, l)) in ids.iter().zip(&handles) {
-            match (reply.get(*r), reply.get(*l)) {
-                (Ok(list), Ok(len)) => {
-                    edges.clear();
-                    edges.extend(list.iter());
-                    if let Err(e) = self.fleet.set_route(id, &edges, len, t) {
-                        tracing::warn!("{e}");
-                    }
-                }
-                (Err(e), _) | (_, Err(e)) => tracing::warn!("vehicle {id}: no route: {e}"),
-            }
-        }
-        Ok(())
+        let routes = ids
+            .iter()
+            .zip(&handles)
+            .map(|(id, (r, l))| {
+                let route = match (reply.get(*r), reply.get(*l)) {
+                    (Ok(list), Ok(len)) => Ok((list.iter().map(str::to_owned).collect(), len)),
+                    (Err(e), _) | (_, Err(e)) => Err(e.to_string()),
+                };
+                (id.clone(), route)
+            })
+            .collect();
+        Ok(routes)
     }
 
     /// In one round trip: SUMO's current travel times of the edges ahead that the bridge has
@@ -580,12 +678,15 @@ impl TransitFeed for SumoFeed {
         }
         let clock = Instant::now();
         let waited = self.sim.client().io_wait();
+        let busy = self.sim.client().sumo_busy();
         let stepping = self.timings.sumo_step;
         if self.started {
             self.apply_requests()?;
             let target = self.sumo_time + self.cfg.epoch_duration;
-            while self.sumo_time + 1e-6 < target {
-                self.step_to(0.0)?;
+            let mut sent = false;
+            while sent || self.sumo_time + 1e-6 < target {
+                sent = self.step_to(sent, 0.0, target)?;
+                self.timings.steps += 1;
             }
         }
         self.started = true;
@@ -599,11 +700,16 @@ impl TransitFeed for SumoFeed {
         let epoch = self.fleet.epoch(t);
         self.timings.epoch += built.elapsed();
         let waits = self.sim.client().io_wait() - waited;
-        let own = clock.elapsed().saturating_sub(waits);
+        let busy = self.sim.client().sumo_busy() - busy;
+        let wall = clock.elapsed();
+        let own = wall.saturating_sub(busy);
+        let work = wall.saturating_sub(waits);
         // Waits outside the steps are the other round trips (requests, routes, travel times).
         self.timings.queries += waits.saturating_sub(self.timings.sumo_step - stepping);
         self.timings.bridge += own;
+        self.timings.overlapped += work.saturating_sub(own);
         self.timings.last_bridge = own;
+        self.timings.last_work = work;
         self.timings.epochs += 1;
         self.timings.vehicle_epochs += epoch.cars.len() as u64;
         Ok(Some(epoch))

@@ -8,6 +8,7 @@ use crate::proto::frame::{self, DEFAULT_MAX_MESSAGE, payload_len};
 use crate::proto::response::{read_status, read_version};
 use crate::proto::typed::{Domain, Var, VarError, VarType};
 use crate::proto::{Column, ProtoError, Reader, SubscriptionResults, TableView, request};
+use std::cell::Cell;
 use std::io::{Read, Write};
 use std::net::{SocketAddr, TcpStream};
 use std::time::{Duration, Instant};
@@ -56,6 +57,11 @@ pub enum ClientError {
         /// SUMO's error text.
         message: String,
     },
+    /// A call out of order with a pipelined step ([`Client::send_step`] /
+    /// [`Client::recv_step`]): a command while a step's reply is unread, or a receive without
+    /// a step sent.
+    #[error("traci call out of order: {0}")]
+    StepOrder(&'static str),
     /// The server speaks another TraCI API version.
     #[error(
         "traci api version mismatch: client speaks {expected}, server ({server}) speaks {found}"
@@ -114,10 +120,18 @@ pub struct Client {
     single: Batch,
     entries: Vec<Entry>,
     results: SubscriptionResults,
-    broken: bool,
+    /// Cells: [`Client::send_step`] writes through `&self`, so that a caller can send the next
+    /// step while it still reads the last step's results.
+    broken: Cell<bool>,
     server: String,
     /// Time spent writing requests and waiting for and reading replies.
-    io_wait: Duration,
+    io_wait: Cell<Duration>,
+    /// A `simulationStep` was sent by [`Client::send_step`] and its reply is not read yet.
+    step_sent: Cell<bool>,
+    /// Time a request was outstanding at SUMO (see [`Client::sumo_busy`]), and when the
+    /// pending step was sent.
+    busy: Cell<Duration>,
+    sent_at: Cell<Option<Instant>>,
 }
 
 impl Client {
@@ -140,9 +154,12 @@ impl Client {
             single: Batch::new(),
             entries: Vec::new(),
             results: SubscriptionResults::new(),
-            broken: false,
+            broken: Cell::new(false),
             server: String::new(),
-            io_wait: Duration::ZERO,
+            io_wait: Cell::new(Duration::ZERO),
+            step_sent: Cell::new(false),
+            busy: Cell::new(Duration::ZERO),
+            sent_at: Cell::new(None),
         };
         let (api, server) = client.version()?;
         if api != c::TRACI_VERSION {
@@ -165,26 +182,65 @@ impl Client {
     /// SUMO's answers, receiving them) since it connected. What a caller measures around a call
     /// minus the growth of this is the client's own CPU time (encoding and decoding).
     pub fn io_wait(&self) -> Duration {
-        self.io_wait
+        self.io_wait.get()
     }
 
-    /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
-    fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
-        if self.broken {
+    /// Total time a request of this client was outstanding at SUMO, from the start of its
+    /// write to the end of its reply's read. For a round trip this is its [`Client::io_wait`];
+    /// for a step sent by [`Client::send_step`] it runs until [`Client::recv_step`] has read
+    /// the reply, so what the caller did meanwhile is in it: what a caller measures around a
+    /// call minus the growth of this is the time SUMO waited for the caller.
+    pub fn sumo_busy(&self) -> Duration {
+        self.busy.get()
+    }
+
+    /// Runs one socket operation: refused on a broken client, timed into `io_wait`, and any
+    /// failure breaks the client (the stream may be mid-message).
+    fn io<T>(&self, op: impl FnOnce() -> Result<T, ClientError>) -> Result<T, ClientError> {
+        if self.broken.get() {
             return Err(ClientError::Broken);
         }
         let clock = Instant::now();
-        let res = self.exchange(msg);
-        self.io_wait += clock.elapsed();
+        let res = op();
+        self.io_wait.set(self.io_wait.get() + clock.elapsed());
         if res.is_err() {
-            self.broken = true;
+            self.broken.set(true);
         }
         res
     }
 
-    fn exchange(&mut self, msg: &[u8]) -> Result<(), ClientError> {
+    /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
+    fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
+        if self.step_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a command while a step's reply is unread",
+            ));
+        }
         let t = self.opts.timeout;
-        self.stream.write_all(msg).map_err(|e| io_error(e, t))?;
+        let clock = Instant::now();
+        let res = self
+            .io(|| (&self.stream).write_all(msg).map_err(|e| io_error(e, t)))
+            .and_then(|()| self.receive());
+        self.busy.set(self.busy.get() + clock.elapsed());
+        res
+    }
+
+    /// Reads one reply payload into `rbuf`.
+    fn receive(&mut self) -> Result<(), ClientError> {
+        if self.broken.get() {
+            return Err(ClientError::Broken);
+        }
+        let clock = Instant::now();
+        let res = self.read_reply();
+        self.io_wait.set(self.io_wait.get() + clock.elapsed());
+        if res.is_err() {
+            self.broken.set(true);
+        }
+        res
+    }
+
+    fn read_reply(&mut self) -> Result<(), ClientError> {
+        let t = self.opts.timeout;
         let mut prefix = [0u8; 4];
         self.stream
             .read_exact(&mut prefix)
@@ -244,6 +300,49 @@ impl Client {
     /// `simulationStep(target)` (0 = one step); returns this step's subscription results.
     pub fn simulation_step(&mut self, target: f64) -> Result<&SubscriptionResults, ClientError> {
         self.simple(c::CMD_SIMSTEP, |w| request::simulation_step(w, target))?;
+        self.decode_step_reply()
+    }
+
+    /// Sends `simulationStep(target)` without waiting for its reply, which
+    /// [`Client::recv_step`] reads. Takes `&self`, so the caller may still be reading the last
+    /// step's results meanwhile: SUMO steps while the caller works. Any other command before
+    /// that receive is refused ([`ClientError::StepOrder`]), since SUMO answers in order.
+    pub fn send_step(&self, target: f64) -> Result<(), ClientError> {
+        if self.step_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a step sent while another's reply is unread",
+            ));
+        }
+        let mut w = Vec::with_capacity(32);
+        frame::begin_message(&mut w);
+        request::simulation_step(&mut w, target);
+        frame::finish_message(&mut w);
+        let t = self.opts.timeout;
+        self.sent_at.set(Some(Instant::now()));
+        self.io(|| (&self.stream).write_all(&w).map_err(|e| io_error(e, t)))?;
+        self.step_sent.set(true);
+        Ok(())
+    }
+
+    /// The reply of the step [`Client::send_step`] sent: that step's subscription results,
+    /// the same as [`Client::simulation_step`] returns.
+    pub fn recv_step(&mut self) -> Result<&SubscriptionResults, ClientError> {
+        if !self.step_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a step's reply received without a step sent",
+            ));
+        }
+        self.step_sent.set(false);
+        let res = self.receive();
+        if let Some(at) = self.sent_at.take() {
+            self.busy.set(self.busy.get() + at.elapsed());
+        }
+        res?;
+        self.decode_step_reply()
+    }
+
+    /// Decodes the step reply in `rbuf` into `results`.
+    fn decode_step_reply(&mut self) -> Result<&SubscriptionResults, ClientError> {
         let mut r = Reader::new(&self.rbuf);
         read_status(&mut r, c::CMD_SIMSTEP)?;
         let at = r.position();

@@ -127,6 +127,40 @@ fn replayed_session_gives_pythons_results() {
     server.join().expect("server thread");
 }
 
+/// A step sent with `send_step` and read with `recv_step` is the same exchange as
+/// `simulation_step` (the recorded request, the same results), other calls are refused while its
+/// reply is unread, and the time SUMO was busy covers what the caller did meanwhile.
+#[test]
+fn a_pipelined_step_is_the_same_exchange_and_keeps_the_order() {
+    let (addr, server) = replay(&[
+        "getVersion",
+        "setOrder",
+        "step0",
+        "step_to_3",
+        "getTime",
+        "close",
+    ]);
+    let mut cl = Client::connect(addr, &opts()).expect("connect");
+    cl.set_order(1).expect("order");
+    assert!(matches!(cl.recv_step(), Err(ClientError::StepOrder(_))));
+    cl.send_step(0.0).expect("send step");
+    assert!(matches!(cl.send_step(0.0), Err(ClientError::StepOrder(_))));
+    assert!(matches!(
+        cl.get(simulation::TIME, ""),
+        Err(ClientError::StepOrder(_))
+    ));
+    let (busy, io) = (cl.sumo_busy(), cl.io_wait());
+    std::thread::sleep(Duration::from_millis(20));
+    cl.recv_step().expect("step reply");
+    assert!(cl.sumo_busy() - busy >= Duration::from_millis(20));
+    assert!(cl.io_wait() - io < cl.sumo_busy() - busy);
+    cl.send_step(3.0).expect("send step to 3");
+    cl.recv_step().expect("step to 3");
+    assert_eq!(cl.get(simulation::TIME, "").expect("time"), 3.0);
+    cl.close().expect("close");
+    server.join().expect("server thread");
+}
+
 #[test]
 fn another_api_version_is_refused_naming_both() {
     let (addr, server) = fake(|mut s| {

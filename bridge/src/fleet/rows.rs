@@ -14,6 +14,9 @@ pub(super) const PARKED: usize = usize::MAX;
 #[derive(Debug, Default)]
 pub(super) struct StepRows {
     cars: Vec<usize>,
+    /// Per row: whether the car was active with this route id once the step was processed
+    /// (it will need no route while both stay so; see `Fleet::may_need_routes`).
+    settled: Vec<bool>,
     /// Per row: id bytes `ids[a..b]`, route id bytes `routes[c..d]`.
     spans: Vec<(u32, u32, u32, u32)>,
     ids: Vec<u8>,
@@ -24,18 +27,20 @@ impl StepRows {
     /// Empties the rows (keeps the buffers).
     pub(super) fn clear(&mut self) {
         self.cars.clear();
+        self.settled.clear();
         self.spans.clear();
         self.ids.clear();
         self.routes.clear();
     }
 
-    /// Appends a row; returns its index.
-    pub(super) fn push(&mut self, car: usize, id: &[u8], route: &[u8]) -> usize {
+    /// Appends a row (`settled`: see the field); returns its index.
+    pub(super) fn push(&mut self, car: usize, id: &[u8], route: &[u8], settled: bool) -> usize {
         let (a, c) = (self.ids.len() as u32, self.routes.len() as u32);
         self.ids.extend_from_slice(id);
         self.routes.extend_from_slice(route);
         let (b, d) = (self.ids.len() as u32, self.routes.len() as u32);
         self.spans.push((a, b, c, d));
+        self.settled.push(settled);
         self.cars.push(car);
         self.cars.len() - 1
     }
@@ -43,6 +48,18 @@ impl StepRows {
     /// The car of row `row` (`None` out of range or for a car parked since).
     pub(super) fn car(&self, row: usize) -> Option<usize> {
         self.cars.get(row).copied().filter(|&k| k != PARKED)
+    }
+
+    /// Whether row `row`'s car was settled (see the field; `false` out of range).
+    pub(super) fn settled(&self, row: usize) -> bool {
+        self.settled.get(row).copied().unwrap_or(false)
+    }
+
+    /// Row `row`'s car got its route (now active with the row's route id).
+    pub(super) fn settle(&mut self, row: usize) {
+        if let Some(s) = self.settled.get_mut(row) {
+            *s = true;
+        }
     }
 
     /// Renumbers the rows' cars after the fleet moved them (`new[old]`, [`PARKED`] for a car
@@ -77,8 +94,11 @@ mod tests {
     #[test]
     fn rows_keep_ids_and_routes_apart() {
         let mut r = StepRows::default();
-        assert_eq!(r.push(7, b"veh1", b"r1"), 0);
-        assert_eq!(r.push(3, b"veh10", b""), 1);
+        assert_eq!(r.push(7, b"veh1", b"r1", true), 0);
+        assert_eq!(r.push(3, b"veh10", b"", false), 1);
+        assert!(r.settled(0) && !r.settled(1) && !r.settled(2));
+        r.settle(1);
+        assert!(r.settled(1));
         assert_eq!(
             (r.car(1), r.id(1), r.route(1)),
             (Some(3), &b"veh10"[..], &b""[..])

@@ -45,7 +45,8 @@ impl Fleet {
                 (Some(j), Some(same)) if prev.route(j) == o.route_id => same,
                 _ => car.cold.route_id.as_bytes() == o.route_id,
             };
-            if !car.active || !same_route {
+            let settled = car.active && same_route;
+            if !settled {
                 let Ok(route_id) = std::str::from_utf8(o.route_id) else {
                     tracing::warn!("vehicle {}: route id is not utf-8", car.cold.sumo_id);
                     continue;
@@ -57,7 +58,7 @@ impl Fleet {
             }
             car.route_same = Some(same_route);
             car.seen_step = self.step;
-            car.row = rows.push(k, o.id, o.route_id);
+            car.row = rows.push(k, o.id, o.route_id, settled);
             car.last = Some(Seen::from(&o));
             // Counted once per car: SUMO reports each vehicle once per step.
             seen_active += usize::from(car.active);
@@ -71,6 +72,56 @@ impl Fleet {
             self.vanish_unseen(time);
         }
         needed
+    }
+
+    /// The SUMO ids of the vehicles of a step (its observations and event lists, not yet fed
+    /// to [`Fleet::observe_step`]) that may need their route fetched: a superset of what
+    /// `observe_step` will return, found without changing the fleet. Why: with it the shell
+    /// fetches those routes and sends SUMO its next step before feeding the observations, so
+    /// SUMO steps while the fleet works, yet every route is read at the step it belongs to.
+    ///
+    /// A row needs nothing when its vehicle was active with the same route id after the last
+    /// step (the row expected in the last step's order says so without reading the car) or,
+    /// found by id, is active with that route id now; and it is not finishing in this step.
+    pub fn may_need_routes<'a>(
+        &self,
+        obs: impl IntoIterator<Item = RawObs<'a>>,
+        ev: &StepEvents,
+    ) -> Vec<String> {
+        let prev = &self.rows;
+        let finishing = |id: &[u8]| {
+            let mut ids = ev.arrived.iter().chain(&ev.teleport_start);
+            ids.any(|a| a.as_bytes() == id)
+        };
+        let mut cursor = 0;
+        let mut out = Vec::new();
+        for o in obs {
+            let expected = [cursor, cursor + 1]
+                .into_iter()
+                .find(|&j| prev.car(j).is_some() && prev.id(j) == o.id);
+            let fine = match expected {
+                Some(j) => {
+                    cursor = j + 1;
+                    prev.settled(j) && prev.route(j) == o.route_id
+                }
+                None => self.by_sumo.get(o.id).is_some_and(|&k| {
+                    // The same resynchronisation as `car_of`'s, so both see the same rows.
+                    let car = &self.cars[k];
+                    if prev.car(car.row) == Some(k) {
+                        cursor = car.row + 1;
+                    }
+                    car.active && car.cold.route_id.as_bytes() == o.route_id
+                }),
+            };
+            // Ids or route ids that are not UTF-8 are skipped by `observe_step` too.
+            if (!fine || finishing(o.id))
+                && let (Ok(id), Ok(_)) =
+                    (std::str::from_utf8(o.id), std::str::from_utf8(o.route_id))
+            {
+                out.push(id.to_owned());
+            }
+        }
+        out
     }
 
     /// The car observed as `id`: the one expected at the cursor in the last step's order

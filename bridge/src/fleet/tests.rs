@@ -227,3 +227,90 @@ fn cars_done_with_are_parked_and_one_back_from_a_teleport_keeps_its_ids_and_orde
         new: "v~1".into()
     }));
 }
+
+/// A seeded script of departures, reroutes, arrivals, removals, teleports and reordered
+/// rows: before every step, `may_need_routes` names every vehicle `observe_step` then asks a
+/// route for (the SUMO shell fetches those before sending the next step), and on a step
+/// where nothing happened it names none.
+#[test]
+fn may_need_routes_covers_every_route_the_step_needs() {
+    use rand::{Rng, SeedableRng};
+    struct Veh {
+        id: String,
+        start: u32,
+        route: u32,
+        away_until: u32,
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut f = fleet();
+    let mut vehs: Vec<Veh> = Vec::new();
+    let mut quiet_steps = 0;
+    for t in 0..400u32 {
+        let mut ev = StepEvents::default();
+        let mut changed = false;
+        if rng.random_bool(0.15) {
+            let id = format!("v{t}");
+            vehs.push(Veh {
+                id,
+                start: t,
+                route: 0,
+                away_until: 0,
+            });
+            changed = true;
+        }
+        let here: Vec<usize> = (0..vehs.len())
+            .filter(|&i| vehs[i].away_until <= t)
+            .collect();
+        if let Some(&i) = here.get(rng.random_range(0..here.len().max(1))) {
+            match rng.random_range(0..20) {
+                0 => {
+                    vehs[i].route += 1;
+                    changed = true;
+                }
+                1 => {
+                    ev.teleport_start.push(vehs[i].id.clone());
+                    vehs[i].away_until = t + 3;
+                }
+                2 => {
+                    ev.arrived.push(vehs[i].id.clone());
+                    vehs[i].away_until = u32::MAX;
+                }
+                3 => vehs[i].away_until = u32::MAX,
+                _ => {}
+            }
+            changed |= !ev.arrived.is_empty() || !ev.teleport_start.is_empty();
+        }
+        let mut rows: Vec<(String, f64, String)> = vehs
+            .iter()
+            .filter(|v| v.away_until <= t)
+            .map(|v| {
+                let d = 5.0 + (10.0 * f64::from(t - v.start)) % 900.0;
+                (v.id.clone(), d, format!("r{}", v.route))
+            })
+            .collect();
+        if rows.len() > 2 && rng.random_bool(0.1) {
+            let j = rng.random_range(0..rows.len() - 1);
+            rows.swap(j, j + 1);
+        }
+        let obs: Vec<RawObs> = rows.iter().map(|(id, d, r)| obs(id, *d, r)).collect();
+        let may: Vec<String> = f.may_need_routes(obs.iter().copied(), &ev);
+        let needed = f.observe_step(f64::from(t), obs, &ev);
+        for n in &needed {
+            assert!(
+                may.contains(&n.id),
+                "step {t}: {} needed, not in {may:?}",
+                n.id
+            );
+            f.set_route(&n.id, &route(), 4.0, f64::from(t)).unwrap();
+        }
+        if !changed && needed.is_empty() {
+            quiet_steps += 1;
+            // Reordered rows are found by id; vehicles given a route last step are settled.
+            assert!(may.is_empty(), "step {t}: {may:?} on a quiet step");
+        }
+        if t % 5 == 4 {
+            f.epoch(f64::from(t));
+        }
+    }
+    assert!(quiet_steps > 100, "{quiet_steps}");
+}
