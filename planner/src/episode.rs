@@ -14,7 +14,9 @@
 //! Streaming: [`EpisodeWriter`] writes one epoch at a time; [`EpisodeReader`] first scans the file
 //! once without parsing to find where each epoch's text starts (JSON objects have no key order, and
 //! Julia writes its dictionaries in hash order), then parses one epoch per `next_epoch` call. So
-//! only one epoch is ever held in memory, never the whole episode.
+//! only one epoch is ever held in memory, never the whole episode. A gzip-compressed file is
+//! read through a temporary file ([`EpisodeReader::open`]); write one by handing
+//! [`EpisodeWriter`] a `flate2` encoder.
 
 use std::collections::HashMap;
 use std::io::{BufRead, BufReader, Read, Seek, SeekFrom, Write};
@@ -250,15 +252,38 @@ pub struct EpisodeReader<R: Read + Seek> {
 }
 
 impl EpisodeReader<std::fs::File> {
-    /// Open an episode file.
+    /// Open an episode file, plain or gzip-compressed (told by its first bytes, whatever the
+    /// name). A compressed file is first inflated into an anonymous temporary file, since
+    /// the reader seeks to each epoch; so a large episode costs disk, never memory.
     pub fn open(path: &std::path::Path) -> Result<Self, EpisodeError> {
-        let f = std::fs::File::open(path).map_err(|e| {
+        let at = |e: std::io::Error| {
             EpisodeError::Io(std::io::Error::new(
                 e.kind(),
                 format!("{}: {e}", path.display()),
             ))
+        };
+        let mut f = std::fs::File::open(path).map_err(at)?;
+        let mut magic = [0u8; 2];
+        let gzip = f.read(&mut magic).map_err(at)? == 2 && magic == [0x1f, 0x8b];
+        f.seek(SeekFrom::Start(0)).map_err(at)?;
+        if !gzip {
+            return Self::new(f);
+        }
+        let mut plain = tempfile::tempfile().map_err(|e| {
+            at(std::io::Error::new(
+                e.kind(),
+                format!("no temporary file to inflate into: {e}"),
+            ))
         })?;
-        Self::new(f)
+        let mut gz = flate2::read::MultiGzDecoder::new(BufReader::new(f));
+        std::io::copy(&mut gz, &mut plain).map_err(|e| {
+            at(std::io::Error::new(
+                e.kind(),
+                format!("not a whole gzip stream (truncated or corrupt?): {e}"),
+            ))
+        })?;
+        plain.seek(SeekFrom::Start(0)).map_err(at)?;
+        Self::new(plain)
     }
 }
 

@@ -4,6 +4,7 @@
 //! `dreamr run` with no arguments is the README's main job: SUMO found (or installed), the
 //! default network built, the policies loaded (or solved and cached), one episode run, a short
 //! summary printed, each long stage with its progress on stderr.
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -96,7 +97,8 @@ pub struct RunArgs {
 pub struct ExportArgs {
     #[command(flatten)]
     traffic: TrafficArgs,
-    /// Output file [default: out/<network>-episode.json].
+    /// Output file [default: out/<network>-episode.json]; a name ending in .gz is written
+    /// gzip-compressed (the planner and `dreamr simulate --episode` read either).
     #[arg(long, short)]
     out: Option<PathBuf>,
 }
@@ -339,12 +341,56 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
         SumoFeed::start(&w.sumo, &w.built.sumocfg, w.net.clone(), cfg).context("starting SUMO")?;
     let file =
         std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?;
-    let mut writer = EpisodeWriter::new(std::io::BufWriter::new(file), &header)
-        .context("writing the episode")?;
+    let file = std::io::BufWriter::new(file);
+    // A name ending in .gz gets a gzip stream (the planner reads either).
+    let gzip = out
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    let bar = epoch_bar((t.minutes * 60.0) as u64, "exporting");
+    let (epochs, failure) = if gzip {
+        let gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
+        let (gz, epochs, failure) = export_epochs(&mut feed, &header, gz, &bar)?;
+        gz.finish()
+            .and_then(|mut f| f.flush())
+            .context("writing the episode")?;
+        (epochs, failure)
+    } else {
+        let (mut f, epochs, failure) = export_epochs(&mut feed, &header, file, &bar)?;
+        f.flush().context("writing the episode")?;
+        (epochs, failure)
+    };
+    bar.finish_and_clear();
+    if let Some(err) = failure {
+        return Err(err.context(format!(
+            "export cut short: {} holds the {epochs} epochs before, as a valid episode",
+            out.display()
+        )));
+    }
+    feed.close().context("closing SUMO")?;
+    println!(
+        "{}: {epochs} epochs of SUMO traffic written to {}",
+        w.built.recipe.name,
+        out.display()
+    );
+    if let Some(a) = &w.built.recipe.attribution {
+        println!("{a}");
+    }
+    Ok(())
+}
+
+/// The feed's epochs into an episode written to `out`, until the feed ends, a Ctrl-C, or an
+/// error; returns the stream after the episode's closing bytes (still to be flushed), the
+/// epochs written, and what cut the export short, if anything.
+fn export_epochs<W: Write>(
+    feed: &mut SumoFeed,
+    header: &EpisodeHeader,
+    out: W,
+    bar: &ProgressBar,
+) -> anyhow::Result<(W, u32, Option<anyhow::Error>)> {
+    let mut writer = EpisodeWriter::new(out, header).context("writing the episode")?;
     // A Ctrl-C, or SUMO failing, ends the export with the epochs so far as a valid (shorter)
     // episode file and a failing exit, as `run` keeps its partial trace.
     catch_interrupts();
-    let bar = epoch_bar((t.minutes * 60.0) as u64, "exporting");
     let mut epochs = 0;
     let failure = loop {
         if INTERRUPTED.load(Ordering::SeqCst) {
@@ -362,24 +408,8 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
             Err(err) => break Some(anyhow::Error::new(err).context("running SUMO")),
         }
     };
-    bar.finish_and_clear();
-    writer.finish().context("writing the episode")?;
-    if let Some(err) = failure {
-        return Err(err.context(format!(
-            "export cut short: {} holds the {epochs} epochs before, as a valid episode",
-            out.display()
-        )));
-    }
-    feed.close().context("closing SUMO")?;
-    println!(
-        "{}: {epochs} epochs of SUMO traffic written to {}",
-        w.built.recipe.name,
-        out.display()
-    );
-    if let Some(a) = &w.built.recipe.attribution {
-        println!("{a}");
-    }
-    Ok(())
+    let out = writer.finish().context("writing the episode")?;
+    Ok((out, epochs, failure))
 }
 
 /// The HHP agent on the cached policies of (params, alpha, beta), solving them first if needed.

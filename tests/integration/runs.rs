@@ -224,13 +224,7 @@ fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace()
     assert!(t["error"].as_str().unwrap().contains("sumo died"));
 }
 
-#[test]
-fn export_episode_writes_sumo_traffic_the_planner_reads() {
-    let Some(sumo) = crate::support::sumo() else {
-        return;
-    };
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("ep.json");
+fn export(sumo: &Sumo, file: &std::path::Path) {
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
         .args([
             "export-episode",
@@ -240,7 +234,7 @@ fn export_episode_writes_sumo_traffic_the_planner_reads() {
             "2",
             "--out",
         ])
-        .arg(&file)
+        .arg(file)
         .env("SUMO_HOME", &sumo.home)
         .output()
         .expect("run dreamr");
@@ -249,6 +243,18 @@ fn export_episode_writes_sumo_traffic_the_planner_reads() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// The export reads back in the planner, and the same export to a `.gz` name is the same bytes
+/// gzip-compressed (the seed fixes the traffic).
+#[test]
+fn export_episode_writes_sumo_traffic_the_planner_reads() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (file, packed) = (dir.path().join("ep.json"), dir.path().join("ep.json.gz"));
+    export(&sumo, &file);
     let mut reader =
         dreamr_planner::episode::EpisodeReader::open(&file).expect("the planner reads it");
     assert_eq!(reader.header().num_epochs, 24);
@@ -260,6 +266,19 @@ fn export_episode_writes_sumo_traffic_the_planner_reads() {
     }
     assert_eq!(n, 25);
     assert!(cars > 50, "{cars} cars with routes");
+    export(&sumo, &packed);
+    let gz = std::fs::read(&packed).unwrap();
+    let mut inner = Vec::new();
+    std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&gz[..]), &mut inner)
+        .expect("a whole gzip stream");
+    let plain = std::fs::read(&file).unwrap();
+    assert!(
+        gz.len() * 2 < plain.len(),
+        "{} -> {} bytes",
+        plain.len(),
+        gz.len()
+    );
+    assert!(inner == plain, "the .gz export holds the same bytes");
 }
 
 /// A Ctrl-C ends `dreamr export-episode` with the epochs so far as a valid episode file (the

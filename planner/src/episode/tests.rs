@@ -176,3 +176,44 @@ fn same_seed_same_file_bytes() {
     assert_ne!(a, c);
     assert_eq!(read_all(&a).1.len(), 361, "360 epochs after epoch 0");
 }
+
+/// Every epoch of the file at `path`, through [`EpisodeReader::open`].
+fn open_all(path: &std::path::Path) -> (EpisodeHeader, Vec<Epoch>) {
+    let mut r = EpisodeReader::open(path).unwrap();
+    let h = *r.header();
+    let eps = std::iter::from_fn(|| r.next_epoch().unwrap()).collect();
+    (h, eps)
+}
+
+/// A gzip-compressed episode (whatever its name) reads as the same epochs as the plain file; a
+/// truncated one is an error naming the file, not a panic or a shorter episode.
+#[test]
+fn gzip_episodes_read_like_plain_ones() {
+    let cfg = SyntheticConfig {
+        min_cars: 30,
+        max_cars: 30,
+        episode_duration: 200.0,
+        ..Default::default()
+    };
+    let mut feed = SyntheticFeed::new(&cfg, 9);
+    let h = *feed.header();
+    let bytes = write_feed(Vec::new(), &h, &mut feed).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    gz.write_all(&bytes).unwrap();
+    let packed = gz.finish().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (plain, zipped, cut) = (
+        dir.path().join("e.json"),
+        dir.path().join("e.data"),
+        dir.path().join("cut.json.gz"),
+    );
+    std::fs::write(&plain, &bytes).unwrap();
+    std::fs::write(&zipped, &packed).unwrap();
+    std::fs::write(&cut, &packed[..packed.len() / 2]).unwrap();
+    let (want, got) = (open_all(&plain), open_all(&zipped));
+    assert_eq!(want.0, got.0);
+    assert!(want.1.len() > 10);
+    assert_eq!(want.1, got.1);
+    let err = EpisodeReader::open(&cut).unwrap_err().to_string();
+    assert!(err.contains("cut.json.gz") && err.contains("gzip"), "{err}");
+}
