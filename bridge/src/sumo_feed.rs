@@ -29,7 +29,8 @@ use traci_client::proto::constants as c;
 use traci_client::proto::{Color, Column, Pos2D, StrColumn, TableView};
 use traci_client::vars::{edge, simulation, vehicle};
 use traci_client::{
-    Batch, ClientError, Domain, Handle, LaunchOptions, Simulation, StopRequest, SubscriptionKey,
+    Batch, BatchReply, ClientError, Domain, Handle, LaunchOptions, Simulation, StopRequest,
+    SubscriptionKey,
 };
 
 /// The traffic-light domain (traci-client has no table for it yet).
@@ -204,6 +205,8 @@ pub struct SumoFeed {
     /// Every traffic light's phase and next-switch queries, and their handles.
     lights: Batch,
     light_handles: Vec<(Handle<i32>, Handle<f64>)>,
+    /// The lights' queries sent after the epoch's last step, their answers not read yet.
+    lights_sent: Option<Batch>,
     /// Scratch buffers of the edges ahead (kept from epoch to epoch).
     ahead: (Vec<bool>, Vec<crate::net::EdgeIdx>),
     timings: FeedTimings,
@@ -274,11 +277,12 @@ impl SumoFeed {
             renames_seen: 0,
             lights,
             light_handles,
+            lights_sent: None,
             ahead: Default::default(),
             timings: FeedTimings::default(),
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
-        feed.step_to(false, warm, warm)?;
+        feed.step_to(false, warm, warm, false)?;
         feed.t0 = feed.sumo_time;
         Ok(feed)
     }
@@ -341,15 +345,23 @@ impl SumoFeed {
     }
 
     /// One SUMO step to `target` (0 = one step; its reply only received when `sent`: then
-    /// the step before sent it),
-    /// with the observations fed to the fleet. When another step of the epoch follows (SUMO
-    /// time short of `epoch_end`), it is sent before the observations are fed, so SUMO steps
-    /// while the fleet works; the routes the fleet may ask for are fetched before that, at the
-    /// state of this step, as always. Returns whether the next step was sent.
+    /// the step before sent it), with the observations fed to the fleet. Before they are fed,
+    /// SUMO gets its next command so that it works while the fleet does: the next step when
+    /// another step of the epoch follows (SUMO time short of `epoch_end`), else, when
+    /// `lights_after` (the epoch's last step), the traffic lights' queries of
+    /// [`Self::fetch_times`]. The routes the fleet may ask for are fetched before that, at
+    /// this step's state, as always. Returns whether the next step was sent.
     ///
     /// SUMO gets the same commands in the same order either way (only reads come between two
-    /// steps), and the fleet the same calls in the same order, so the outputs are the same.
-    fn step_to(&mut self, sent: bool, target: f64, epoch_end: f64) -> Result<bool, BridgeError> {
+    /// steps, the lights' and the edges' queries in two batches instead of one), and the fleet
+    /// the same calls in the same order, so the outputs are the same.
+    fn step_to(
+        &mut self,
+        sent: bool,
+        target: f64,
+        epoch_end: f64,
+        lights_after: bool,
+    ) -> Result<bool, BridgeError> {
         let clock = Instant::now();
         let waited = self.sim.client().io_wait();
         let got = if sent {
@@ -364,8 +376,9 @@ impl SumoFeed {
         let ev = self.step_events();
         let t = self.sumo_time - self.t0;
         let more = self.sumo_time + 1e-6 < epoch_end;
+        let early = more || lights_after;
         let mut fetched = Vec::new();
-        if more {
+        if early {
             let client: &traci_client::Client = self.sim.client();
             let table = self.all.table(client.results()).and_then(ObsColumns::new);
             let obs = table.iter().flat_map(ObsColumns::rows);
@@ -374,8 +387,16 @@ impl SumoFeed {
                 fetched = self.route_data(&ids)?;
             }
             self.timings.routes_prefetched += ids.len() as u32;
-            self.timings.steps_sent_early += 1;
-            if let Err(e) = self.sim.client().send_step(0.0) {
+            let res = if more {
+                self.timings.steps_sent_early += 1;
+                self.sim.client().send_step(0.0)
+            } else {
+                let mut lights = self.lights.clone();
+                let res = self.sim.client().send_batch(&mut lights);
+                self.lights_sent = Some(lights);
+                res
+            };
+            if let Err(e) = res {
                 return Err(self.died(e));
             }
         }
@@ -390,7 +411,7 @@ impl SumoFeed {
         self.timings.observe += decoded.elapsed();
         if !needed.is_empty() {
             let ids: Vec<String> = needed.into_iter().map(|n| n.id).collect();
-            if more {
+            if early {
                 self.timings.routes_used += ids.len() as u32;
                 self.set_fetched(&ids, &mut fetched, t);
             } else {
@@ -485,8 +506,20 @@ impl SumoFeed {
         let times = self.fleet.times();
         self.fleet
             .edges_ahead_into(&mut flags, &mut ahead, |e| !times.is_learned(e));
-        // The lights' queries never change: encoded once, copied per epoch.
-        let mut b = self.lights.clone();
+        let t0 = self.t0;
+        // The lights' answers: sent after the epoch's last step (see `step_to`), or now, with
+        // the edges' queries. Their queries never change: encoded once, copied per epoch.
+        let (mut b, lights_now) = match self.lights_sent.take() {
+            Some(lights) => {
+                let reply = match self.sim.client().recv_batch(&lights) {
+                    Ok(r) => r,
+                    Err(e) => return Err(self.died(e)),
+                };
+                record_lights(&self.light_handles, &reply, t0, self.fleet.times_mut());
+                (Batch::new(), false)
+            }
+            None => (self.lights.clone(), true),
+        };
         let net = self.fleet.net();
         let handles: Vec<_> = ahead
             .iter()
@@ -496,7 +529,6 @@ impl SumoFeed {
             self.ahead = (flags, ahead);
             return Ok(());
         }
-        let t0 = self.t0;
         let reply = match self.sim.client().execute(&mut b) {
             Ok(r) => r,
             Err(e) => return Err(self.died(e)),
@@ -507,14 +539,8 @@ impl SumoFeed {
                 times.set_current(e, t);
             }
         }
-        for (k, &(phase, switch)) in self.light_handles.iter().enumerate() {
-            let state = match (reply.get(phase), reply.get(switch)) {
-                (Ok(p), Ok(s)) if p >= 0 => Some((p as usize, s - t0)),
-                _ => None,
-            };
-            if let Some(slot) = times.signals.get_mut(k) {
-                *slot = state;
-            }
+        if lights_now {
+            record_lights(&self.light_handles, &reply, t0, times);
         }
         self.ahead = (flags, ahead);
         Ok(())
@@ -667,6 +693,24 @@ impl<'r> ObsColumns<'r> {
     }
 }
 
+/// Every light's phase and next switch (episode time) from their queries' answers.
+fn record_lights(
+    handles: &[(Handle<i32>, Handle<f64>)],
+    reply: &BatchReply<'_>,
+    t0: f64,
+    times: &mut crate::waypoints::TravelTimes,
+) {
+    for (k, &(phase, switch)) in handles.iter().enumerate() {
+        let state = match (reply.get(phase), reply.get(switch)) {
+            (Ok(p), Ok(s)) if p >= 0 => Some((p as usize, s - t0)),
+            _ => None,
+        };
+        if let Some(slot) = times.signals.get_mut(k) {
+            *slot = state;
+        }
+    }
+}
+
 impl TransitFeed for SumoFeed {
     fn epoch_duration(&self) -> f64 {
         self.cfg.epoch_duration
@@ -685,7 +729,7 @@ impl TransitFeed for SumoFeed {
             let target = self.sumo_time + self.cfg.epoch_duration;
             let mut sent = false;
             while sent || self.sumo_time + 1e-6 < target {
-                sent = self.step_to(sent, 0.0, target)?;
+                sent = self.step_to(sent, 0.0, target, true)?;
                 self.timings.steps += 1;
             }
         }

@@ -57,9 +57,9 @@ pub enum ClientError {
         /// SUMO's error text.
         message: String,
     },
-    /// A call out of order with a pipelined step ([`Client::send_step`] /
-    /// [`Client::recv_step`]): a command while a step's reply is unread, or a receive without
-    /// a step sent.
+    /// A call out of order with a pipelined step or batch ([`Client::send_step`] /
+    /// [`Client::recv_step`], [`Client::send_batch`] / [`Client::recv_batch`]): a command while
+    /// a reply is unread, or a receive without a send.
     #[error("traci call out of order: {0}")]
     StepOrder(&'static str),
     /// The server speaks another TraCI API version.
@@ -128,6 +128,8 @@ pub struct Client {
     io_wait: Cell<Duration>,
     /// A `simulationStep` was sent by [`Client::send_step`] and its reply is not read yet.
     step_sent: Cell<bool>,
+    /// A batch was sent by [`Client::send_batch`] and its reply is not read yet.
+    batch_sent: Cell<bool>,
     /// Time a request was outstanding at SUMO (see [`Client::sumo_busy`]), and when the
     /// pending step was sent.
     busy: Cell<Duration>,
@@ -158,6 +160,7 @@ impl Client {
             server: String::new(),
             io_wait: Cell::new(Duration::ZERO),
             step_sent: Cell::new(false),
+            batch_sent: Cell::new(false),
             busy: Cell::new(Duration::ZERO),
             sent_at: Cell::new(None),
         };
@@ -211,9 +214,9 @@ impl Client {
 
     /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
     fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
-        if self.step_sent.get() {
+        if self.step_sent.get() || self.batch_sent.get() {
             return Err(ClientError::StepOrder(
-                "a command while a step's reply is unread",
+                "a command while a step's or batch's reply is unread",
             ));
         }
         let t = self.opts.timeout;
@@ -308,9 +311,9 @@ impl Client {
     /// step's results meanwhile: SUMO steps while the caller works. Any other command before
     /// that receive is refused ([`ClientError::StepOrder`]), since SUMO answers in order.
     pub fn send_step(&self, target: f64) -> Result<(), ClientError> {
-        if self.step_sent.get() {
+        if self.step_sent.get() || self.batch_sent.get() {
             return Err(ClientError::StepOrder(
-                "a step sent while another's reply is unread",
+                "a step sent while another reply is unread",
             ));
         }
         let mut w = Vec::with_capacity(32);
@@ -371,6 +374,48 @@ impl Client {
         }
         self.round_trip(batch.message())?;
         decode_reply(batch, &self.rbuf, &mut self.entries)?;
+        Ok(BatchReply {
+            buf: &self.rbuf,
+            entries: &self.entries,
+        })
+    }
+
+    /// Sends `batch` without waiting for its answers, which [`Client::recv_batch`] reads (as
+    /// [`Client::send_step`] for a step: the caller works while SUMO answers). An empty batch
+    /// sends nothing.
+    pub fn send_batch(&self, batch: &mut Batch) -> Result<(), ClientError> {
+        if self.step_sent.get() || self.batch_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a batch sent while another reply is unread",
+            ));
+        }
+        if !batch.is_empty() {
+            let t = self.opts.timeout;
+            let msg = batch.message();
+            self.sent_at.set(Some(Instant::now()));
+            self.io(|| (&self.stream).write_all(msg).map_err(|e| io_error(e, t)))?;
+        }
+        self.batch_sent.set(true);
+        Ok(())
+    }
+
+    /// The answers to `batch`, sent by [`Client::send_batch`].
+    pub fn recv_batch(&mut self, batch: &Batch) -> Result<BatchReply<'_>, ClientError> {
+        if !self.batch_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a batch's reply received without a batch sent",
+            ));
+        }
+        self.batch_sent.set(false);
+        self.entries.clear();
+        if !batch.is_empty() {
+            let res = self.receive();
+            if let Some(at) = self.sent_at.take() {
+                self.busy.set(self.busy.get() + at.elapsed());
+            }
+            res?;
+            decode_reply(batch, &self.rbuf, &mut self.entries)?;
+        }
         Ok(BatchReply {
             buf: &self.rbuf,
             entries: &self.entries,

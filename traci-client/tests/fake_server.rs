@@ -128,8 +128,9 @@ fn replayed_session_gives_pythons_results() {
 }
 
 /// A step sent with `send_step` and read with `recv_step` is the same exchange as
-/// `simulation_step` (the recorded request, the same results), other calls are refused while its
-/// reply is unread, and the time SUMO was busy covers what the caller did meanwhile.
+/// `simulation_step` (the recorded request, the same results), and a batch sent and read apart
+/// the same as `execute`; other calls are refused while a reply is unread, and the time SUMO was
+/// busy covers what the caller did meanwhile.
 #[test]
 fn a_pipelined_step_is_the_same_exchange_and_keeps_the_order() {
     let (addr, server) = replay(&[
@@ -156,7 +157,19 @@ fn a_pipelined_step_is_the_same_exchange_and_keeps_the_order() {
     assert!(cl.io_wait() - io < cl.sumo_busy() - busy);
     cl.send_step(3.0).expect("send step to 3");
     cl.recv_step().expect("step to 3");
-    assert_eq!(cl.get(simulation::TIME, "").expect("time"), 3.0);
+    // A batch of one GET is the same message as the GET; sent and read apart, the same answer.
+    let mut b = traci_client::Batch::new();
+    let time = b.get(simulation::TIME, "");
+    cl.send_batch(&mut b).expect("send batch");
+    assert!(matches!(cl.send_step(0.0), Err(ClientError::StepOrder(_))));
+    assert_eq!(
+        cl.recv_batch(&b)
+            .expect("batch reply")
+            .get(time)
+            .expect("time"),
+        3.0
+    );
+    assert!(matches!(cl.recv_batch(&b), Err(ClientError::StepOrder(_))));
     cl.close().expect("close");
     server.join().expect("server thread");
 }
