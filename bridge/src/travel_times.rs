@@ -199,10 +199,11 @@ impl TravelTimes {
         fraction: f64,
         now: f64,
     ) -> Option<f64> {
-        let n = span.next?;
-        let turn = self.turn(span.edge, n)?;
+        // The light first: most spans have none, and it is in the span itself, where the
+        // turn's learned times are a lookup away.
         let (sig, link) = span.signal?;
         let (phase, switch) = (*self.signals.get(sig)?)?;
+        let turn = self.turn(span.edge, span.next?)?;
         let moving = turn.moving * fraction.clamp(0.0, 1.0);
         let wait = match self.programs.get(sig) {
             Some(Some(p)) => p.wait(phase, switch, link, now + moving),
