@@ -4,6 +4,7 @@
 //! this file only dispatches and owns the tracing subscriber and the exit code.
 
 mod cmd;
+mod plot;
 
 use clap::{Parser, Subcommand};
 
@@ -37,6 +38,8 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Write a SUMO network's traffic as a DreamrHHP episode file.
     ExportEpisode(cmd::run::ExportArgs),
+    /// The paper's energy-time trade-off and hops-vs-beta figures on synthetic episodes.
+    Tradeoff(cmd::tradeoff::TradeoffArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -50,6 +53,7 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(a) => cmd::grid::run_simulate(a),
         Command::Run(a) => cmd::run::run(a),
         Command::ExportEpisode(a) => cmd::run::run_export(a),
+        Command::Tradeoff(a) => cmd::tradeoff::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

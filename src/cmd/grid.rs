@@ -43,7 +43,12 @@ pub struct ScenarioArgs {
 }
 
 impl ScenarioArgs {
-    fn config(&self) -> anyhow::Result<SyntheticConfig> {
+    /// The seed of the first episode.
+    pub(crate) fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    pub(crate) fn config(&self) -> anyhow::Result<SyntheticConfig> {
         let mut cfg = match &self.scenario {
             Some(p) => {
                 let text = std::fs::read_to_string(p)
@@ -316,32 +321,36 @@ fn write_solver_log(
 }
 
 fn load_policies(args: &SimulateArgs, params: &Params) -> anyhow::Result<PolicySet> {
-    let dir = args
-        .cache_dir
-        .clone()
-        .unwrap_or_else(|| traci_client::sumo::project_cache_dir().join("policies"));
+    policy_set(args.cache_dir.as_deref(), params, args.alpha, args.beta)
+}
+
+/// The cached policies of (params, alpha, beta) in `cache_dir` (default: the project cache),
+/// solved first if needed, with a progress bar while solving.
+pub(crate) fn policy_set(
+    cache_dir: Option<&Path>,
+    params: &Params,
+    alpha: f64,
+    beta: f64,
+) -> anyhow::Result<PolicySet> {
+    let dir = cache_dir.map_or_else(
+        || traci_client::sumo::project_cache_dir().join("policies"),
+        Path::to_path_buf,
+    );
     let cache = PolicyCache::new(&dir);
     let bar = ProgressBar::new(1000);
     bar.set_style(
         ProgressStyle::with_template("policies [{bar:30}] {percent}% {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    if cache.contains(params, args.alpha, args.beta) {
+    if cache.contains(params, alpha, beta) {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
-    let set = cache.get(params, args.alpha, args.beta, &|p: Progress| {
+    let set = cache.get(params, alpha, beta, &|p: Progress| {
         bar.set_position((p.overall * 1000.0) as u64);
         bar.set_message(p.to_string());
     });
     bar.finish_and_clear();
-    set.with_context(|| {
-        format!(
-            "policies of alpha {} beta {} in {}",
-            args.alpha,
-            args.beta,
-            dir.display()
-        )
-    })
+    set.with_context(|| format!("policies of alpha {alpha} beta {beta} in {}", dir.display()))
 }
 
 type Episode = (String, EpisodeHeader, Box<dyn TransitFeed>);
@@ -378,9 +387,21 @@ fn make_agent(
     h: &EpisodeHeader,
     seed: u64,
 ) -> Box<dyn Agent> {
-    match args.agent {
+    agent(args.agent, args.replan_period, set, bounds, h, seed)
+}
+
+/// A fresh agent of `kind` for the episode of header `h` (`replan_period` 0: event-only).
+pub(crate) fn agent(
+    kind: AgentKind,
+    replan_period: f64,
+    set: &Arc<PolicySet>,
+    bounds: &Arc<HhpBounds>,
+    h: &EpisodeHeader,
+    seed: u64,
+) -> Box<dyn Agent> {
+    match kind {
         AgentKind::Hhp => {
-            let period = (args.replan_period > 0.0).then_some(args.replan_period);
+            let period = (replan_period > 0.0).then_some(replan_period);
             let cfg = AgentConfig {
                 replan_period: period,
                 seed,
@@ -398,7 +419,7 @@ fn make_agent(
     }
 }
 
-fn bar(len: u64, what: &str) -> ProgressBar {
+pub(crate) fn bar(len: u64, what: &str) -> ProgressBar {
     let bar = ProgressBar::new(len);
     let style =
         ProgressStyle::with_template(&format!("{{bar:30}} {{pos}}/{{len}} {what} {{elapsed}}"))

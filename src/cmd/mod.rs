@@ -5,6 +5,7 @@ pub mod networks;
 pub mod policies;
 pub mod run;
 pub mod sumo;
+pub mod tradeoff;
 
 /// Parses a value in [0, 1] (alpha), so a bad flag fails before SUMO or a solver starts.
 pub fn unit_interval(s: &str) -> Result<f64, String> {

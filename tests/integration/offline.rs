@@ -108,3 +108,71 @@ fn simulate_writes_the_solver_log_of_the_episode_it_ran() {
         assert_eq!(drone["on_car"], car, "epoch {k}");
     }
 }
+
+/// `dreamr tradeoff` writes a row per method and alpha whose means are those of its episodes'
+/// lines, the two plots, and the same bytes when run again.
+#[test]
+fn tradeoff_summarises_its_episodes_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |out: &str| {
+        let out = dir.path().join(out);
+        dreamr(&[
+            "tradeoff",
+            "--alphas",
+            "0.5",
+            "--betas",
+            "0.75",
+            "--count",
+            "3",
+            "--min-cars",
+            "100",
+            "--max-cars",
+            "200",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        out
+    };
+    let (a, b) = (run("a"), run("b"));
+    for f in ["tradeoff.csv", "episodes.jsonl", "tradeoff.svg", "hops.svg"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs between two runs");
+    }
+    let csv = std::fs::read_to_string(a.join("tradeoff.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 2, "{csv}");
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(a.join("episodes.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 6);
+    for row in &rows {
+        let mine: Vec<&serde_json::Value> = lines
+            .iter()
+            .filter(|l| l["method"] == row[0] && l["success"] == true)
+            .collect();
+        assert_eq!(mine.len().to_string(), row[4], "{row:?}");
+        let mean = mine
+            .iter()
+            .map(|l| l["energy"].as_f64().unwrap())
+            .sum::<f64>()
+            / mine.len() as f64;
+        let got: f64 = row[5].parse().unwrap();
+        assert!((got - mean).abs() < 1e-9 * mean, "{row:?}: mean {mean}");
+    }
+    let svg = std::fs::read_to_string(a.join("tradeoff.svg")).unwrap();
+    assert_eq!(
+        svg.matches("class=\"series\"").count(),
+        2,
+        "HHP and direct flight"
+    );
+    assert!(svg.contains("HHP, beta = 0.75") && svg.contains("direct flight"));
+}
