@@ -7,9 +7,9 @@
 //! travel times of every edge ahead; requests (cooperative pickup stops, the drone POI) go in one
 //! batch before the next step. Everything else is the pure [`Fleet`].
 //!
-//! Within an epoch the next step is sent before a step's observations are fed to the fleet
-//! (the routes they may need are fetched first, at that step's state), so SUMO steps on one
-//! core while the fleet works on the other; SUMO gets the same commands in the same order as
+//! With a core each for SUMO and the bridge, the next step of an epoch is sent before a step's
+//! observations are fed to the fleet (the routes they may need are fetched first, at that
+//! step's state), so SUMO steps on one core while the fleet works on the other; SUMO gets the same commands in the same order as
 //! without it, so the outputs are the same (see `SumoFeed::step_to`).
 //!
 //! The all-vehicles result takes traci-client's typed fast path (`subscribe_all_vehicles_table`):
@@ -187,6 +187,10 @@ type FetchedRoute = (String, Result<(Vec<String>, f64), String>);
 #[derive(Debug)]
 pub struct SumoFeed {
     sim: Simulation,
+    /// Whether SUMO gets its next command before a step's observations are fed (see
+    /// `step_to`): only with a core for each, since on one core SUMO and the fleet take
+    /// turns anyway and the interleaving costs cache misses. Same outputs either way.
+    overlap: bool,
     fleet: Fleet,
     cfg: FeedConfig,
     step_length: f64,
@@ -232,6 +236,9 @@ impl SumoFeed {
             .extend(["--no-step-log".into(), "--duration-log.disable".into()]);
         opts.args.extend(cfg.sumo_args.iter().cloned());
         let mut sim = traci_client::launch(sumo, &opts)?;
+        // Read before pinning (which leaves this thread one core, SUMO the other).
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let overlap = cfg.pin_cpus || cores > 1;
         if cfg.pin_cpus {
             pin_cpus(sim.process.pid());
         }
@@ -262,6 +269,7 @@ impl SumoFeed {
         let fleet = Fleet::new(net, frames, cfg.waypoints);
         let mut feed = SumoFeed {
             sim,
+            overlap,
             fleet,
             cfg,
             step_length,
@@ -345,8 +353,8 @@ impl SumoFeed {
     }
 
     /// One SUMO step to `target` (0 = one step; its reply only received when `sent`: then
-    /// the step before sent it), with the observations fed to the fleet. Before they are fed,
-    /// SUMO gets its next command so that it works while the fleet does: the next step when
+    /// the step before sent it), with the observations fed to the fleet. Before they are fed
+    /// (with `overlap`), SUMO gets its next command so that it works while the fleet does: the next step when
     /// another step of the epoch follows (SUMO time short of `epoch_end`), else, when
     /// `lights_after` (the epoch's last step), the traffic lights' queries of
     /// [`Self::fetch_times`]. The routes the fleet may ask for are fetched before that, at
@@ -376,7 +384,8 @@ impl SumoFeed {
         let ev = self.step_events();
         let t = self.sumo_time - self.t0;
         let more = self.sumo_time + 1e-6 < epoch_end;
-        let early = more || lights_after;
+        let sends_step = self.overlap && more;
+        let early = self.overlap && (more || lights_after);
         let mut fetched = Vec::new();
         if early {
             let client: &traci_client::Client = self.sim.client();
@@ -387,7 +396,7 @@ impl SumoFeed {
                 fetched = self.route_data(&ids)?;
             }
             self.timings.routes_prefetched += ids.len() as u32;
-            let res = if more {
+            let res = if sends_step {
                 self.timings.steps_sent_early += 1;
                 self.sim.client().send_step(0.0)
             } else {
@@ -422,7 +431,7 @@ impl SumoFeed {
         for e in self.fleet.take_events() {
             self.events.push((t, e));
         }
-        Ok(more)
+        Ok(sends_step)
     }
 
     /// The step's arrivals and teleports from the last reply; sets `sumo_time` from it.
