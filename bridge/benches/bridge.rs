@@ -230,6 +230,10 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         "| routes fetched before sending a step / then asked for | {} / {} |",
         t.routes_prefetched, t.routes_used
     );
+    println!(
+        "| cars whose ETAs were computed while SUMO answered the travel-time queries | {} of {} |",
+        t.routes_early, t.vehicle_epochs
+    );
     let (sumo_cpu, own_cpu) = (
         cpu_seconds(feed.sumo_pid()),
         cpu_seconds(std::process::id()),

@@ -16,7 +16,8 @@ use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
 use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
 use car::{Car, Seen};
-use dreamr_planner::feed::{CarInfo, Epoch, TrackPoint, Vec2, Waypoint};
+use dreamr_planner::feed::{CarInfo, TrackPoint, Vec2};
+pub use epoch::EpochDraft;
 use rows::StepRows;
 
 /// One vehicle as one SUMO step reports it (a subscription result), borrowed from the step's
@@ -433,72 +434,6 @@ impl Fleet {
         self.spare_rows.renumber(&new);
     }
 
-    /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every
-    /// feed id that finished since the last epoch (route `None`, reported once). Records the
-    /// ETAs in the quality tracker.
-    pub fn epoch(&mut self, time: f64) -> Epoch {
-        // Cars activated since the last epoch were appended; the epoch lists cars in creation
-        // order.
-        let cars = &self.cars;
-        self.live.sort_unstable_by_key(|&k| cars[k].seq);
-        let live = std::mem::take(&mut self.live);
-        let mut keep = Vec::with_capacity(live.len());
-        let mut cars = Vec::with_capacity(live.len());
-        for &k in &live {
-            let car = &mut self.cars[k];
-            cars.append(&mut car.cold.finished);
-            if !car.active {
-                car.live = false;
-                continue;
-            }
-            keep.push(k);
-            let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
-                continue;
-            };
-            let mut state = vehicle_state(o);
-            state.span_elapsed = match car.entered {
-                Some((ri, at, true)) if ri == state.route_index => Some(time - at),
-                _ => None,
-            };
-            let mut route = Vec::with_capacity(plan.waypoints.len());
-            let frames = &self.frames;
-            let hint = (car.seg, car.wp_bounds);
-            plan.for_each_eta_hinted(&self.net, &state, hint, &self.times, time, |w, eta| {
-                route.push(Waypoint {
-                    id: w.id,
-                    pos: frames.sumo_to_planner(w.pos),
-                    eta,
-                });
-            });
-            let slot = match car.cold.eta_slot {
-                Some(s) => s,
-                None => {
-                    let s = self.eta.slot(&car.cold.feed_id);
-                    car.cold.eta_slot = Some(s);
-                    s
-                }
-            };
-            self.eta
-                .predict_all_at(slot, time, route.iter().map(|w| (w.id, w.eta)));
-            let track = take_track(&mut self.tracks, k, car);
-            cars.push(CarInfo {
-                id: car.cold.feed_id.clone(),
-                pos: self.frames.sumo_to_planner(car.centre),
-                route: (!route.is_empty()).then_some(route),
-                track,
-            });
-        }
-        self.live = keep;
-        self.compact();
-        let epoch = Epoch {
-            index: self.epoch_index,
-            time,
-            cars,
-        };
-        self.epoch_index += 1;
-        epoch
-    }
-
     /// Where a stop must go for car `feed_id` to halt with its centre at waypoint `wp`:
     /// (SUMO vehicle id, edge id, front position on the edge, lane index).
     pub fn pickup_stop(&self, feed_id: &str, wp: u32) -> Option<(String, String, f64, u8)> {
@@ -527,6 +462,7 @@ impl Fleet {
 
 mod ahead;
 mod car;
+mod epoch;
 mod rows;
 mod step;
 #[cfg(test)]

@@ -18,7 +18,7 @@
 
 use crate::fleet::{Fleet, FleetEvent, RawObs, StepEvents};
 use crate::frames::Frames;
-use crate::net::Network;
+use crate::net::{EdgeIdx, Network};
 use crate::waypoints::WaypointConfig;
 use dreamr_planner::feed::{Epoch, FeedError, FeedRequest, TransitFeed, Vec2};
 use std::ffi::OsString;
@@ -174,6 +174,9 @@ pub struct FeedTimings {
     pub routes_prefetched: u32,
     /// See `routes_prefetched`.
     pub routes_used: u32,
+    /// Cars whose ETAs were computed while SUMO answered the travel-time queries (of
+    /// `vehicle_epochs`).
+    pub routes_early: u64,
     /// Epochs produced.
     pub epochs: u32,
     /// Sum over epochs of the number of active vehicles.
@@ -211,6 +214,8 @@ pub struct SumoFeed {
     light_handles: Vec<(Handle<i32>, Handle<f64>)>,
     /// The lights' queries sent after the epoch's last step, their answers not read yet.
     lights_sent: Option<Batch>,
+    /// Per network edge, whether its travel time is being fetched (all false between epochs).
+    fetching: Vec<bool>,
     /// Scratch buffers of the edges ahead (kept from epoch to epoch).
     ahead: (Vec<bool>, Vec<crate::net::EdgeIdx>),
     timings: FeedTimings,
@@ -286,6 +291,7 @@ impl SumoFeed {
             lights,
             light_handles,
             lights_sent: None,
+            fetching: Vec::new(),
             ahead: Default::default(),
             timings: FeedTimings::default(),
         };
@@ -357,7 +363,7 @@ impl SumoFeed {
     /// (with `overlap`), SUMO gets its next command so that it works while the fleet does: the next step when
     /// another step of the epoch follows (SUMO time short of `epoch_end`), else, when
     /// `lights_after` (the epoch's last step), the traffic lights' queries of
-    /// [`Self::fetch_times`]. The routes the fleet may ask for are fetched before that, at
+    /// [`Self::times_and_epoch`]. The routes the fleet may ask for are fetched before that, at
     /// this step's state, as always. Returns whether the next step was sent.
     ///
     /// SUMO gets the same commands in the same order either way (only reads come between two
@@ -507,10 +513,12 @@ impl SumoFeed {
         Ok(routes)
     }
 
-    /// In one round trip: SUMO's current travel times of the edges ahead that the bridge has
-    /// not learned yet (learned span times replace them, see [`crate::travel_times`]), and every
-    /// traffic light's phase and next switch.
-    fn fetch_times(&mut self) -> Result<(), BridgeError> {
+    /// The epoch at `t`, with fresh travel times: SUMO's current travel times of the edges ahead
+    /// that the bridge has not learned yet (learned span times replace them, see
+    /// [`crate::travel_times`]) and every traffic light's phase and next switch are fetched
+    /// first. With `overlap`, the ETAs of the cars whose routes have none of those edges are
+    /// computed while SUMO answers (`Fleet::epoch_begin`): the same epoch.
+    fn times_and_epoch(&mut self, t: f64) -> Result<Epoch, BridgeError> {
         let (mut flags, mut ahead) = std::mem::take(&mut self.ahead);
         let times = self.fleet.times();
         self.fleet
@@ -534,25 +542,57 @@ impl SumoFeed {
             .iter()
             .map(|&e| (e, b.get(edge::CURRENT_TRAVEL_TIME, &net.edge(e).id)))
             .collect();
-        if b.is_empty() {
-            self.ahead = (flags, ahead);
-            return Ok(());
+        let mut draft = None;
+        // Only once the lights' phases are in: every car's ETAs read them.
+        if self.overlap && !lights_now && !b.is_empty() {
+            if let Err(e) = self.sim.client().send_batch(&mut b) {
+                return Err(self.died(e));
+            }
+            let fetching = &mut self.fetching;
+            fetching.resize(flags.len(), false);
+            for &e in &ahead {
+                fetching[e.0 as usize] = true;
+            }
+            let begun = Instant::now();
+            let fetching = &self.fetching;
+            let pending = |e: EdgeIdx| fetching.get(e.0 as usize).copied().unwrap_or(false);
+            let d = self.fleet.epoch_begin(t, pending);
+            self.timings.epoch += begun.elapsed();
+            self.timings.routes_early += d.computed() as u64;
+            draft = Some(d);
         }
-        let reply = match self.sim.client().execute(&mut b) {
-            Ok(r) => r,
-            Err(e) => return Err(self.died(e)),
-        };
-        let times = self.fleet.times_mut();
-        for (e, h) in handles {
-            if let Ok(t) = reply.get(h) {
-                times.set_current(e, t);
+        if !b.is_empty() {
+            let reply = match draft {
+                Some(_) => self.sim.client().recv_batch(&b),
+                None => self.sim.client().execute(&mut b),
+            };
+            let reply = match reply {
+                Ok(r) => r,
+                Err(e) => return Err(self.died(e)),
+            };
+            let times = self.fleet.times_mut();
+            for (e, h) in handles {
+                if let Ok(t) = reply.get(h) {
+                    times.set_current(e, t);
+                }
+            }
+            if lights_now {
+                record_lights(&self.light_handles, &reply, t0, times);
             }
         }
-        if lights_now {
-            record_lights(&self.light_handles, &reply, t0, times);
+        for &e in &ahead {
+            if let Some(f) = self.fetching.get_mut(e.0 as usize) {
+                *f = false;
+            }
         }
         self.ahead = (flags, ahead);
-        Ok(())
+        let built = Instant::now();
+        let epoch = match draft {
+            Some(d) => self.fleet.epoch_finish(d),
+            None => self.fleet.epoch(t),
+        };
+        self.timings.epoch += built.elapsed();
+        Ok(epoch)
     }
 
     /// Sends the queued requests in one batch; SUMO's refusals (a stop too close to brake for)
@@ -743,15 +783,12 @@ impl TransitFeed for SumoFeed {
             }
         }
         self.started = true;
-        self.fetch_times()?;
         let t = self.sumo_time - self.t0;
         // The drone's episode runs to the horizon even after SUMO's demand is done.
         if t + 1e-6 >= self.cfg.horizon {
             self.ended = true;
         }
-        let built = Instant::now();
-        let epoch = self.fleet.epoch(t);
-        self.timings.epoch += built.elapsed();
+        let epoch = self.times_and_epoch(t)?;
         let waits = self.sim.client().io_wait() - waited;
         let busy = self.sim.client().sumo_busy() - busy;
         let wall = clock.elapsed();

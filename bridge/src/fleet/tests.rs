@@ -314,3 +314,34 @@ fn may_need_routes_covers_every_route_the_step_needs() {
     }
     assert!(quiet_steps > 100, "{quiet_steps}");
 }
+
+/// An epoch begun before the pending edges' travel times change and finished after is the
+/// epoch computed after the change, with the cars whose routes avoid those edges done early.
+#[test]
+fn an_epoch_in_two_halves_is_the_epoch() {
+    let drive_two = |f: &mut Fleet| {
+        for t in 0..=25u32 {
+            let t64 = f64::from(t);
+            // "u" is 25 s behind "w": at t = 25 "w" is on b, "u" still on a.
+            let mut obs_t = vec![obs("w", 5.0 + 10.0 * t64 + 250.0, "r0")];
+            obs_t.push(obs("u", 5.0 + 10.0 * t64, "r0"));
+            for need in f.observe_step(t64, obs_t, &StepEvents::default()) {
+                f.set_route(&need.id, &route(), 4.0, t64).unwrap();
+            }
+        }
+    };
+    let (mut split, mut whole) = (fleet(), fleet());
+    drive_two(&mut split);
+    drive_two(&mut whole);
+    let a = whole.net().edge_idx("a").unwrap();
+    let draft = split.epoch_begin(25.0, |e| e == a);
+    assert_eq!(draft.computed(), 1, "only the car past edge a is done early");
+    split.times_mut().set_current(a, 90.0);
+    whole.times_mut().set_current(a, 90.0);
+    let (got, want) = (split.epoch_finish(draft), whole.epoch(25.0));
+    assert_eq!(got, want);
+    // Edge a's new time is in the ETAs of the car still on it.
+    let mut third = fleet();
+    drive_two(&mut third);
+    assert_ne!(third.epoch(25.0), want);
+}

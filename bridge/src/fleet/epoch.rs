@@ -1,0 +1,137 @@
+//! The epoch in two halves: the routes with ETAs of the cars that do not depend on the travel
+//! times being fetched, then the rest and everything else.
+//!
+//! Why: the SUMO shell fetches SUMO's current travel times of the unlearned edges ahead just
+//! before the epoch. A car whose remaining route has none of those edges reads nothing the
+//! answer changes (learned times, the lights' phases, already known), so its ETAs can be
+//! computed while SUMO answers; the others after. Each car's route is the same function of the
+//! same inputs either way, and everything with an order (the tracker's predictions, the list of
+//! cars) happens in the second half in the cars' order, so the epoch is the same.
+
+use super::{Car, Fleet, take_track, vehicle_state};
+use crate::net::EdgeIdx;
+use dreamr_planner::feed::{CarInfo, Epoch, Waypoint};
+
+/// An epoch begun by [`Fleet::epoch_begin`], to finish with [`Fleet::epoch_finish`].
+#[derive(Debug)]
+pub struct EpochDraft {
+    time: f64,
+    /// The cars to look at, in creation order (`Fleet::live` sorted).
+    live: Vec<usize>,
+    /// Per car of `live`: its route if computed already.
+    routes: Vec<Option<Vec<Waypoint>>>,
+}
+
+impl EpochDraft {
+    /// How many cars' routes were computed already.
+    pub fn computed(&self) -> usize {
+        self.routes.iter().filter(|r| r.is_some()).count()
+    }
+}
+
+impl Fleet {
+    /// The epoch at `time`: every active car with its remaining waypoints and ETAs, plus every
+    /// feed id that finished since the last epoch (route `None`, reported once). Records the
+    /// ETAs in the quality tracker.
+    pub fn epoch(&mut self, time: f64) -> Epoch {
+        let draft = self.epoch_begin(time, |_| false);
+        self.epoch_finish(draft)
+    }
+
+    /// Begins the epoch at `time`: computes the routes of the cars whose remaining route has no
+    /// edge for which `pending` holds (edges whose travel time will be set before
+    /// [`Self::epoch_finish`]). Between the two, only travel times of `pending` edges may
+    /// change; then the epoch is the one [`Self::epoch`] gives at the end.
+    pub fn epoch_begin(&mut self, time: f64, pending: impl Fn(EdgeIdx) -> bool) -> EpochDraft {
+        // Cars activated since the last epoch were appended; the epoch lists cars in creation
+        // order.
+        let cars = &self.cars;
+        self.live.sort_unstable_by_key(|&k| cars[k].seq);
+        let live = std::mem::take(&mut self.live);
+        let routes = live
+            .iter()
+            .map(|&k| {
+                let car = &self.cars[k];
+                let plan = car.cold.plan.as_ref().filter(|_| car.active)?;
+                let o = car.last.as_ref()?;
+                // From the span the car is on (as the ETAs' clock starts).
+                let i = (o.route_index.max(0) as usize).min(plan.edges.len().saturating_sub(1));
+                let ahead = plan.edges.get(i..).unwrap_or(&[]);
+                if ahead.iter().any(|&e| pending(e)) {
+                    return None;
+                }
+                self.route_of(car, time)
+            })
+            .collect();
+        EpochDraft { time, live, routes }
+    }
+
+    /// Finishes an epoch begun by [`Self::epoch_begin`].
+    pub fn epoch_finish(&mut self, draft: EpochDraft) -> Epoch {
+        let EpochDraft { time, live, routes } = draft;
+        let mut keep = Vec::with_capacity(live.len());
+        let mut cars = Vec::with_capacity(live.len());
+        for (&k, route) in live.iter().zip(routes) {
+            let car = &mut self.cars[k];
+            cars.append(&mut car.cold.finished);
+            if !car.active {
+                car.live = false;
+                continue;
+            }
+            keep.push(k);
+            let Some(route) = route.or_else(|| self.route_of(&self.cars[k], time)) else {
+                continue;
+            };
+            let car = &mut self.cars[k];
+            let slot = match car.cold.eta_slot {
+                Some(s) => s,
+                None => {
+                    let s = self.eta.slot(&car.cold.feed_id);
+                    car.cold.eta_slot = Some(s);
+                    s
+                }
+            };
+            self.eta
+                .predict_all_at(slot, time, route.iter().map(|w| (w.id, w.eta)));
+            let track = take_track(&mut self.tracks, k, car);
+            cars.push(CarInfo {
+                id: car.cold.feed_id.clone(),
+                pos: self.frames.sumo_to_planner(car.centre),
+                route: (!route.is_empty()).then_some(route),
+                track,
+            });
+        }
+        self.live = keep;
+        self.compact();
+        let epoch = Epoch {
+            index: self.epoch_index,
+            time,
+            cars,
+        };
+        self.epoch_index += 1;
+        epoch
+    }
+
+    /// Car `car`'s remaining waypoints with their ETAs at `time` (`None`: it has no route or
+    /// no observation yet).
+    fn route_of(&self, car: &Car, time: f64) -> Option<Vec<Waypoint>> {
+        let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
+            return None;
+        };
+        let mut state = vehicle_state(o);
+        state.span_elapsed = match car.entered {
+            Some((ri, at, true)) if ri == state.route_index => Some(time - at),
+            _ => None,
+        };
+        let mut route = Vec::with_capacity(plan.waypoints.len());
+        let hint = (car.seg, car.wp_bounds);
+        plan.for_each_eta_hinted(&self.net, &state, hint, &self.times, time, |w, eta| {
+            route.push(Waypoint {
+                id: w.id,
+                pos: self.frames.sumo_to_planner(w.pos),
+                eta,
+            });
+        });
+        Some(route)
+    }
+}
