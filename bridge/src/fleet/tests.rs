@@ -335,7 +335,11 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     drive_two(&mut whole);
     let a = whole.net().edge_idx("a").unwrap();
     let draft = split.epoch_begin(25.0, |e| e == a);
-    assert_eq!(draft.computed(), 1, "only the car past edge a is done early");
+    assert_eq!(
+        draft.computed(),
+        1,
+        "only the car past edge a is done early"
+    );
     split.times_mut().set_current(a, 90.0);
     whole.times_mut().set_current(a, 90.0);
     let (got, want) = (split.epoch_finish(draft), whole.epoch(25.0));
