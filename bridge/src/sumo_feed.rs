@@ -556,7 +556,12 @@ impl SumoFeed {
             let begun = Instant::now();
             let fetching = &self.fetching;
             let pending = |e: EdgeIdx| fetching.get(e.0 as usize).copied().unwrap_or(false);
-            let d = self.fleet.epoch_begin(t, pending);
+            // Until SUMO has answered: the rest would make SUMO wait, and be counted as
+            // hidden when it is not.
+            let client: &traci_client::Client = self.sim.client();
+            let d = self
+                .fleet
+                .epoch_begin(t, pending, || client.reply_arrived());
             self.timings.epoch += begun.elapsed();
             self.timings.routes_early += d.computed() as u64;
             draft = Some(d);

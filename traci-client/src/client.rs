@@ -399,6 +399,28 @@ impl Client {
         Ok(())
     }
 
+    /// Whether the reply to the step or batch sent ahead has begun to arrive (SUMO answers a
+    /// message only once it has run all of it, so then SUMO is done with it). A caller working
+    /// while SUMO answers polls this to stop handing SUMO's idle time to its own work. `false`
+    /// when nothing was sent ahead; `true` when the socket cannot be polled (stop overlapping).
+    pub fn reply_arrived(&self) -> bool {
+        if !(self.step_sent.get() || self.batch_sent.get()) {
+            return false;
+        }
+        if self.stream.set_nonblocking(true).is_err() {
+            return true;
+        }
+        let arrived = !matches!(
+            self.stream.peek(&mut [0u8; 1]),
+            Err(e) if e.kind() == std::io::ErrorKind::WouldBlock
+        );
+        // Blocking again, or the next read would fail with WouldBlock.
+        if self.stream.set_nonblocking(false).is_err() {
+            self.broken.set(true);
+        }
+        arrived
+    }
+
     /// The answers to `batch`, sent by [`Client::send_batch`].
     pub fn recv_batch(&mut self, batch: &Batch) -> Result<BatchReply<'_>, ClientError> {
         if !self.batch_sent.get() {

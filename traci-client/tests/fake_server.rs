@@ -152,7 +152,9 @@ fn a_pipelined_step_is_the_same_exchange_and_keeps_the_order() {
     ));
     let (busy, io) = (cl.sumo_busy(), cl.io_wait());
     std::thread::sleep(Duration::from_millis(20));
+    assert!(cl.reply_arrived(), "the fake server answers at once");
     cl.recv_step().expect("step reply");
+    assert!(!cl.reply_arrived(), "nothing sent ahead");
     assert!(cl.sumo_busy() - busy >= Duration::from_millis(20));
     assert!(cl.io_wait() - io < cl.sumo_busy() - busy);
     cl.send_step(3.0).expect("send step to 3");

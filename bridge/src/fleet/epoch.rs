@@ -12,6 +12,9 @@ use super::{Car, Fleet, take_track, vehicle_state};
 use crate::net::EdgeIdx;
 use dreamr_planner::feed::{CarInfo, Epoch, Waypoint};
 
+/// Cars between two questions to `epoch_begin`'s `stop` (a few microseconds of work).
+const STOP_EVERY: usize = 32;
+
 /// An epoch begun by [`Fleet::epoch_begin`], to finish with [`Fleet::epoch_finish`].
 #[derive(Debug)]
 pub struct EpochDraft {
@@ -34,23 +37,35 @@ impl Fleet {
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
     pub fn epoch(&mut self, time: f64) -> Epoch {
-        let draft = self.epoch_begin(time, |_| false);
+        let draft = self.epoch_begin(time, |_| false, || false);
         self.epoch_finish(draft)
     }
 
     /// Begins the epoch at `time`: computes the routes of the cars whose remaining route has no
     /// edge for which `pending` holds (edges whose travel time will be set before
-    /// [`Self::epoch_finish`]). Between the two, only travel times of `pending` edges may
-    /// change; then the epoch is the one [`Self::epoch`] gives at the end.
-    pub fn epoch_begin(&mut self, time: f64, pending: impl Fn(EdgeIdx) -> bool) -> EpochDraft {
+    /// [`Self::epoch_finish`]), until `stop` (asked every few cars) says so; the rest are left
+    /// to `epoch_finish`. Between the two, only travel times of `pending` edges may change;
+    /// then the epoch is the one [`Self::epoch`] gives at the end, whichever cars were done.
+    pub fn epoch_begin(
+        &mut self,
+        time: f64,
+        pending: impl Fn(EdgeIdx) -> bool,
+        mut stop: impl FnMut() -> bool,
+    ) -> EpochDraft {
         // Cars activated since the last epoch were appended; the epoch lists cars in creation
         // order.
         let cars = &self.cars;
         self.live.sort_unstable_by_key(|&k| cars[k].seq);
         let live = std::mem::take(&mut self.live);
+        let mut stopped = false;
         let routes = live
             .iter()
-            .map(|&k| {
+            .enumerate()
+            .map(|(n, &k)| {
+                stopped = stopped || (n % STOP_EVERY == 0 && stop());
+                if stopped {
+                    return None;
+                }
                 let car = &self.cars[k];
                 let plan = car.cold.plan.as_ref().filter(|_| car.active)?;
                 let o = car.last.as_ref()?;

@@ -334,7 +334,7 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     drive_two(&mut split);
     drive_two(&mut whole);
     let a = whole.net().edge_idx("a").unwrap();
-    let draft = split.epoch_begin(25.0, |e| e == a);
+    let draft = split.epoch_begin(25.0, |e| e == a, || false);
     assert_eq!(
         draft.computed(),
         1,
@@ -348,4 +348,11 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     let mut third = fleet();
     drive_two(&mut third);
     assert_ne!(third.epoch(25.0), want);
+    // Stopped at once, every car is left to the second half: the same epoch again.
+    let (mut split, mut whole) = (fleet(), fleet());
+    drive_two(&mut split);
+    drive_two(&mut whole);
+    let draft = split.epoch_begin(25.0, |e| e == a, || true);
+    assert_eq!(draft.computed(), 0);
+    assert_eq!(split.epoch_finish(draft), whole.epoch(25.0));
 }
