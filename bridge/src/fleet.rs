@@ -1,5 +1,6 @@
 //! The bridge's pure core: what it knows about every SUMO vehicle, updated from one SUMO step's
-//! observations at a time, and turned into a planner [`Epoch`] at each epoch boundary.
+//! observations at a time, and turned into a planner
+//! [`Epoch`](dreamr_planner::feed::Epoch) at each epoch boundary.
 //!
 //! No IO and no clock: the SUMO shell ([`crate::sumo_feed`]) reads the observations and the
 //! travel times and hands them in with the simulation time. Same inputs, same epochs.
