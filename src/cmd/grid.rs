@@ -14,7 +14,9 @@ use dreamr_planner::feed::TransitFeed;
 use dreamr_planner::global::HhpBounds;
 use dreamr_planner::params::Params;
 use dreamr_planner::policy::{PolicyCache, PolicySet, Progress};
-use dreamr_planner::sim::{Agent, EpisodeSetup, Metrics, SimRules, TraceRow, run_episode};
+use dreamr_planner::sim::{
+    Agent, EpisodeResult, EpisodeSetup, Metrics, SimRules, TraceRow, run_episode,
+};
 use dreamr_planner::synthetic::{FixedSize, SyntheticConfig, SyntheticFeed};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
@@ -117,6 +119,23 @@ pub enum AgentKind {
     Direct,
 }
 
+/// How the agents of `simulate` and `tradeoff` are set up.
+#[derive(Debug, Args)]
+pub struct PlannerArgs {
+    /// Planner parameters (TOML) [default: the paper's values].
+    #[arg(long, value_name = "FILE")]
+    pub(crate) params: Option<PathBuf>,
+    /// Policy cache directory [default: <project cache>/policies].
+    #[arg(long, value_name = "DIR")]
+    pub(crate) cache_dir: Option<PathBuf>,
+    /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning.
+    #[arg(long, default_value_t = 50.0)]
+    pub(crate) replan_period: f64,
+    /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
+    #[arg(long, default_value_t = 15)]
+    pub(crate) sim_seed: u64,
+}
+
 /// Arguments of `dreamr simulate`.
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
@@ -137,18 +156,8 @@ pub struct SimulateArgs {
     /// Abort risk factor beta, in [0, 1].
     #[arg(long, value_parser = super::unit_interval, default_value_t = 0.75)]
     beta: f64,
-    /// Planner parameters (TOML) [default: the paper's values].
-    #[arg(long, value_name = "FILE")]
-    params: Option<PathBuf>,
-    /// Policy cache directory [default: <project cache>/policies].
-    #[arg(long, value_name = "DIR")]
-    cache_dir: Option<PathBuf>,
-    /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning.
-    #[arg(long, default_value_t = 50.0)]
-    replan_period: f64,
-    /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
-    #[arg(long, default_value_t = 15)]
-    sim_seed: u64,
+    #[command(flatten)]
+    planner: PlannerArgs,
     /// Most steps per episode [default: the episode's epochs - 1, as the reference].
     #[arg(long)]
     max_steps: Option<u32>,
@@ -186,12 +195,7 @@ struct TraceLine<'a> {
 
 /// Runs `dreamr simulate`.
 pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
-    let params = match &args.params {
-        Some(p) => {
-            Params::load(p).with_context(|| format!("planner parameters {}", p.display()))?
-        }
-        None => Params::paper(),
-    };
+    let params = super::load_params(args.planner.params.as_deref())?;
     if let Some(dir) = &args.solver_log {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating the solver log directory {}", dir.display()))?;
@@ -219,27 +223,16 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
     let bar = bar(n as u64, "episodes");
     for i in 0..n {
         let (name, header, mut feed) = open_episode(&args, &cfg, i)?;
-        let seed = args.sim_seed + i as u64;
+        let seed = args.planner.sim_seed + i as u64;
         let mut agent = make_agent(&args, &set, &bounds, &header, seed);
-        let setup = EpisodeSetup {
-            start: header.start,
-            max_steps: args
-                .max_steps
-                .unwrap_or(header.num_epochs.saturating_sub(1)),
-            trace: trace.is_some() || args.solver_log.is_some(),
-        };
-        let (model, rules) = (
-            DroneModel::new(set.params()),
-            SimRules::new(set.params()).with_goal(header.goal),
-        );
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let result = run_episode(
+        let record = trace.is_some() || args.solver_log.is_some();
+        let result = run_one(
             agent.as_mut(),
             feed.as_mut(),
-            &setup,
-            &model,
-            &rules,
-            &mut rng,
+            &header,
+            &set,
+            seed,
+            (args.max_steps, record),
         )
         .with_context(|| format!("episode {name}"))?;
         let agent_name = match args.agent {
@@ -289,6 +282,30 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs `agent` through `feed`, the episode of header `h`, with the simulator seeded by
+/// `seed`; `(max_steps, trace)`: the step limit (default: the episode's epochs - 1, as the
+/// reference) and whether to record the trace.
+pub(crate) fn run_one(
+    agent: &mut dyn Agent,
+    feed: &mut dyn TransitFeed,
+    h: &EpisodeHeader,
+    set: &PolicySet,
+    seed: u64,
+    (max_steps, trace): (Option<u32>, bool),
+) -> anyhow::Result<EpisodeResult> {
+    let setup = EpisodeSetup {
+        start: h.start,
+        max_steps: max_steps.unwrap_or(h.num_epochs.saturating_sub(1)),
+        trace,
+    };
+    let (model, rules) = (
+        DroneModel::new(set.params()),
+        SimRules::new(set.params()).with_goal(h.goal),
+    );
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    Ok(run_episode(agent, feed, &setup, &model, &rules, &mut rng)?)
+}
+
 /// The DreamrHHP solver log of one episode: its epochs read again from `feed` (the episode
 /// file, or the generator with the same seed), each beside the drone after the step that
 /// reached it.
@@ -321,7 +338,12 @@ fn write_solver_log(
 }
 
 fn load_policies(args: &SimulateArgs, params: &Params) -> anyhow::Result<PolicySet> {
-    policy_set(args.cache_dir.as_deref(), params, args.alpha, args.beta)
+    policy_set(
+        args.planner.cache_dir.as_deref(),
+        params,
+        args.alpha,
+        args.beta,
+    )
 }
 
 /// The cached policies of (params, alpha, beta) in `cache_dir` (default: the project cache),
@@ -387,7 +409,7 @@ fn make_agent(
     h: &EpisodeHeader,
     seed: u64,
 ) -> Box<dyn Agent> {
-    agent(args.agent, args.replan_period, set, bounds, h, seed)
+    agent(args.agent, args.planner.replan_period, set, bounds, h, seed)
 }
 
 /// A fresh agent of `kind` for the episode of header `h` (`replan_period` 0: event-only).

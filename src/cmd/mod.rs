@@ -7,6 +7,18 @@ pub mod run;
 pub mod sumo;
 pub mod tradeoff;
 
+use anyhow::Context as _;
+use dreamr_planner::params::Params;
+use std::path::Path;
+
+/// The planner parameters in the TOML file `path`, or the paper's values.
+pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
+    match path {
+        Some(p) => Params::load(p).with_context(|| format!("planner parameters {}", p.display())),
+        None => Ok(Params::paper()),
+    }
+}
+
 /// Parses a value in [0, 1] (alpha), so a bad flag fails before SUMO or a solver starts.
 pub fn unit_interval(s: &str) -> Result<f64, String> {
     let v: f64 = s

@@ -3,7 +3,6 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
-use dreamr_planner::params::Params;
 use dreamr_planner::policy::{PolicyCache, Progress};
 use indicatif::{ProgressBar, ProgressStyle};
 
@@ -42,12 +41,7 @@ pub fn run(cmd: PoliciesCommand) -> anyhow::Result<()> {
 }
 
 fn build(args: BuildArgs) -> anyhow::Result<()> {
-    let params = match &args.params {
-        Some(p) => {
-            Params::load(p).with_context(|| format!("planner parameters {}", p.display()))?
-        }
-        None => Params::paper(),
-    };
+    let params = super::load_params(args.params.as_deref())?;
     let dir = args
         .cache_dir
         .clone()

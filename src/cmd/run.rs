@@ -214,7 +214,7 @@ fn catch_interrupts() {
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
     // Bad parameters are reported before SUMO is located or the network built.
-    let params = load_params(args.params.as_ref())?;
+    let params = super::load_params(args.params.as_deref())?;
     let w = world(t)?;
     let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
     let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
@@ -273,13 +273,6 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-fn load_params(path: Option<&PathBuf>) -> anyhow::Result<Params> {
-    match path {
-        Some(p) => Params::load(p).with_context(|| format!("planner parameters {}", p.display())),
-        None => Ok(Params::paper()),
-    }
 }
 
 fn summary(r: &SessionReport, out: &std::path::Path) {

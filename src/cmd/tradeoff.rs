@@ -8,14 +8,12 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::Args;
-use dreamr_planner::dynamics::DroneModel;
 use dreamr_planner::global::HhpBounds;
-use dreamr_planner::params::Params;
-use dreamr_planner::sim::{EpisodeSetup, Metrics, SimRules, run_episode};
+use dreamr_planner::policy::PolicySet;
+use dreamr_planner::sim::Metrics;
 use dreamr_planner::synthetic::{SyntheticConfig, SyntheticFeed};
-use rand::SeedableRng;
 
-use super::grid::{AgentKind, ScenarioArgs, agent, bar, policy_set};
+use super::grid::{AgentKind, PlannerArgs, ScenarioArgs, agent, bar, policy_set, run_one};
 use crate::plot::{Chart, Point, Series};
 
 /// Arguments of `dreamr tradeoff`.
@@ -33,18 +31,8 @@ pub struct TradeoffArgs {
     count: u32,
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Planner parameters (TOML) [default: the paper's values].
-    #[arg(long, value_name = "FILE")]
-    params: Option<PathBuf>,
-    /// Policy cache directory [default: <project cache>/policies].
-    #[arg(long, value_name = "DIR")]
-    cache_dir: Option<PathBuf>,
-    /// Periodic replanning period in seconds; 0 for event-only replanning.
-    #[arg(long, default_value_t = 50.0)]
-    replan_period: f64,
-    /// Seed of the simulator's and the agents' RNGs (episode i uses seed + i).
-    #[arg(long, default_value_t = 15)]
-    sim_seed: u64,
+    #[command(flatten)]
+    planner: PlannerArgs,
     /// Output directory: tradeoff.csv, episodes.jsonl, tradeoff.svg, hops.svg.
     #[arg(long, default_value = "out/tradeoff")]
     out: PathBuf,
@@ -142,36 +130,25 @@ struct EpisodeLine<'a> {
 struct Sweep<'a> {
     args: &'a TradeoffArgs,
     cfg: &'a SyntheticConfig,
-    params: &'a Params,
 }
 
 impl Sweep<'_> {
-    /// `kind` at (alpha, beta) on every episode, in seed order.
-    fn run(&self, kind: AgentKind, alpha: f64, beta: f64) -> anyhow::Result<Vec<Metrics>> {
-        let a = self.args;
-        let set = Arc::new(policy_set(
-            a.cache_dir.as_deref(),
-            self.params,
-            alpha,
-            beta,
-        )?);
-        let bounds = Arc::new(HhpBounds::new(&set));
-        let (model, rules0) = (DroneModel::new(set.params()), SimRules::new(set.params()));
+    /// `kind` with the policies `set` on every episode, in seed order.
+    fn run(
+        &self,
+        kind: AgentKind,
+        set: &Arc<PolicySet>,
+        bounds: &Arc<HhpBounds>,
+    ) -> anyhow::Result<Vec<Metrics>> {
+        let (a, first) = (self.args, self.args.scenario.seed());
         let mut out = Vec::with_capacity(a.count as usize);
-        for i in 0..a.count {
-            let mut feed = SyntheticFeed::new(self.cfg, a.scenario.seed() + u64::from(i));
+        for i in 0..u64::from(a.count) {
+            let mut feed = SyntheticFeed::new(self.cfg, first + i);
             let h = *feed.header();
-            let seed = a.sim_seed + u64::from(i);
-            let mut agent = agent(kind, a.replan_period, &set, &bounds, &h, seed);
-            let setup = EpisodeSetup {
-                start: h.start,
-                max_steps: h.num_epochs.saturating_sub(1),
-                trace: false,
-            };
-            let rules = rules0.with_goal(h.goal);
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let r = run_episode(agent.as_mut(), &mut feed, &setup, &model, &rules, &mut rng)
-                .with_context(|| format!("episode of seed {}", a.scenario.seed() + u64::from(i)))?;
+            let seed = a.planner.sim_seed + i;
+            let mut agent = agent(kind, a.planner.replan_period, set, bounds, &h, seed);
+            let r = run_one(agent.as_mut(), &mut feed, &h, set, seed, (None, false))
+                .with_context(|| format!("episode of seed {}", first + i))?;
             out.push(r.metrics);
         }
         Ok(out)
@@ -180,12 +157,7 @@ impl Sweep<'_> {
 
 /// Runs `dreamr tradeoff`.
 pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
-    let params = match &args.params {
-        Some(p) => {
-            Params::load(p).with_context(|| format!("planner parameters {}", p.display()))?
-        }
-        None => Params::paper(),
-    };
+    let params = super::load_params(args.planner.params.as_deref())?;
     let cfg = args.scenario.config()?;
     let alphas = if args.alphas.is_empty() {
         (0..9).map(|k| f64::from(k) / 8.0).collect()
@@ -207,25 +179,39 @@ pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
         File::create(path("episodes.jsonl"))
             .with_context(|| format!("creating {}", path("episodes.jsonl").display()))?,
     );
-    let point = Sweep {
+    let sweep = Sweep {
         args: &args,
         cfg: &cfg,
-        params: &params,
     };
-    let mut rows = Vec::new();
-    let bar = bar(((betas.len() + 1) * alphas.len()) as u64, "points");
     let mut settings: Vec<(AgentKind, Option<f64>)> =
         betas.iter().map(|&b| (AgentKind::Hhp, Some(b))).collect();
     settings.push((AgentKind::Direct, None));
-    for &(kind, beta) in &settings {
-        for &alpha in &alphas {
-            // The direct flight needs no abort policy: the first beta's set serves it.
-            let runs = point.run(kind, alpha, beta.unwrap_or(betas[0]))?;
-            let method = match kind {
-                AgentKind::Hhp => "hhp",
-                AgentKind::Direct => "direct",
-            };
-            for (i, m) in runs.iter().enumerate() {
+    // runs[setting][alpha]; each (alpha, beta) policy set loaded once: the direct flight needs
+    // no abort policy, so it flies with the first beta's.
+    let mut runs: Vec<Vec<Vec<Metrics>>> = vec![Vec::new(); settings.len()];
+    let bar = bar((settings.len() * alphas.len()) as u64, "points");
+    for &alpha in &alphas {
+        for (k, &beta) in betas.iter().enumerate() {
+            let dir = args.planner.cache_dir.as_deref();
+            let set = Arc::new(policy_set(dir, &params, alpha, beta)?);
+            let bounds = Arc::new(HhpBounds::new(&set));
+            runs[k].push(sweep.run(AgentKind::Hhp, &set, &bounds)?);
+            bar.inc(1);
+            if k == 0 {
+                let direct = settings.len() - 1;
+                runs[direct].push(sweep.run(AgentKind::Direct, &set, &bounds)?);
+                bar.inc(1);
+            }
+        }
+    }
+    let mut rows = Vec::new();
+    for (&(kind, beta), per_alpha) in settings.iter().zip(&runs) {
+        let method = match kind {
+            AgentKind::Hhp => "hhp",
+            AgentKind::Direct => "direct",
+        };
+        for (&alpha, point) in alphas.iter().zip(per_alpha) {
+            for (i, m) in point.iter().enumerate() {
                 let line = EpisodeLine {
                     method,
                     beta,
@@ -236,8 +222,7 @@ pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
                 serde_json::to_writer(&mut episodes, &line)?;
                 writeln!(episodes).context("writing episodes.jsonl")?;
             }
-            rows.push(Row::new(method, beta, alpha, &runs));
-            bar.inc(1);
+            rows.push(Row::new(method, beta, alpha, point));
         }
     }
     bar.finish_and_clear();
