@@ -62,24 +62,112 @@ pub struct EtaReport {
     pub unresolved: usize,
 }
 
-/// One prediction awaiting the vehicle's pass.
+/// An entry's waypoint id once its prediction is resolved.
+const RESOLVED: u32 = u32::MAX;
+
+/// The predictions of one call of [`EtaTracker::predict_all_at`]: `entries[start..start + len]`
+/// of its car, all made at `made_at`.
 #[derive(Debug, Clone, Copy)]
-struct Prediction {
-    wp: u32,
+struct Row {
     made_at: f64,
-    eta: f64,
+    start: u32,
+    len: u32,
+    /// The first entry's waypoint id, when the row's ids are `first_wp, first_wp + 1, ...`
+    /// (a route's remaining waypoints, the usual case): then waypoint `w`'s entry is at
+    /// `start + (w - first_wp)` and a pass reads one entry per row instead of scanning it.
+    consecutive_from: Option<u32>,
 }
 
-/// One car's unresolved predictions.
+/// One car's predictions, in the order made.
 ///
-/// All of them in one vector in the order made, not one vector per waypoint: an epoch appends
-/// a car's fifteen or so ETAs side by side (a few cache lines) instead of touching fifteen
-/// separate allocations; a pass, much rarer, scans the vector once.
+/// A row per epoch, its ETAs side by side in one vector: an epoch appends a car's fifteen or
+/// so ETAs in a few cache lines, and a pass of waypoint `w` reads `w`'s entry in each row
+/// (marking it resolved) instead of compacting every prediction the car has pending, which
+/// at every pass read and moved the whole vector (hundreds of predictions for a car with a
+/// long route ahead). Resolved entries are dropped once they are most of the vector.
 #[derive(Debug, Default)]
 struct CarPredictions {
     /// The latest pending ETA per waypoint id (sorted by id), for the change between epochs.
     last: Vec<(u32, f64)>,
-    preds: Vec<Prediction>,
+    rows: Vec<Row>,
+    /// (waypoint id or [`RESOLVED`], ETA), row after row.
+    entries: Vec<(u32, f64)>,
+    /// Entries not resolved.
+    pending: usize,
+}
+
+impl CarPredictions {
+    /// Every unresolved prediction of waypoint `wp`, in the order made, marked resolved.
+    fn resolve(&mut self, wp: u32, mut f: impl FnMut(f64, f64)) {
+        for row in &self.rows {
+            let (a, n) = (row.start as usize, row.len as usize);
+            match row.consecutive_from {
+                Some(first) => {
+                    let Some(i) = wp.checked_sub(first).map(|d| d as usize) else {
+                        continue;
+                    };
+                    if i < n && self.entries[a + i].0 == wp {
+                        let e = &mut self.entries[a + i];
+                        f(row.made_at, e.1);
+                        e.0 = RESOLVED;
+                        self.pending -= 1;
+                    }
+                }
+                None => {
+                    for e in &mut self.entries[a..a + n] {
+                        if e.0 == wp {
+                            f(row.made_at, e.1);
+                            e.0 = RESOLVED;
+                            self.pending -= 1;
+                        }
+                    }
+                }
+            }
+        }
+        if self.entries.len() >= 64 && self.pending * 4 <= self.entries.len() {
+            self.compact();
+        }
+    }
+
+    /// Drops the resolved entries and the rows left empty (keeps the order).
+    fn compact(&mut self) {
+        let mut entries = Vec::with_capacity(self.pending.max(16));
+        let mut rows = Vec::with_capacity(self.rows.len());
+        for row in &self.rows {
+            let (a, n) = (row.start as usize, row.len as usize);
+            let start = entries.len();
+            entries.extend(self.entries[a..a + n].iter().filter(|e| e.0 != RESOLVED));
+            if entries.len() > start {
+                rows.push(Row::new(row.made_at, start, &entries[start..]));
+            }
+        }
+        self.entries = entries;
+        self.rows = rows;
+    }
+
+    fn clear(&mut self) {
+        self.last.clear();
+        self.rows.clear();
+        self.entries.clear();
+        self.pending = 0;
+    }
+}
+
+impl Row {
+    /// The row of `entries`, starting at `start` of its car's entries.
+    fn new(made_at: f64, start: usize, entries: &[(u32, f64)]) -> Row {
+        let first = entries.first().map_or(0, |e| e.0);
+        let consecutive = entries
+            .iter()
+            .enumerate()
+            .all(|(i, e)| u32::try_from(i).ok().and_then(|i| first.checked_add(i)) == Some(e.0));
+        Row {
+            made_at,
+            start: start as u32,
+            len: entries.len() as u32,
+            consecutive_from: consecutive.then_some(first),
+        }
+    }
 }
 
 /// A car's place in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps it
@@ -142,6 +230,7 @@ impl EtaTracker {
             return;
         };
         let last = &mut per_car.last;
+        let start = per_car.entries.len();
         let mut at = 0;
         for (wp, eta) in etas {
             // Where `wp` is or belongs in `last`: a route's remaining waypoints come in
@@ -161,11 +250,12 @@ impl EtaTracker {
                 _ => last.insert(at, (wp, eta)),
             }
             at += 1;
-            per_car.preds.push(Prediction {
-                wp,
-                made_at: now,
-                eta,
-            });
+            per_car.entries.push((wp, eta));
+        }
+        let row = &per_car.entries[start..];
+        if !row.is_empty() {
+            per_car.pending += row.len();
+            per_car.rows.push(Row::new(now, start, row));
         }
     }
 
@@ -187,17 +277,13 @@ impl EtaTracker {
         per_car.last.remove(k);
         let errors = &mut self.errors;
         // In the order made, as the errors were always recorded.
-        per_car.preds.retain(|p| {
-            if p.wp != wp {
-                return true;
-            }
-            let look = (p.eta - p.made_at).max(0.0);
+        per_car.resolve(wp, |made_at, eta| {
+            let look = (eta - made_at).max(0.0);
             let b = BUCKETS
                 .iter()
                 .position(|(_, lo, hi)| look >= *lo && look < *hi)
                 .unwrap_or(2);
-            errors[b].push(p.eta - actual);
-            false
+            errors[b].push(eta - actual);
         });
     }
 
@@ -205,16 +291,15 @@ impl EtaTracker {
     pub fn forget_car(&mut self, car: &str) {
         if let Some(s) = self.slot_of.remove(car) {
             let m = &mut self.slots[s];
-            self.dropped += m.preds.len();
-            m.preds.clear();
-            m.last.clear();
+            self.dropped += m.pending;
+            m.clear();
             self.free.push(s);
         }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.slots.iter().map(|m| m.preds.len()).sum();
+        let pending: usize = self.slots.iter().map(|m| m.pending).sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()
@@ -272,5 +357,166 @@ mod tests {
         t.forget_car("v");
         assert_eq!(t.report().unresolved, 1);
         assert!(r.table().contains("| 30-120s | 1 | 10.0 |"));
+    }
+}
+
+#[cfg(test)]
+mod model_tests {
+    use super::*;
+    use proptest::prelude::*;
+    use std::collections::{BTreeMap, HashMap};
+
+    /// The tracker's semantics written plainly: per car, the latest ETA per waypoint and
+    /// every prediction in the order made, resolved by a scan at each pass.
+    #[derive(Default)]
+    struct Model {
+        cars: HashMap<String, (BTreeMap<u32, f64>, Vec<(u32, f64, f64)>)>,
+        errors: [Vec<f64>; 3],
+        changes: Vec<f64>,
+        dropped: usize,
+    }
+
+    impl Model {
+        fn predict_all(&mut self, car: &str, now: f64, etas: &[(u32, f64)]) {
+            let (last, preds) = self.cars.entry(car.to_owned()).or_default();
+            for &(wp, eta) in etas {
+                match last.get_mut(&wp) {
+                    Some(old) => {
+                        self.changes.push(eta - *old);
+                        *old = eta;
+                    }
+                    None => {
+                        last.insert(wp, eta);
+                    }
+                }
+                preds.push((wp, now, eta));
+            }
+        }
+
+        fn passed(&mut self, car: &str, wp: u32, actual: f64) {
+            let Some((last, preds)) = self.cars.get_mut(car) else {
+                return;
+            };
+            if last.remove(&wp).is_none() {
+                return;
+            }
+            let errors = &mut self.errors;
+            preds.retain(|&(w, made_at, eta)| {
+                if w != wp {
+                    return true;
+                }
+                let look = (eta - made_at).max(0.0);
+                let b = BUCKETS
+                    .iter()
+                    .position(|(_, lo, hi)| look >= *lo && look < *hi)
+                    .unwrap_or(2);
+                errors[b].push(eta - actual);
+                false
+            });
+        }
+
+        fn forget_car(&mut self, car: &str) {
+            if let Some((_, preds)) = self.cars.remove(car) {
+                self.dropped += preds.len();
+            }
+        }
+
+        fn report(&self) -> EtaReport {
+            let pending: usize = self.cars.values().map(|c| c.1.len()).sum();
+            EtaReport {
+                error_by_lookahead: BUCKETS
+                    .iter()
+                    .zip(&self.errors)
+                    .map(|((name, _, _), e)| ((*name).to_owned(), Stats::of(e)))
+                    .collect(),
+                change_between_epochs: Stats::of(&self.changes),
+                unresolved: self.dropped + pending,
+            }
+        }
+    }
+
+    #[derive(Debug, Clone)]
+    enum Op {
+        /// A car's route ahead: waypoints `from..from + n` (or `ids` when given), at `now`.
+        Predict {
+            car: u8,
+            now: u8,
+            from: u32,
+            n: u8,
+            ids: Option<Vec<u32>>,
+            etas: Vec<u16>,
+        },
+        Pass {
+            car: u8,
+            wp: u32,
+            actual: u16,
+        },
+        Forget {
+            car: u8,
+        },
+    }
+
+    fn op() -> impl Strategy<Value = Op> {
+        prop_oneof![
+            20 => (
+                0..2u8,
+                any::<u8>(),
+                0..12u32,
+                0..8u8,
+                proptest::option::weighted(0.2, proptest::collection::vec(0..12u32, 0..6)),
+                proptest::collection::vec(any::<u16>(), 8),
+            )
+                .prop_map(|(car, now, from, n, ids, etas)| Op::Predict {
+                    car,
+                    now,
+                    from,
+                    n,
+                    ids,
+                    etas
+                }),
+            20 => (0..2u8, 0..14u32, any::<u16>()).prop_map(|(car, wp, actual)| Op::Pass {
+                car,
+                wp,
+                actual
+            }),
+            1 => (0..2u8).prop_map(|car| Op::Forget { car }),
+        ]
+    }
+
+    proptest! {
+        /// The tracker's report is the plain model's, to the bit (same errors in the same
+        /// order), whatever the order of predictions, passes and forgotten cars.
+        #[test]
+        fn tracker_matches_the_plain_model(ops in proptest::collection::vec(op(), 0..400)) {
+            let mut t = EtaTracker::new();
+            let mut m = Model::default();
+            for op in ops {
+                match op {
+                    Op::Predict { car, now, from, n, ids, etas } => {
+                        let ids: Vec<u32> = ids.unwrap_or_else(|| (from..from + u32::from(n)).collect());
+                        let etas: Vec<(u32, f64)> = ids
+                            .iter()
+                            .zip(&etas)
+                            .map(|(&w, &e)| (w, f64::from(e) / 100.0))
+                            .collect();
+                        let car = format!("c{car}");
+                        t.predict_all(&car, f64::from(now), etas.iter().copied());
+                        m.predict_all(&car, f64::from(now), &etas);
+                    }
+                    Op::Pass { car, wp, actual } => {
+                        let car = format!("c{car}");
+                        t.passed(&car, wp, f64::from(actual) / 50.0);
+                        m.passed(&car, wp, f64::from(actual) / 50.0);
+                    }
+                    Op::Forget { car } => {
+                        let car = format!("c{car}");
+                        t.forget_car(&car);
+                        m.forget_car(&car);
+                    }
+                }
+                prop_assert_eq!(t.report().unresolved, m.report().unresolved);
+            }
+            prop_assert_eq!(t.report(), m.report());
+        }
     }
 }
