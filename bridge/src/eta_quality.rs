@@ -368,9 +368,12 @@ mod model_tests {
 
     /// The tracker's semantics written plainly: per car, the latest ETA per waypoint and
     /// every prediction in the order made, resolved by a scan at each pass.
+    /// A car in the model: the latest ETA per waypoint, and (waypoint, made at, ETA) in order.
+    type ModelCar = (BTreeMap<u32, f64>, Vec<(u32, f64, f64)>);
+
     #[derive(Default)]
     struct Model {
-        cars: HashMap<String, (BTreeMap<u32, f64>, Vec<(u32, f64, f64)>)>,
+        cars: HashMap<String, ModelCar>,
         errors: [Vec<f64>; 3],
         changes: Vec<f64>,
         dropped: usize,
