@@ -11,6 +11,13 @@
 //!   number of vehicles (default 500) driving seeded random routes of the network. With a
 //!   third argument `flush MB`, a buffer of that size is written and read between two steps
 //!   (outside the timing), standing in for SUMO's step that evicts the fleet from the caches.
+//! - `... -- record <name.sumocfg> <name.net.xml> <out> [minutes] [warm-up s]` (default 10
+//!   minutes from 1500 s: 500 to 600 vehicles) and `... -- replay <name.net.xml> <recording>
+//!   [rounds] [flush MB]` (default 5 rounds, 64 MB): the fleet's work per epoch on recorded
+//!   SUMO traffic, without SUMO (see `support/replay.rs`).
+
+#[path = "support/replay.rs"]
+mod replay;
 
 use dreamr_bridge::fleet::{Fleet, RawObs, StepEvents};
 use dreamr_bridge::frames::Frames;
@@ -374,6 +381,22 @@ fn main() {
         .collect();
     match args.first().map(String::as_str) {
         Some("net") => args[1..].iter().for_each(|p| bench_net(Path::new(p))),
+        Some("record") if args.len() >= 4 => {
+            let minutes = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(10.0);
+            let warmup = args.get(5).and_then(|m| m.parse().ok()).unwrap_or(1500.0);
+            replay::record(
+                Path::new(&args[1]),
+                Path::new(&args[2]),
+                minutes,
+                warmup,
+                Path::new(&args[3]),
+            );
+        }
+        Some("replay") if args.len() >= 3 => {
+            let rounds = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(5);
+            let flush = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(64);
+            replay::replay(Path::new(&args[1]), Path::new(&args[2]), rounds, flush);
+        }
         Some("feed") if args.len() >= 3 => {
             let minutes = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(30.0);
             let warmup = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(120.0);
@@ -392,7 +415,7 @@ fn main() {
             bench_fleet(Path::new(&args[1]), n, flush);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB] | record <cfg.sumocfg> <net.xml> <out> [minutes] [warm-up s] | replay <net.xml> <recording> [rounds] [flush MB]"
         ),
     }
 }

@@ -62,112 +62,24 @@ pub struct EtaReport {
     pub unresolved: usize,
 }
 
-/// An entry's waypoint id once its prediction is resolved.
-const RESOLVED: u32 = u32::MAX;
-
-/// The predictions of one call of [`EtaTracker::predict_all_at`]: `entries[start..start + len]`
-/// of its car, all made at `made_at`.
+/// One prediction awaiting the vehicle's pass.
 #[derive(Debug, Clone, Copy)]
-struct Row {
+struct Prediction {
+    wp: u32,
     made_at: f64,
-    start: u32,
-    len: u32,
-    /// The first entry's waypoint id, when the row's ids are `first_wp, first_wp + 1, ...`
-    /// (a route's remaining waypoints, the usual case): then waypoint `w`'s entry is at
-    /// `start + (w - first_wp)` and a pass reads one entry per row instead of scanning it.
-    consecutive_from: Option<u32>,
+    eta: f64,
 }
 
-/// One car's predictions, in the order made.
+/// One car's unresolved predictions.
 ///
-/// A row per epoch, its ETAs side by side in one vector: an epoch appends a car's fifteen or
-/// so ETAs in a few cache lines, and a pass of waypoint `w` reads `w`'s entry in each row
-/// (marking it resolved) instead of compacting every prediction the car has pending, which
-/// at every pass read and moved the whole vector (hundreds of predictions for a car with a
-/// long route ahead). Resolved entries are dropped once they are most of the vector.
+/// All of them in one vector in the order made, not one vector per waypoint: an epoch appends
+/// a car's fifteen or so ETAs side by side (a few cache lines) instead of touching fifteen
+/// separate allocations; a pass, much rarer, scans the vector once.
 #[derive(Debug, Default)]
 struct CarPredictions {
     /// The latest pending ETA per waypoint id (sorted by id), for the change between epochs.
     last: Vec<(u32, f64)>,
-    rows: Vec<Row>,
-    /// (waypoint id or [`RESOLVED`], ETA), row after row.
-    entries: Vec<(u32, f64)>,
-    /// Entries not resolved.
-    pending: usize,
-}
-
-impl CarPredictions {
-    /// Every unresolved prediction of waypoint `wp`, in the order made, marked resolved.
-    fn resolve(&mut self, wp: u32, mut f: impl FnMut(f64, f64)) {
-        for row in &self.rows {
-            let (a, n) = (row.start as usize, row.len as usize);
-            match row.consecutive_from {
-                Some(first) => {
-                    let Some(i) = wp.checked_sub(first).map(|d| d as usize) else {
-                        continue;
-                    };
-                    if i < n && self.entries[a + i].0 == wp {
-                        let e = &mut self.entries[a + i];
-                        f(row.made_at, e.1);
-                        e.0 = RESOLVED;
-                        self.pending -= 1;
-                    }
-                }
-                None => {
-                    for e in &mut self.entries[a..a + n] {
-                        if e.0 == wp {
-                            f(row.made_at, e.1);
-                            e.0 = RESOLVED;
-                            self.pending -= 1;
-                        }
-                    }
-                }
-            }
-        }
-        if self.entries.len() >= 64 && self.pending * 4 <= self.entries.len() {
-            self.compact();
-        }
-    }
-
-    /// Drops the resolved entries and the rows left empty (keeps the order).
-    fn compact(&mut self) {
-        let mut entries = Vec::with_capacity(self.pending.max(16));
-        let mut rows = Vec::with_capacity(self.rows.len());
-        for row in &self.rows {
-            let (a, n) = (row.start as usize, row.len as usize);
-            let start = entries.len();
-            entries.extend(self.entries[a..a + n].iter().filter(|e| e.0 != RESOLVED));
-            if entries.len() > start {
-                rows.push(Row::new(row.made_at, start, &entries[start..]));
-            }
-        }
-        self.entries = entries;
-        self.rows = rows;
-    }
-
-    fn clear(&mut self) {
-        self.last.clear();
-        self.rows.clear();
-        self.entries.clear();
-        self.pending = 0;
-    }
-}
-
-impl Row {
-    /// The row of `entries`, starting at `start` of its car's entries.
-    fn new(made_at: f64, start: usize, entries: &[(u32, f64)]) -> Row {
-        let first = entries.first().map_or(0, |e| e.0);
-        let consecutive = entries
-            .iter()
-            .enumerate()
-            .all(|(i, e)| u32::try_from(i).ok().and_then(|i| first.checked_add(i)) == Some(e.0));
-        Row {
-            made_at,
-            start: start as u32,
-            len: entries.len() as u32,
-            consecutive_from: consecutive.then_some(first),
-        }
-    }
+    preds: Vec<Prediction>,
 }
 
 /// A car's place in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps it
@@ -230,7 +142,6 @@ impl EtaTracker {
             return;
         };
         let last = &mut per_car.last;
-        let start = per_car.entries.len();
         let mut at = 0;
         for (wp, eta) in etas {
             // Where `wp` is or belongs in `last`: a route's remaining waypoints come in
@@ -250,12 +161,11 @@ impl EtaTracker {
                 _ => last.insert(at, (wp, eta)),
             }
             at += 1;
-            per_car.entries.push((wp, eta));
-        }
-        let row = &per_car.entries[start..];
-        if !row.is_empty() {
-            per_car.pending += row.len();
-            per_car.rows.push(Row::new(now, start, row));
+            per_car.preds.push(Prediction {
+                wp,
+                made_at: now,
+                eta,
+            });
         }
     }
 
@@ -277,13 +187,17 @@ impl EtaTracker {
         per_car.last.remove(k);
         let errors = &mut self.errors;
         // In the order made, as the errors were always recorded.
-        per_car.resolve(wp, |made_at, eta| {
-            let look = (eta - made_at).max(0.0);
+        per_car.preds.retain(|p| {
+            if p.wp != wp {
+                return true;
+            }
+            let look = (p.eta - p.made_at).max(0.0);
             let b = BUCKETS
                 .iter()
                 .position(|(_, lo, hi)| look >= *lo && look < *hi)
                 .unwrap_or(2);
-            errors[b].push(eta - actual);
+            errors[b].push(p.eta - actual);
+            false
         });
     }
 
@@ -291,15 +205,16 @@ impl EtaTracker {
     pub fn forget_car(&mut self, car: &str) {
         if let Some(s) = self.slot_of.remove(car) {
             let m = &mut self.slots[s];
-            self.dropped += m.pending;
-            m.clear();
+            self.dropped += m.preds.len();
+            m.preds.clear();
+            m.last.clear();
             self.free.push(s);
         }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.slots.iter().map(|m| m.pending).sum();
+        let pending: usize = self.slots.iter().map(|m| m.preds.len()).sum();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()
