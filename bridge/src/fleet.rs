@@ -128,6 +128,8 @@ pub struct Fleet {
     /// Number of cars with `active` set (so a step where every one was seen skips the scan
     /// for vanished cars, which would touch every car that ever drove).
     n_active: usize,
+    /// Per network edge, how many cars have it ahead (see `ahead`).
+    ahead_count: Vec<u32>,
 }
 
 /// Track points kept in the arena per car and epoch (5 steps of 1 s by default, and spares;
@@ -193,6 +195,7 @@ impl Fleet {
     pub fn new(net: std::sync::Arc<Network>, frames: Frames, cfg: WaypointConfig) -> Self {
         Fleet {
             times: TravelTimes::free_flow(&net),
+            ahead_count: vec![0; net.edges.len()],
             net,
             frames,
             cfg,
@@ -317,6 +320,8 @@ impl Fleet {
         if self.cars[k].cold.plan.is_some() {
             self.renew_id(k, time);
         }
+        // Its old route's edges are no longer ahead of it.
+        self.count_ahead(k, None);
         let net = self.net.clone();
         let car = &mut self.cars[k];
         let state = vehicle_state(&obs);

@@ -216,8 +216,8 @@ pub struct SumoFeed {
     lights_sent: Option<Batch>,
     /// Per network edge, whether its travel time is being fetched (all false between epochs).
     fetching: Vec<bool>,
-    /// Scratch buffers of the edges ahead (kept from epoch to epoch).
-    ahead: (Vec<bool>, Vec<crate::net::EdgeIdx>),
+    /// The edges ahead (the buffer kept from epoch to epoch).
+    ahead: Vec<crate::net::EdgeIdx>,
     timings: FeedTimings,
 }
 
@@ -519,10 +519,9 @@ impl SumoFeed {
     /// first. With `overlap`, the ETAs of the cars whose routes have none of those edges are
     /// computed while SUMO answers (`Fleet::epoch_begin`): the same epoch.
     fn times_and_epoch(&mut self, t: f64) -> Result<Epoch, BridgeError> {
-        let (mut flags, mut ahead) = std::mem::take(&mut self.ahead);
-        let times = self.fleet.times();
+        let mut ahead = std::mem::take(&mut self.ahead);
         self.fleet
-            .edges_ahead_into(&mut flags, &mut ahead, |e| !times.is_learned(e));
+            .edges_ahead_into(&mut ahead, |times, e| !times.is_learned(e));
         let t0 = self.t0;
         // The lights' answers: sent after the epoch's last step (see `step_to`), or now, with
         // the edges' queries. Their queries never change: encoded once, copied per epoch.
@@ -549,7 +548,7 @@ impl SumoFeed {
                 return Err(self.died(e));
             }
             let fetching = &mut self.fetching;
-            fetching.resize(flags.len(), false);
+            fetching.resize(self.fleet.net().edges.len(), false);
             for &e in &ahead {
                 fetching[e.0 as usize] = true;
             }
@@ -590,7 +589,7 @@ impl SumoFeed {
                 *f = false;
             }
         }
-        self.ahead = (flags, ahead);
+        self.ahead = ahead;
         let built = Instant::now();
         let epoch = match draft {
             Some(d) => self.fleet.epoch_finish(d),

@@ -252,13 +252,12 @@ pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path
     );
 }
 
-/// The edges-ahead buffers, kept from epoch to epoch as the feed keeps them.
-type Ahead = (Vec<bool>, Vec<dreamr_bridge::net::EdgeIdx>);
+/// The edges-ahead buffer, kept from epoch to epoch as the feed keeps it.
+type Ahead = Vec<dreamr_bridge::net::EdgeIdx>;
 
 /// The epoch's reads, set as the feed sets them, and the epoch.
-fn apply_epoch(fleet: &mut Fleet, data: &EpochData, (flags, ahead): &mut Ahead) -> usize {
-    let times = fleet.times();
-    fleet.edges_ahead_into(flags, ahead, |e| !times.is_learned(e));
+fn apply_epoch(fleet: &mut Fleet, data: &EpochData, ahead: &mut Ahead) -> usize {
+    fleet.edges_ahead_into(ahead, |times, e| !times.is_learned(e));
     let times = fleet.times_mut();
     for &e in ahead.iter() {
         times.set_current(e, data.current[e.0 as usize]);

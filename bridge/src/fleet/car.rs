@@ -79,6 +79,9 @@ pub(super) struct Car {
     pub(super) track: Vec<TrackPoint>,
     /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
     pub(super) active: bool,
+    /// The route index after which the plan's edges are counted in `Fleet::ahead_count`
+    /// (`None`: none are).
+    pub(super) ahead_from: Option<u32>,
     pub(super) cold: Box<Cold>,
 }
 
@@ -122,6 +125,7 @@ impl Car {
             track_n: 0,
             track: Vec::new(),
             active: false,
+            ahead_from: None,
             cold: Box::new(Cold {
                 sumo_id: id.to_owned(),
                 feed_id: id.to_owned(),

@@ -219,11 +219,13 @@ impl Fleet {
         let ri = o.route_index.max(0) as usize;
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
+                // A route index past the plan's end (SUMO's route and the fetched one out of
+                // step) learns nothing.
                 if seen
                     && ri == ei + 1
                     && let Some(plan) = car.cold.plan.as_ref()
+                    && let (Some(&from), Some(&to)) = (plan.edges.get(ei), plan.edges.get(ri))
                 {
-                    let (from, to) = (plan.edges[ei], plan.edges[ri]);
                     self.times
                         .observe(&self.net, from, to, time - et, car.span_stopped);
                 }

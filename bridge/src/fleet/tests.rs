@@ -177,7 +177,7 @@ fn unknown_route_edges_are_an_error() {
     f.observe_step(0.0, vec![obs("v", 5.0, "r0")], &StepEvents::default());
     let err = f.set_route("v", &["a", "zz"], 4.0, 0.0).unwrap_err();
     assert!(err.contains("zz"));
-    assert_eq!(f.edges_ahead(), vec![]);
+    assert_eq!(f.edges_ahead(), Vec::<EdgeIdx>::new());
 }
 
 #[test]
@@ -245,6 +245,7 @@ fn may_need_routes_covers_every_route_the_step_needs() {
     let mut f = fleet();
     let mut vehs: Vec<Veh> = Vec::new();
     let mut quiet_steps = 0;
+    let mut ahead_seen = false;
     for t in 0..400u32 {
         let mut ev = StepEvents::default();
         let mut changed = false;
@@ -301,7 +302,10 @@ fn may_need_routes_covers_every_route_the_step_needs() {
                 "step {t}: {} needed, not in {may:?}",
                 n.id
             );
-            f.set_route(&n.id, &route(), 4.0, f64::from(t)).unwrap();
+            // Routes of one to three edges, so cars have different edges ahead.
+            let v = vehs.iter().find(|v| v.id == n.id).map_or(0, |v| v.route);
+            let edges = &route()[..3 - (v as usize + n.id.len()) % 3];
+            f.set_route(&n.id, edges, 4.0, f64::from(t)).unwrap();
         }
         if !changed && needed.is_empty() {
             quiet_steps += 1;
@@ -309,9 +313,14 @@ fn may_need_routes_covers_every_route_the_step_needs() {
             assert!(may.is_empty(), "step {t}: {may:?} on a quiet step");
         }
         if t % 5 == 4 {
+            // The counted edges ahead are the ones a walk of every car's route finds.
+            let walked = f.edges_ahead_walked();
+            assert_eq!(f.edges_ahead(), walked, "step {t}");
+            ahead_seen |= !walked.is_empty();
             f.epoch(f64::from(t));
         }
     }
+    assert!(ahead_seen);
     assert!(quiet_steps > 100, "{quiet_steps}");
 }
 
