@@ -63,11 +63,27 @@ pub struct EtaReport {
 }
 
 /// One prediction awaiting the vehicle's pass.
+///
+/// 16 bytes: its look-ahead bucket is known when it is made (the look-ahead is its ETA minus
+/// the time it was made), so it is kept instead of that time (24 bytes with it). A car keeps
+/// every prediction of its waypoints not yet passed, an epoch appends to them and each pass
+/// compacts them: the tracker's share of an epoch is mostly this memory traffic.
 #[derive(Debug, Clone, Copy)]
 struct Prediction {
     wp: u32,
-    made_at: f64,
+    /// Index in [`BUCKETS`].
+    bucket: u32,
     eta: f64,
+}
+
+/// The [`BUCKETS`] index of a prediction made at `made_at` for `eta`.
+fn bucket(made_at: f64, eta: f64) -> u32 {
+    let look = (eta - made_at).max(0.0);
+    let b = BUCKETS
+        .iter()
+        .position(|(_, lo, hi)| look >= *lo && look < *hi)
+        .unwrap_or(2);
+    b as u32
 }
 
 /// One car's unresolved predictions.
@@ -163,7 +179,7 @@ impl EtaTracker {
             at += 1;
             per_car.preds.push(Prediction {
                 wp,
-                made_at: now,
+                bucket: bucket(now, eta),
                 eta,
             });
         }
@@ -191,12 +207,7 @@ impl EtaTracker {
             if p.wp != wp {
                 return true;
             }
-            let look = (p.eta - p.made_at).max(0.0);
-            let b = BUCKETS
-                .iter()
-                .position(|(_, lo, hi)| look >= *lo && look < *hi)
-                .unwrap_or(2);
-            errors[b].push(p.eta - actual);
+            errors[p.bucket as usize].push(p.eta - actual);
             false
         });
     }

@@ -3,33 +3,54 @@
 //! the lights' programs and live phases.
 
 use crate::net::{CompiledSignal, EdgeIdx, Network};
+use std::num::NonZeroU32;
 
 /// What the ETA model needs of one span (a route edge and the junction after it), looked up
 /// once when a route is planned instead of hashed for every span of every route at every epoch.
+///
+/// 32 bytes: an epoch reads the links of every span ahead of every car, a stream from memory
+/// after SUMO's step (ids as `index + 1` in non-zero integers, so the options cost nothing;
+/// it was 48 bytes with `Option<EdgeIdx>` and `Option<(usize, u32)>`).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpanLink {
     /// The edge.
     pub edge: EdgeIdx,
-    /// The next route edge (`None` on the last edge).
-    pub next: Option<EdgeIdx>,
+    /// The next route edge's index + 1 (`None` on the last edge).
+    next: Option<NonZeroU32>,
+    /// The controlling light's index in `Network::signals` + 1, and the link index.
+    signal: Option<(NonZeroU32, u32)>,
     /// Free-flow time over the edge (s).
     pub free_flow: f64,
     /// Free-flow time through the junction into `next` (s; 0 without one).
     pub crossing: f64,
-    /// The traffic light (index in `Network::signals`) and link controlling the turn.
-    pub signal: Option<(usize, u32)>,
 }
+
+const _: () = assert!(std::mem::size_of::<SpanLink>() == 32);
 
 impl SpanLink {
     /// The span of `edge` followed by `next` on `net`.
     pub fn new(net: &Network, edge: EdgeIdx, next: Option<EdgeIdx>) -> SpanLink {
+        let signal = next.and_then(|n| net.signal(edge, n));
         SpanLink {
             edge,
-            next,
+            next: next.and_then(|n| NonZeroU32::new(n.0.wrapping_add(1))),
+            signal: signal.and_then(|(sig, link)| {
+                let sig = u32::try_from(sig).ok()?.checked_add(1)?;
+                Some((NonZeroU32::new(sig)?, link))
+            }),
             free_flow: net.edge(edge).free_flow_time(),
             crossing: next.map_or(0.0, |n| net.junction_crossing(edge, n).1),
-            signal: next.and_then(|n| net.signal(edge, n)),
         }
+    }
+
+    /// The next route edge (`None` on the last edge).
+    pub fn next(&self) -> Option<EdgeIdx> {
+        self.next.map(|n| EdgeIdx(n.get() - 1))
+    }
+
+    /// The traffic light (index in `Network::signals`) and link controlling the turn.
+    pub fn signal(&self) -> Option<(usize, u32)> {
+        self.signal.map(|(s, link)| (s.get() as usize - 1, link))
     }
 }
 
@@ -112,7 +133,7 @@ impl TravelTimes {
 
     /// [`Self::span_time`] of a span looked up in advance.
     pub fn span_time_of(&self, span: &SpanLink) -> f64 {
-        let (edge, next) = (span.edge, span.next);
+        let (edge, next) = (span.edge, span.next());
         let k = edge.0 as usize;
         if let Some(t) = next.and_then(|n| self.turn(edge, n)) {
             return t.total;
@@ -201,9 +222,9 @@ impl TravelTimes {
     ) -> Option<f64> {
         // The light first: most spans have none, and it is in the span itself, where the
         // turn's learned times are a lookup away.
-        let (sig, link) = span.signal?;
+        let (sig, link) = span.signal()?;
         let (phase, switch) = (*self.signals.get(sig)?)?;
-        let turn = self.turn(span.edge, span.next?)?;
+        let turn = self.turn(span.edge, span.next()?)?;
         let moving = turn.moving * fraction.clamp(0.0, 1.0);
         let wait = match self.programs.get(sig) {
             Some(Some(p)) => p.wait(phase, switch, link, now + moving),
