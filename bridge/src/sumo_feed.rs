@@ -200,6 +200,11 @@ pub struct SumoFeed {
     /// SUMO time now, and at epoch 0.
     sumo_time: f64,
     t0: f64,
+    /// Before the warm-up step's reply: `t0` is the SUMO time that reply brings, so the
+    /// warm-up's observations are at episode time 0 like epoch 0 (they were at the warm-up's
+    /// length, after which the first step's time went back to 1 s: passes in that step got
+    /// times interpolated between the two, and a car standing then counted negative seconds).
+    warming: bool,
     all: SubscriptionKey,
     simsub: SubscriptionKey,
     requests: Vec<FeedRequest>,
@@ -280,6 +285,7 @@ impl SumoFeed {
             step_length,
             sumo_time: 0.0,
             t0: 0.0,
+            warming: true,
             all,
             simsub,
             requests: Vec::new(),
@@ -297,7 +303,6 @@ impl SumoFeed {
         };
         let warm = feed.cfg.warmup.max(feed.step_length);
         feed.step_to(false, warm, warm, false)?;
-        feed.t0 = feed.sumo_time;
         Ok(feed)
     }
 
@@ -388,6 +393,10 @@ impl SumoFeed {
         }
         let step_wait = self.sim.client().io_wait() - waited;
         let ev = self.step_events();
+        if self.warming {
+            self.t0 = self.sumo_time;
+            self.warming = false;
+        }
         let t = self.sumo_time - self.t0;
         let more = self.sumo_time + 1e-6 < epoch_end;
         let sends_step = self.overlap && more;

@@ -525,6 +525,23 @@ fn a_pickup_request_stops_the_car_at_the_waypoint() {
     feed_cfg.waypoints.min_spacing = 100.0;
     let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
     let first = feed.next_epoch().unwrap().unwrap();
+    // The warm-up is before epoch 0: what it saw is at episode time 0, not at 12 s.
+    assert_eq!(first.time, 0.0);
+    let warm_track: Vec<f64> = first
+        .cars
+        .iter()
+        .flat_map(|c| &c.track)
+        .map(|p| p.time)
+        .collect();
+    assert!(
+        !warm_track.is_empty() && warm_track.iter().all(|&t| t == 0.0),
+        "{warm_track:?}"
+    );
+    assert!(
+        feed.events().iter().all(|&(t, _)| t == 0.0),
+        "{:?}",
+        feed.events()
+    );
     let wp = first.car("v").expect("v is driving").waypoints()[3];
     feed.request(dreamr_planner::feed::FeedRequest::Pickup {
         car: "v".into(),
