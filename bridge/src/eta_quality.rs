@@ -62,18 +62,26 @@ pub struct EtaReport {
     pub unresolved: usize,
 }
 
-/// One prediction awaiting the vehicle's pass.
-///
-/// 16 bytes: its look-ahead bucket is known when it is made (the look-ahead is its ETA minus
-/// the time it was made), so it is kept instead of that time (24 bytes with it). A car keeps
-/// every prediction of its waypoints not yet passed, an epoch appends to them and each pass
-/// compacts them: the tracker's share of an epoch is mostly this memory traffic.
+/// One prediction, in the order made.
 #[derive(Debug, Clone, Copy)]
 struct Prediction {
+    /// The car's identity ([`CarSlot`]).
+    car: u32,
     wp: u32,
-    /// Index in [`BUCKETS`].
+    /// Index in [`BUCKETS`] (its look-ahead, the ETA minus the time it was made, is known
+    /// when it is made).
     bucket: u32,
     eta: f64,
+}
+
+/// A pass: car `car` passed waypoint `wp` at `actual`, once the first `made` predictions of
+/// the log had been made.
+#[derive(Debug, Clone, Copy)]
+struct Pass {
+    car: u32,
+    wp: u32,
+    made: usize,
+    actual: f64,
 }
 
 /// The [`BUCKETS`] index of a prediction made at `made_at` for `eta`.
@@ -86,35 +94,30 @@ fn bucket(made_at: f64, eta: f64) -> u32 {
     b as u32
 }
 
-/// One car's unresolved predictions.
-///
-/// All of them in one vector in the order made, not one vector per waypoint: an epoch appends
-/// a car's fifteen or so ETAs side by side (a few cache lines) instead of touching fifteen
-/// separate allocations; a pass, much rarer, scans the vector once.
-#[derive(Debug, Default)]
-struct CarPredictions {
-    /// The latest pending ETA per waypoint id (sorted by id), for the change between epochs.
-    last: Vec<(u32, f64)>,
-    preds: Vec<Prediction>,
-}
-
-/// A car's place in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps it
-/// records and resolves predictions without hashing the car's id; valid until
-/// [`EtaTracker::forget_car`] of that car (then its slot is reused).
+/// A car's identity in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps
+/// it records predictions and passes without hashing the car's id. Never reused: a car
+/// forgotten and seen again under the same id is a new identity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct CarSlot(usize);
+pub struct CarSlot(u32);
 
-/// Collects predictions and passes during a run.
+/// Collects predictions and passes during a run, and matches them when asked for a report.
+///
+/// Both are appended to a log each, in the order they happen, and nothing else: an epoch's
+/// predictions of every car land side by side, and a pass is one entry, where a tracker that
+/// matched them as they came kept each car's pending predictions in vectors of its own, read
+/// and compacted at every pass (a quarter of the bridge's work per epoch on dense traffic,
+/// most of it cache misses after SUMO's step). The report replays the semantics exactly: a
+/// pass resolves the car's predictions of that waypoint made before it and not resolved yet,
+/// errors in the order of the passes and, within one, of the predictions; a prediction's
+/// change is against the waypoint's previous prediction if no pass came between.
 #[derive(Debug, Default)]
 pub struct EtaTracker {
-    /// The slot of each car (feed id) with predictions.
-    slot_of: FastMap<String, usize>,
-    /// Per slot, the predictions not yet resolved (empty when free).
-    slots: Vec<CarPredictions>,
-    free: Vec<usize>,
-    errors: [Vec<f64>; 3],
-    changes: Vec<f64>,
-    dropped: usize,
+    /// The identity of each car (feed id) seen and not forgotten.
+    ids: FastMap<String, u32>,
+    /// Identities handed out.
+    cars: u32,
+    log: Vec<Prediction>,
+    passes: Vec<Pass>,
 }
 
 impl EtaTracker {
@@ -134,107 +137,151 @@ impl EtaTracker {
         self.predict_all_at(slot, now, etas);
     }
 
-    /// The slot of car `car` (made on first use).
+    /// The identity of car `car` (made on first use, or after [`Self::forget_car`]).
     pub fn slot(&mut self, car: &str) -> CarSlot {
-        if let Some(&s) = self.slot_of.get(car) {
+        if let Some(&s) = self.ids.get(car) {
             return CarSlot(s);
         }
-        let s = self.free.pop().unwrap_or_else(|| {
-            self.slots.push(CarPredictions::default());
-            self.slots.len() - 1
-        });
-        self.slot_of.insert(car.to_owned(), s);
+        let s = self.cars;
+        self.cars += 1;
+        self.ids.insert(car.to_owned(), s);
         CarSlot(s)
     }
 
-    /// [`Self::predict_all`] for the car in `slot`.
+    /// [`Self::predict_all`] for the car `slot`.
     pub fn predict_all_at(
         &mut self,
         slot: CarSlot,
         now: f64,
         etas: impl IntoIterator<Item = (u32, f64)>,
     ) {
-        let Some(per_car) = self.slots.get_mut(slot.0) else {
-            return;
-        };
-        let last = &mut per_car.last;
-        let mut at = 0;
-        for (wp, eta) in etas {
-            // Where `wp` is or belongs in `last`: a route's remaining waypoints come in
-            // increasing id order, so walk on from the previous one instead of searching.
-            if at > 0 && last[at - 1].0 >= wp {
-                at = last.partition_point(|e| e.0 < wp);
-            } else {
-                while at < last.len() && last[at].0 < wp {
-                    at += 1;
-                }
-            }
-            match last.get_mut(at) {
-                Some(e) if e.0 == wp => {
-                    self.changes.push(eta - e.1);
-                    e.1 = eta;
-                }
-                _ => last.insert(at, (wp, eta)),
-            }
-            at += 1;
-            per_car.preds.push(Prediction {
+        let car = slot.0;
+        self.log
+            .extend(etas.into_iter().map(|(wp, eta)| Prediction {
+                car,
                 wp,
                 bucket: bucket(now, eta),
                 eta,
-            });
-        }
+            }));
     }
 
     /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
     pub fn passed(&mut self, car: &str, wp: u32, actual: f64) {
-        if let Some(&s) = self.slot_of.get(car) {
+        if let Some(&s) = self.ids.get(car) {
             self.passed_at(CarSlot(s), wp, actual);
         }
     }
 
-    /// [`Self::passed`] for the car in `slot`.
+    /// [`Self::passed`] for the car `slot`.
     pub fn passed_at(&mut self, slot: CarSlot, wp: u32, actual: f64) {
-        let Some(per_car) = self.slots.get_mut(slot.0) else {
-            return;
-        };
-        let Ok(k) = per_car.last.binary_search_by_key(&wp, |e| e.0) else {
-            return;
-        };
-        per_car.last.remove(k);
-        let errors = &mut self.errors;
-        // In the order made, as the errors were always recorded.
-        per_car.preds.retain(|p| {
-            if p.wp != wp {
-                return true;
-            }
-            errors[p.bucket as usize].push(p.eta - actual);
-            false
+        self.passes.push(Pass {
+            car: slot.0,
+            wp,
+            made: self.log.len(),
+            actual,
         });
     }
 
-    /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished).
+    /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished):
+    /// its predictions stay unresolved, and the id seen again is a new car.
     pub fn forget_car(&mut self, car: &str) {
-        if let Some(s) = self.slot_of.remove(car) {
-            let m = &mut self.slots[s];
-            self.dropped += m.preds.len();
-            m.preds.clear();
-            m.last.clear();
-            self.free.push(s);
-        }
+        self.ids.remove(car);
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let pending: usize = self.slots.iter().map(|m| m.preds.len()).sum();
+        let (errors, changes, resolved) = self.resolve();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()
-                .zip(&self.errors)
+                .zip(&errors)
                 .map(|((name, _, _), e)| ((*name).to_owned(), Stats::of(e)))
                 .collect(),
-            change_between_epochs: Stats::of(&self.changes),
-            unresolved: self.dropped + pending,
+            change_between_epochs: Stats::of(&changes),
+            unresolved: self.log.len() - resolved,
         }
+    }
+
+    /// Matches the passes with the predictions: the errors per bucket (in the order of the
+    /// passes, and of the predictions within one), the changes between a waypoint's
+    /// consecutive pending predictions (in the order made), and how many were resolved.
+    fn resolve(&self) -> ([Vec<f64>; 3], Vec<f64>, usize) {
+        // Both logs grouped by (car, waypoint), each group in its log's order.
+        let mut preds: Vec<u32> = (0..self.log.len() as u32).collect();
+        preds.sort_unstable_by_key(|&i| {
+            let p = &self.log[i as usize];
+            (p.car, p.wp, i)
+        });
+        let mut passes: Vec<u32> = (0..self.passes.len() as u32).collect();
+        passes.sort_unstable_by_key(|&i| {
+            let p = &self.passes[i as usize];
+            (p.car, p.wp, i)
+        });
+        // (pass, prediction) of each resolved prediction, and (prediction, change).
+        let mut resolved: Vec<(u32, u32)> = Vec::new();
+        let mut changes: Vec<(u32, f64)> = Vec::new();
+        let key = |p: &Prediction| (p.car, p.wp);
+        let (mut a, mut b) = (0, 0);
+        while a < preds.len() {
+            let group = key(&self.log[preds[a] as usize]);
+            let end = a + preds[a..]
+                .iter()
+                .take_while(|&&i| key(&self.log[i as usize]) == group)
+                .count();
+            // The group's passes (passes of waypoints never predicted are skipped).
+            while b < passes.len() && {
+                let s = &self.passes[passes[b] as usize];
+                (s.car, s.wp) < group
+            } {
+                b += 1;
+            }
+            let first_pass = b;
+            while b < passes.len() && {
+                let s = &self.passes[passes[b] as usize];
+                (s.car, s.wp) == group
+            } {
+                b += 1;
+            }
+            let group_passes = &passes[first_pass..b];
+            // Walk the group's predictions in the order made; each pass resolves the pending
+            // ones made before it.
+            let mut next_pass = 0;
+            let mut pending_from = a;
+            for j in a..end {
+                let i = preds[j] as usize;
+                // Passes made before this prediction resolve everything pending before it.
+                while let Some(&s) = group_passes.get(next_pass)
+                    && self.passes[s as usize].made <= i
+                {
+                    for &r in &preds[pending_from..j] {
+                        resolved.push((s, r));
+                    }
+                    pending_from = j;
+                    next_pass += 1;
+                }
+                if j > pending_from {
+                    let prev = &self.log[preds[j - 1] as usize];
+                    changes.push((i as u32, self.log[i].eta - prev.eta));
+                }
+            }
+            if let Some(&s) = group_passes.get(next_pass)
+                && pending_from < end
+            {
+                for &r in &preds[pending_from..end] {
+                    resolved.push((s, r));
+                }
+            }
+            a = end;
+        }
+        resolved.sort_unstable();
+        let mut errors: [Vec<f64>; 3] = Default::default();
+        for &(s, r) in &resolved {
+            let p = &self.log[r as usize];
+            errors[p.bucket as usize].push(p.eta - self.passes[s as usize].actual);
+        }
+        changes.sort_unstable_by_key(|c| c.0);
+        let changes = changes.into_iter().map(|c| c.1).collect();
+        (errors, changes, resolved.len())
     }
 }
 

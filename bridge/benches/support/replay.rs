@@ -291,6 +291,7 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize) {
     let mut round_medians = Vec::new();
     let mut cars_sum = 0usize;
     let mut n_band_round = 0;
+    let mut report_ms = Vec::new();
     for _ in 0..rounds {
         let mut fleet = fleet_for(&net);
         let mut buffers = Ahead::default();
@@ -317,18 +318,20 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize) {
         }
         n_band_round = this_round.len();
         round_medians.push(super::median(this_round));
+        let clock = Instant::now();
         std::hint::black_box(fleet.eta().report());
+        report_ms.push(clock.elapsed().as_secs_f64() * 1e3);
     }
     let n = band.len();
     println!(
-        "| recording | caches flushed per step | rounds | epochs in 450-550 per round | mean cars | fleet work median ms/epoch | of which steps | of which epoch | min / max of the rounds' medians |"
+        "| recording | caches flushed per step | rounds | epochs in 450-550 per round | mean cars | fleet work median ms/epoch | of which steps | of which epoch | min / max of the rounds' medians | ETA report at the end, ms |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     let total: Vec<f64> = band.iter().map(|p| p.0 + p.1).collect();
     let lo = round_medians.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = round_medians.iter().copied().fold(0.0, f64::max);
     println!(
-        "| {} | {flush_mb} MB | {rounds} | {n_band_round} | {:.0} | {:.3} | {:.3} | {:.3} | {lo:.3} / {hi:.3} |",
+        "| {} | {flush_mb} MB | {rounds} | {n_band_round} | {:.0} | {:.3} | {:.3} | {:.3} | {lo:.3} / {hi:.3} | {:.1} |",
         file.file_name()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
@@ -336,6 +339,7 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize) {
         super::median(total),
         super::median(band.iter().map(|p| p.0).collect()),
         super::median(band.iter().map(|p| p.1).collect()),
+        super::median(report_ms),
     );
 }
 
