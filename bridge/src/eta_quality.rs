@@ -110,7 +110,11 @@ pub struct CarSlot(u32);
 /// pass resolves the car's predictions of that waypoint made before it and not resolved yet,
 /// errors in the order of the passes and, within one, of the predictions; a prediction's
 /// change is against the waypoint's previous prediction if no pass came between.
-#[derive(Debug, Default)]
+///
+/// So that a long run's logs stay bounded, the tracker settles once the prediction log holds
+/// [`SETTLE_AT`] entries: what is matched so far becomes errors and changes (8 bytes each, in
+/// the same order), and only the pending predictions of cars not forgotten stay in the log.
+#[derive(Debug)]
 pub struct EtaTracker {
     /// The identity of each car (feed id) seen and not forgotten.
     ids: FastMap<String, u32>,
@@ -118,12 +122,62 @@ pub struct EtaTracker {
     cars: u32,
     log: Vec<Prediction>,
     passes: Vec<Pass>,
+    /// Errors per bucket and changes matched at earlier settlements, in order.
+    errors: [Vec<f64>; 3],
+    changes: Vec<f64>,
+    /// The first `carried` entries of the log are pending predictions carried over from the
+    /// last settlement (their changes are in `changes` already).
+    carried: usize,
+    /// Identities forgotten since the last settlement.
+    retired: Vec<u32>,
+    /// Pending predictions of forgotten cars dropped at settlements.
+    dropped: usize,
+    /// The log length at which to settle ([`SETTLE_AT`]; smaller in tests).
+    settle_at: usize,
+}
+
+/// Prediction-log entries at which an [`EtaTracker`] settles (24 bytes each: about 100 MB,
+/// some 40 minutes of 500 cars with 15 waypoints).
+pub const SETTLE_AT: usize = 1 << 22;
+
+/// What one matching of the logs gives (see `EtaTracker::resolve`).
+struct Matched {
+    errors: [Vec<f64>; 3],
+    changes: Vec<f64>,
+    /// The log indices of the predictions resolved.
+    resolved: Vec<u32>,
+}
+
+impl Default for EtaTracker {
+    fn default() -> Self {
+        EtaTracker {
+            ids: FastMap::default(),
+            cars: 0,
+            log: Vec::new(),
+            passes: Vec::new(),
+            errors: Default::default(),
+            changes: Vec::new(),
+            carried: 0,
+            retired: Vec::new(),
+            dropped: 0,
+            settle_at: SETTLE_AT,
+        }
+    }
 }
 
 impl EtaTracker {
     /// An empty tracker.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// An empty tracker that settles at `n` log entries (tests).
+    #[cfg(test)]
+    fn settling_at(n: usize) -> Self {
+        EtaTracker {
+            settle_at: n.max(1),
+            ..Self::default()
+        }
     }
 
     /// Records the ETA of waypoint `wp` of car `car` predicted at time `now`.
@@ -163,6 +217,35 @@ impl EtaTracker {
                 bucket: bucket(now, eta),
                 eta,
             }));
+        if self.log.len() >= self.settle_at {
+            self.settle();
+        }
+    }
+
+    /// Turns what is matched so far into errors and changes and keeps, of the prediction
+    /// log, only the pending predictions of cars not forgotten (the passes are all used).
+    fn settle(&mut self) {
+        let m = self.resolve();
+        for (acc, new) in self.errors.iter_mut().zip(m.errors) {
+            acc.extend(new);
+        }
+        self.changes.extend(m.changes);
+        let mut done = vec![false; self.log.len()];
+        for r in m.resolved {
+            done[r as usize] = true;
+        }
+        self.retired.sort_unstable();
+        let retired = std::mem::take(&mut self.retired);
+        let before = self.log.len();
+        let mut i = 0;
+        self.log.retain(|p| {
+            i += 1;
+            !done[i - 1] && retired.binary_search(&p.car).is_err()
+        });
+        let kept = self.log.len();
+        self.dropped += before - kept - done.iter().filter(|&&d| d).count();
+        self.carried = kept;
+        self.passes.clear();
     }
 
     /// The vehicle `car` passed waypoint `wp` at time `actual`: resolve its predictions.
@@ -185,27 +268,31 @@ impl EtaTracker {
     /// Car `car`'s waypoints will never be passed (its route was replaced or it vanished):
     /// its predictions stay unresolved, and the id seen again is a new car.
     pub fn forget_car(&mut self, car: &str) {
-        self.ids.remove(car);
+        if let Some(id) = self.ids.remove(car) {
+            self.retired.push(id);
+        }
     }
 
     /// The report so far (predictions still pending count as unresolved).
     pub fn report(&self) -> EtaReport {
-        let (errors, changes, resolved) = self.resolve();
+        let m = self.resolve();
+        let joined = |a: &[f64], b: &[f64]| [a, b].concat();
         EtaReport {
             error_by_lookahead: BUCKETS
                 .iter()
-                .zip(&errors)
-                .map(|((name, _, _), e)| ((*name).to_owned(), Stats::of(e)))
+                .zip(self.errors.iter().zip(&m.errors))
+                .map(|((name, _, _), (a, b))| ((*name).to_owned(), Stats::of(&joined(a, b))))
                 .collect(),
-            change_between_epochs: Stats::of(&changes),
-            unresolved: self.log.len() - resolved,
+            change_between_epochs: Stats::of(&joined(&self.changes, &m.changes)),
+            unresolved: self.dropped + self.log.len() - m.resolved.len(),
         }
     }
 
     /// Matches the passes with the predictions: the errors per bucket (in the order of the
     /// passes, and of the predictions within one), the changes between a waypoint's
-    /// consecutive pending predictions (in the order made), and how many were resolved.
-    fn resolve(&self) -> ([Vec<f64>; 3], Vec<f64>, usize) {
+    /// consecutive pending predictions (in the order made; none for the carried ones, whose
+    /// changes are counted already), and which were resolved.
+    fn resolve(&self) -> Matched {
         // Both logs grouped by (car, waypoint), each group in its log's order.
         let mut preds: Vec<u32> = (0..self.log.len() as u32).collect();
         preds.sort_unstable_by_key(|&i| {
@@ -259,7 +346,7 @@ impl EtaTracker {
                     pending_from = j;
                     next_pass += 1;
                 }
-                if j > pending_from {
+                if j > pending_from && i >= self.carried {
                     let prev = &self.log[preds[j - 1] as usize];
                     changes.push((i as u32, self.log[i].eta - prev.eta));
                 }
@@ -280,8 +367,11 @@ impl EtaTracker {
             errors[p.bucket as usize].push(p.eta - self.passes[s as usize].actual);
         }
         changes.sort_unstable_by_key(|c| c.0);
-        let changes = changes.into_iter().map(|c| c.1).collect();
-        (errors, changes, resolved.len())
+        Matched {
+            errors,
+            changes: changes.into_iter().map(|c| c.1).collect(),
+            resolved: resolved.into_iter().map(|r| r.1).collect(),
+        }
     }
 }
 
@@ -463,8 +553,12 @@ mod model_tests {
         /// The tracker's report is the plain model's, to the bit (same errors in the same
         /// order), whatever the order of predictions, passes and forgotten cars.
         #[test]
-        fn tracker_matches_the_plain_model(ops in proptest::collection::vec(op(), 0..400)) {
-            let mut t = EtaTracker::new();
+        fn tracker_matches_the_plain_model(
+            ops in proptest::collection::vec(op(), 0..400),
+            settle in proptest::option::of(1usize..40),
+        ) {
+            // Also settling every few predictions (a long run's logs, bounded).
+            let mut t = settle.map_or_else(EtaTracker::new, EtaTracker::settling_at);
             let mut m = Model::default();
             for op in ops {
                 match op {
