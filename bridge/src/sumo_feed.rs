@@ -34,7 +34,7 @@ use traci_client::{
 };
 
 /// The traffic-light domain (traci-client has no table for it yet).
-const TRAFFIC_LIGHT: Domain = Domain {
+pub const TRAFFIC_LIGHT: Domain = Domain {
     get: c::CMD_GET_TL_VARIABLE,
     get_response: c::RESPONSE_GET_TL_VARIABLE,
     set: c::CMD_SET_TL_VARIABLE,
@@ -44,9 +44,10 @@ const TRAFFIC_LIGHT: Domain = Domain {
     context_response: c::RESPONSE_SUBSCRIBE_TL_CONTEXT,
 };
 /// A light's current phase index.
-const TL_PHASE: traci_client::Var<i32> = traci_client::Var::new(TRAFFIC_LIGHT, c::TL_CURRENT_PHASE);
+pub const TL_PHASE: traci_client::Var<i32> =
+    traci_client::Var::new(TRAFFIC_LIGHT, c::TL_CURRENT_PHASE);
 /// When (SUMO time, s) the light switches next.
-const TL_NEXT_SWITCH: traci_client::Var<f64> =
+pub const TL_NEXT_SWITCH: traci_client::Var<f64> =
     traci_client::Var::new(TRAFFIC_LIGHT, c::TL_NEXT_SWITCH);
 
 /// Vehicle variables subscribed for every vehicle at every step (the fast-path table's columns).
@@ -59,6 +60,16 @@ pub fn obs_columns() -> [Column; 7] {
         Column::of(vehicle::LANE_POSITION),
         Column::of(vehicle::ROUTE_INDEX),
         Column::of(vehicle::ROUTE_ID),
+    ]
+}
+
+/// Simulation variables subscribed at every step: the time, and the step's arrivals and
+/// teleports.
+pub fn step_event_vars() -> [u8; 3] {
+    [
+        c::VAR_TIME,
+        c::VAR_ARRIVED_VEHICLES_IDS,
+        c::VAR_TELEPORT_STARTING_VEHICLES_IDS,
     ]
 }
 
@@ -257,13 +268,8 @@ impl SumoFeed {
         let all = client
             .subscribe_all_vehicles_table(&obs_columns())
             .map_err(client_err)?;
-        let sim_vars = [
-            c::VAR_TIME,
-            c::VAR_ARRIVED_VEHICLES_IDS,
-            c::VAR_TELEPORT_STARTING_VEHICLES_IDS,
-        ];
         let simsub = client
-            .subscribe(Domain::SIMULATION, "", &sim_vars)
+            .subscribe(Domain::SIMULATION, "", &step_event_vars())
             .map_err(client_err)?;
         let mut lights = Batch::new();
         let light_handles = net

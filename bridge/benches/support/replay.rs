@@ -15,13 +15,12 @@
 use dreamr_bridge::fleet::{Fleet, RawObs, StepEvents};
 use dreamr_bridge::frames::Frames;
 use dreamr_bridge::net::{Network, read_net};
-use dreamr_bridge::sumo_feed::obs_columns;
+use dreamr_bridge::sumo_feed::{TL_NEXT_SWITCH, TL_PHASE, obs_columns, step_event_vars};
 use dreamr_bridge::waypoints::WaypointConfig;
 use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-use traci_client::proto::constants as c;
 use traci_client::vars::{edge, simulation, vehicle};
 use traci_client::{Batch, Domain, LaunchOptions};
 
@@ -62,16 +61,6 @@ struct Recording {
     epochs: Vec<(Vec<Step>, EpochData)>,
 }
 
-const TRAFFIC_LIGHT: Domain = Domain {
-    get: c::CMD_GET_TL_VARIABLE,
-    get_response: c::RESPONSE_GET_TL_VARIABLE,
-    set: c::CMD_SET_TL_VARIABLE,
-    subscribe: c::CMD_SUBSCRIBE_TL_VARIABLE,
-    subscribe_response: c::RESPONSE_SUBSCRIBE_TL_VARIABLE,
-    context: c::CMD_SUBSCRIBE_TL_CONTEXT,
-    context_response: c::RESPONSE_SUBSCRIBE_TL_CONTEXT,
-};
-
 fn fleet_for(net: &Arc<Network>) -> Fleet {
     let frames = Frames::new(&net.location).expect("frames");
     Fleet::new(net.clone(), frames, WaypointConfig::default())
@@ -102,13 +91,8 @@ pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path
     let all = client
         .subscribe_all_vehicles_table(&obs_columns())
         .expect("subscribe");
-    let sim_vars = [
-        c::VAR_TIME,
-        c::VAR_ARRIVED_VEHICLES_IDS,
-        c::VAR_TELEPORT_STARTING_VEHICLES_IDS,
-    ];
     let simsub = client
-        .subscribe(Domain::SIMULATION, "", &sim_vars)
+        .subscribe(Domain::SIMULATION, "", &step_event_vars())
         .expect("subscribe");
     let mut fleet = fleet_for(&net);
     let t0 = warmup;
@@ -200,18 +184,7 @@ pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path
         let lights: Vec<_> = net
             .signals
             .iter()
-            .map(|s| {
-                (
-                    b.get(
-                        traci_client::Var::<i32>::new(TRAFFIC_LIGHT, c::TL_CURRENT_PHASE),
-                        &s.id,
-                    ),
-                    b.get(
-                        traci_client::Var::<f64>::new(TRAFFIC_LIGHT, c::TL_NEXT_SWITCH),
-                        &s.id,
-                    ),
-                )
-            })
+            .map(|s| (b.get(TL_PHASE, &s.id), b.get(TL_NEXT_SWITCH, &s.id)))
             .collect();
         let reply = sim.client().execute(&mut b).expect("times");
         let mut current = vec![f64::NAN; net.edges.len()];
