@@ -296,6 +296,19 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize) {
         report_ms.push(clock.elapsed().as_secs_f64() * 1e3);
     }
     let n = band.len();
+    if n == 0 {
+        let most = rec
+            .epochs
+            .iter()
+            .map(|e| e.0.last().map_or(0, |s| s.rows.len()))
+            .max();
+        println!(
+            "no epoch of {} had 450-550 cars (at most {}): record from later, e.g. a 1500 s warm-up",
+            file.display(),
+            most.unwrap_or(0)
+        );
+        return;
+    }
     println!(
         "| recording | caches flushed per step | rounds | epochs in 450-550 per round | mean cars | fleet work median ms/epoch | of which steps | of which epoch | min / max of the rounds' medians | ETA report at the end, ms |"
     );
