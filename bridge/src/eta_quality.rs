@@ -293,20 +293,39 @@ impl EtaTracker {
     /// consecutive pending predictions (in the order made; none for the carried ones, whose
     /// changes are counted already), and which were resolved.
     fn resolve(&self) -> Matched {
-        // Both logs grouped by (car, waypoint), each group in its log's order.
-        let mut preds: Vec<u32> = (0..self.log.len() as u32).collect();
-        preds.sort_unstable_by_key(|&i| {
-            let p = &self.log[i as usize];
-            (p.car, p.wp, i)
-        });
+        // Both logs grouped by (car, waypoint), each group in its log's order. The predictions
+        // by a counting sort on the car (identities are dense) and then a stable sort of each
+        // car's few hundred by waypoint, which stays in the cache: a sort of the whole log on
+        // (car, waypoint, index) took 3-4x as long, every key a random read of the log.
+        let mut starts = vec![0usize; self.cars as usize + 1];
+        for p in &self.log {
+            starts[p.car as usize + 1] += 1;
+        }
+        for c in 1..starts.len() {
+            starts[c] += starts[c - 1];
+        }
+        let mut preds = vec![0u32; self.log.len()];
+        let mut fill = starts.clone();
+        for (i, p) in self.log.iter().enumerate() {
+            preds[fill[p.car as usize]] = i as u32;
+            fill[p.car as usize] += 1;
+        }
+        for c in starts.windows(2) {
+            preds[c[0]..c[1]].sort_by_key(|&i| self.log[i as usize].wp);
+        }
         let mut passes: Vec<u32> = (0..self.passes.len() as u32).collect();
         passes.sort_unstable_by_key(|&i| {
             let p = &self.passes[i as usize];
             (p.car, p.wp, i)
         });
         // (pass, prediction) of each resolved prediction, and (prediction, change).
-        let mut resolved: Vec<(u32, u32)> = Vec::new();
-        let mut changes: Vec<(u32, f64)> = Vec::new();
+        // The predictions each pass resolved (`resolved[a..a + n]` for pass `by_pass[s] = (a,
+        // n)`, in the order made: a pass belongs to one group), and each prediction's change
+        // at its index (flagged in `has_change`): so both come out in order without a sort.
+        let mut resolved: Vec<u32> = Vec::new();
+        let mut by_pass: Vec<(u32, u32)> = vec![(0, 0); self.passes.len()];
+        let mut change_at: Vec<f64> = vec![0.0; self.log.len()];
+        let mut has_change: Vec<bool> = vec![false; self.log.len()];
         let key = |p: &Prediction| (p.car, p.wp);
         let (mut a, mut b) = (0, 0);
         while a < preds.len() {
@@ -340,37 +359,41 @@ impl EtaTracker {
                 while let Some(&s) = group_passes.get(next_pass)
                     && self.passes[s as usize].made <= i
                 {
-                    for &r in &preds[pending_from..j] {
-                        resolved.push((s, r));
-                    }
+                    by_pass[s as usize] = (resolved.len() as u32, (j - pending_from) as u32);
+                    resolved.extend_from_slice(&preds[pending_from..j]);
                     pending_from = j;
                     next_pass += 1;
                 }
                 if j > pending_from && i >= self.carried {
                     let prev = &self.log[preds[j - 1] as usize];
-                    changes.push((i as u32, self.log[i].eta - prev.eta));
+                    change_at[i] = self.log[i].eta - prev.eta;
+                    has_change[i] = true;
                 }
             }
             if let Some(&s) = group_passes.get(next_pass)
                 && pending_from < end
             {
-                for &r in &preds[pending_from..end] {
-                    resolved.push((s, r));
-                }
+                by_pass[s as usize] = (resolved.len() as u32, (end - pending_from) as u32);
+                resolved.extend_from_slice(&preds[pending_from..end]);
             }
             a = end;
         }
-        resolved.sort_unstable();
         let mut errors: [Vec<f64>; 3] = Default::default();
-        for &(s, r) in &resolved {
-            let p = &self.log[r as usize];
-            errors[p.bucket as usize].push(p.eta - self.passes[s as usize].actual);
+        for (pass, &(a, n)) in self.passes.iter().zip(&by_pass) {
+            for &r in &resolved[a as usize..(a + n) as usize] {
+                let p = &self.log[r as usize];
+                errors[p.bucket as usize].push(p.eta - pass.actual);
+            }
         }
-        changes.sort_unstable_by_key(|c| c.0);
+        let changes = change_at
+            .into_iter()
+            .zip(has_change)
+            .filter_map(|(c, has)| has.then_some(c))
+            .collect();
         Matched {
             errors,
-            changes: changes.into_iter().map(|c| c.1).collect(),
-            resolved: resolved.into_iter().map(|r| r.1).collect(),
+            changes,
+            resolved,
         }
     }
 }
