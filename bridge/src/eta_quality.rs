@@ -230,6 +230,7 @@ impl EtaTracker {
             acc.extend(new);
         }
         self.changes.extend(m.changes);
+        let resolved = m.resolved.len();
         let mut done = vec![false; self.log.len()];
         for r in m.resolved {
             done[r as usize] = true;
@@ -243,7 +244,7 @@ impl EtaTracker {
             !done[i - 1] && retired.binary_search(&p.car).is_err()
         });
         let kept = self.log.len();
-        self.dropped += before - kept - done.iter().filter(|&&d| d).count();
+        self.dropped += before - kept - resolved;
         self.carried = kept;
         self.passes.clear();
     }
@@ -318,15 +319,17 @@ impl EtaTracker {
             let p = &self.passes[i as usize];
             (p.car, p.wp, i)
         });
-        // (pass, prediction) of each resolved prediction, and (prediction, change).
         // The predictions each pass resolved (`resolved[a..a + n]` for pass `by_pass[s] = (a,
         // n)`, in the order made: a pass belongs to one group), and each prediction's change
-        // at its index (flagged in `has_change`): so both come out in order without a sort.
+        // at its index: so both come out in order without a sort.
         let mut resolved: Vec<u32> = Vec::new();
         let mut by_pass: Vec<(u32, u32)> = vec![(0, 0); self.passes.len()];
-        let mut change_at: Vec<f64> = vec![0.0; self.log.len()];
-        let mut has_change: Vec<bool> = vec![false; self.log.len()];
+        let mut change_at: Vec<Option<f64>> = vec![None; self.log.len()];
         let key = |p: &Prediction| (p.car, p.wp);
+        let pass_key = |i: u32| {
+            let s = &self.passes[i as usize];
+            (s.car, s.wp)
+        };
         let (mut a, mut b) = (0, 0);
         while a < preds.len() {
             let group = key(&self.log[preds[a] as usize]);
@@ -335,20 +338,16 @@ impl EtaTracker {
                 .take_while(|&&i| key(&self.log[i as usize]) == group)
                 .count();
             // The group's passes (passes of waypoints never predicted are skipped).
-            while b < passes.len() && {
-                let s = &self.passes[passes[b] as usize];
-                (s.car, s.wp) < group
-            } {
-                b += 1;
-            }
-            let first_pass = b;
-            while b < passes.len() && {
-                let s = &self.passes[passes[b] as usize];
-                (s.car, s.wp) == group
-            } {
-                b += 1;
-            }
-            let group_passes = &passes[first_pass..b];
+            b += passes[b..]
+                .iter()
+                .take_while(|&&i| pass_key(i) < group)
+                .count();
+            let n = passes[b..]
+                .iter()
+                .take_while(|&&i| pass_key(i) == group)
+                .count();
+            let group_passes = &passes[b..b + n];
+            b += n;
             // Walk the group's predictions in the order made; each pass resolves the pending
             // ones made before it.
             let mut next_pass = 0;
@@ -366,8 +365,7 @@ impl EtaTracker {
                 }
                 if j > pending_from && i >= self.carried {
                     let prev = &self.log[preds[j - 1] as usize];
-                    change_at[i] = self.log[i].eta - prev.eta;
-                    has_change[i] = true;
+                    change_at[i] = Some(self.log[i].eta - prev.eta);
                 }
             }
             if let Some(&s) = group_passes.get(next_pass)
@@ -385,14 +383,9 @@ impl EtaTracker {
                 errors[p.bucket as usize].push(p.eta - pass.actual);
             }
         }
-        let changes = change_at
-            .into_iter()
-            .zip(has_change)
-            .filter_map(|(c, has)| has.then_some(c))
-            .collect();
         Matched {
             errors,
-            changes,
+            changes: change_at.into_iter().flatten().collect(),
             resolved,
         }
     }

@@ -706,8 +706,9 @@ pub fn pin_cpus(sumo_pid: u32) {
     }
 }
 
-/// The columns of one step's all-vehicles table.
-struct ObsColumns<'r> {
+/// The columns of one step's all-vehicles table (the subscription of [`obs_columns`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ObsColumns<'r> {
     table: TableView<'r>,
     ids: StrColumn<'r>,
     pos: &'r [Pos2D],
@@ -720,7 +721,8 @@ struct ObsColumns<'r> {
 }
 
 impl<'r> ObsColumns<'r> {
-    fn new(table: TableView<'r>) -> Option<Self> {
+    /// The columns of `table`, if it has every one of [`obs_columns`].
+    pub fn new(table: TableView<'r>) -> Option<Self> {
         Some(ObsColumns {
             ids: table.ids(),
             pos: table.positions(vehicle::POSITION)?,
@@ -735,7 +737,7 @@ impl<'r> ObsColumns<'r> {
     }
 
     /// The readable rows as observations; a row SUMO answered with an error is logged.
-    fn rows(&self) -> impl Iterator<Item = RawObs<'r>> + '_ {
+    pub fn rows(&self) -> impl Iterator<Item = RawObs<'r>> + '_ {
         let cols = self.pos.iter().zip(self.angle).zip(self.speed);
         let more = self.lane_pos.iter().zip(self.index);
         cols.zip(more).enumerate().filter_map(

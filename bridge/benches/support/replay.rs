@@ -15,7 +15,9 @@
 use dreamr_bridge::fleet::{Fleet, RawObs, StepEvents};
 use dreamr_bridge::frames::Frames;
 use dreamr_bridge::net::{Network, read_net};
-use dreamr_bridge::sumo_feed::{TL_NEXT_SWITCH, TL_PHASE, obs_columns, step_event_vars};
+use dreamr_bridge::sumo_feed::{
+    ObsColumns, TL_NEXT_SWITCH, TL_PHASE, obs_columns, step_event_vars,
+};
 use dreamr_bridge::waypoints::WaypointConfig;
 use std::io::{Read, Write};
 use std::path::Path;
@@ -66,6 +68,21 @@ fn fleet_for(net: &Arc<Network>) -> Fleet {
     Fleet::new(net.clone(), frames, WaypointConfig::default())
 }
 
+impl From<&RawObs<'_>> for Row {
+    fn from(o: &RawObs<'_>) -> Row {
+        Row {
+            id: o.id.to_vec(),
+            route: o.route_id.to_vec(),
+            front: o.front,
+            angle: o.angle,
+            speed: o.speed,
+            on_internal: o.on_internal,
+            lane_pos: o.lane_pos,
+            route_index: o.route_index,
+        }
+    }
+}
+
 fn raw(r: &Row) -> RawObs<'_> {
     RawObs {
         id: &r.id,
@@ -106,28 +123,8 @@ pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path
             .get(simulation::TELEPORT_STARTING_IDS)
             .expect("ids")
             .to_vec();
-        let table = all.table(res).expect("table");
-        let ids = table.ids();
-        let pos = table.positions(vehicle::POSITION).expect("col");
-        let angle = table.doubles(vehicle::ANGLE).expect("col");
-        let speed = table.doubles(vehicle::SPEED).expect("col");
-        let road = table.strings(vehicle::ROAD_ID).expect("col");
-        let lane_pos = table.doubles(vehicle::LANE_POSITION).expect("col");
-        let index = table.ints(vehicle::ROUTE_INDEX).expect("col");
-        let route = table.strings(vehicle::ROUTE_ID).expect("col");
-        let rows: Vec<Row> = (0..table.len())
-            .filter(|&k| table.row_error(k).is_none())
-            .map(|k| Row {
-                id: ids.bytes(k).to_vec(),
-                route: route.bytes(k).to_vec(),
-                front: [pos[k].x, pos[k].y],
-                angle: angle[k],
-                speed: speed[k],
-                on_internal: road.bytes(k).first() == Some(&b':'),
-                lane_pos: lane_pos[k],
-                route_index: index[k],
-            })
-            .collect();
+        let table = all.table(res).and_then(ObsColumns::new).expect("table");
+        let rows: Vec<Row> = table.rows().map(|o| Row::from(&o)).collect();
         let t = sumo_time - t0;
         let ev = StepEvents {
             arrived: arrived.clone(),

@@ -35,9 +35,7 @@ impl Fleet {
                 (Some(o), true) => Some(o.route_index.max(0) as u32),
                 _ => None,
             };
-            if want != car.ahead_from {
-                self.count_ahead(k, want);
-            }
+            self.count_ahead(k, want);
         }
         out.clear();
         let counts = self.ahead_count.iter().enumerate();
