@@ -128,7 +128,8 @@ pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
     let rules = rules.with_goal(setup.goal);
     lp.run(model, &rules, rng)?;
     let c = lp.agent.counters();
-    (lp.out.metrics.replans, lp.out.metrics.aborts) = (c.replans, c.aborts);
+    let m = &mut lp.out.metrics;
+    (m.replans, m.aborts, m.fallbacks) = (c.replans, c.aborts, c.fallbacks);
     Ok(lp.out)
 }
 

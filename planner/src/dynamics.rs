@@ -245,7 +245,7 @@ mod tests {
 
     fn reference() -> Params {
         Params {
-            fidelity: Fidelity::Reference,
+            fidelity: Fidelity::DreamrV02,
             ..Params::paper()
         }
     }

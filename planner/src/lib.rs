@@ -13,5 +13,6 @@ pub mod grid;
 pub mod mdp;
 pub mod params;
 pub mod policy;
+pub mod rhc;
 pub mod sim;
 pub mod synthetic;

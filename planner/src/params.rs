@@ -14,7 +14,7 @@
 //! ```
 //! use dreamr_planner::params::{Fidelity, Params};
 //! let p = Params::from_toml_str("fidelity = \"reference\"\nmc_samples = 4\n").unwrap();
-//! assert_eq!(p.fidelity, Fidelity::Reference);
+//! assert_eq!(p.fidelity, Fidelity::DreamrV02);
 //! assert_eq!(p.mc_samples, 4);
 //! assert_eq!(p.horizon, 100);
 //! assert!(Params::from_toml_str("horizon = 0").is_err());
@@ -24,26 +24,67 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
-/// Which behaviour to follow where the reference code diverges from the paper or has a bug.
+/// Which behaviour to follow where the authors' code diverges from the paper or has a bug.
 ///
-/// `Reference` reproduces the Julia code at HEAD (a8c97a7); `Corrected` follows the paper and
-/// fixes the bugs of hhp-reference.md sections 13 and 14. The individual switches are the
-/// `Params::…` predicate methods below, so each divergence is named in one place.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+/// `Corrected` follows the paper and fixes the bugs of hhp-reference.md sections 13 and 14.
+/// `DreamrV02` (`"dreamrhhp-v0.2"` in TOML) reproduces the DreamrHHP v0.2 tag, the code the
+/// paper's figures came from (hhp-reference.md: its v0.2 notes). The individual switches are
+/// the `Params::…` predicate methods below, so each divergence is named in one place.
+///
+/// The name `"reference"` (which followed the later HEAD, a8c97a7) is refused with a message
+/// naming the new one: HEAD produced no published result and as committed cannot run
+/// (hhp-reference.md section 14, items 12-17), so nothing it computes can be checked.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize)]
 pub enum Fidelity {
     /// Paper semantics with the reference bugs fixed (the default).
     #[default]
+    #[serde(rename = "corrected")]
     Corrected,
-    /// Reproduce the reference Julia code (HEAD), bugs included.
-    Reference,
+    /// Reproduce the DreamrHHP v0.2 code, bugs included.
+    #[serde(rename = "dreamrhhp-v0.2")]
+    DreamrV02,
+}
+
+impl Fidelity {
+    /// The TOML / command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Fidelity::Corrected => "corrected",
+            Fidelity::DreamrV02 => "dreamrhhp-v0.2",
+        }
+    }
+}
+
+impl std::str::FromStr for Fidelity {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "corrected" => Ok(Fidelity::Corrected),
+            "dreamrhhp-v0.2" => Ok(Fidelity::DreamrV02),
+            "reference" => Err("fidelity \"reference\" is gone: use \"dreamrhhp-v0.2\" to \
+                 reproduce the DreamrHHP v0.2 code the paper's figures came from (\"reference\" \
+                 followed the later HEAD, which never ran as committed), or \"corrected\""
+                .to_string()),
+            other => Err(format!(
+                "unknown fidelity \"{other}\": expected \"corrected\" or \"dreamrhhp-v0.2\""
+            )),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Fidelity {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        s.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 /// All planner parameters, in metres, seconds and cost units (see the module doc).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Params {
-    /// Corrected (paper) or reference (Julia code) behaviour.
+    /// Corrected (paper) or DreamrHHP v0.2 (the authors' code) behaviour.
     pub fidelity: Fidelity,
     /// MDP step = simulator epoch, s (MDP_TIMESTEP 5).
     pub timestep: f64,
@@ -104,6 +145,8 @@ pub struct Params {
     pub seed: u64,
     /// The beta values solved together whenever a policy set has to be built (the paper's four).
     pub betas: Vec<f64>,
+    /// Horizon cap of the RHC baseline's program, steps (the reference's 20).
+    pub rhc_horizon: usize,
 }
 
 /// A parameter file that cannot be read, parsed, or holds an invalid value.
@@ -173,6 +216,7 @@ impl Params {
             uf_max_sweeps: 500,
             seed: 5,
             betas: vec![0.35, 0.55, 0.75, 0.95],
+            rhc_horizon: 20,
         }
     }
 
@@ -296,6 +340,9 @@ impl Params {
         )?;
         check("uf_max_sweeps", self.uf_max_sweeps >= 1, || {
             "expected at least 1 sweep".to_string()
+        })?;
+        check("rhc_horizon", (1..=200).contains(&self.rhc_horizon), || {
+            format!("expected 1..=200 steps, found {}", self.rhc_horizon)
         })
     }
 
@@ -309,7 +356,8 @@ impl Params {
 
     /// SHA-256 (hex) of the parameters that change a solved policy set: the online-only ones
     /// (`max_drone_speed`, `max_car_speed`, `valid_flight_edge_dist_ratio`, `time_samples`,
-    /// `car_time_std`, `betas`) are left out, so tuning them does not force a re-solve.
+    /// `car_time_std`, `betas`, `rhc_horizon`) are left out, so tuning them does not force a
+    /// re-solve.
     pub fn solver_hash_hex(&self) -> String {
         let paper = Params::paper();
         Params {
@@ -319,25 +367,25 @@ impl Params {
             time_samples: paper.time_samples,
             car_time_std: paper.car_time_std,
             betas: Vec::new(),
+            rhc_horizon: paper.rhc_horizon,
             ..self.clone()
         }
         .hash_hex()
     }
 
-    /// D_k histogram bin weights reversed, as the reference (section 4.5, bug 14.1).
+    fn v02(&self) -> bool {
+        self.fidelity == Fidelity::DreamrV02
+    }
+
+    /// D_k histogram bin weights reversed, as the authors' code (section 4.5, bug 14.1).
     pub fn reversed_time_bins(&self) -> bool {
-        self.fidelity == Fidelity::Reference
+        self.v02()
     }
 
-    /// The beta re-solve runs with phi = infinity, as the reference script (bug 14.2).
-    pub fn beta_resolve_phi_infinite(&self) -> bool {
-        self.fidelity == Fidelity::Reference
-    }
-
-    /// Flight-edge feasibility is the HEAD Euclidean test with `max_drone_speed` (bug 14.7);
-    /// otherwise a per-axis rest-to-rest minimum-time test.
-    pub fn euclidean_feasibility(&self) -> bool {
-        self.fidelity == Fidelity::Reference
+    /// The flight-edge feasibility filter of v0.2, `speed_limit` x dt > ratio x the larger axis
+    /// offset (section 7.3 step 5); otherwise a per-axis rest-to-rest minimum-time test.
+    pub fn per_axis_speed_feasibility(&self) -> bool {
+        self.v02()
     }
 
     /// Ride edges, the out-of-horizon extra time and the heuristic carry the time weight
@@ -346,10 +394,44 @@ impl Params {
         self.fidelity == Fidelity::Corrected
     }
 
-    /// The reference hover test (small displacement and small next speed) whose 500 replaces
+    /// The authors' hover test (small displacement and small next speed) whose 500 replaces
     /// the distance term; otherwise the paper's speed test added to it (divergence 13.4).
     pub fn reference_hover_test(&self) -> bool {
-        self.fidelity == Fidelity::Reference
+        self.v02()
+    }
+
+    /// The energy weight of the out-of-horizon CF solve: v0.2 solved it with the code's default
+    /// alpha_c = 0.5 whatever the alpha asked (bug 14.3), which is the paper's 0.5 too.
+    pub fn out_of_horizon_alpha(&self, alpha: f64) -> f64 {
+        if self.v02() { 0.5 } else { alpha }
+    }
+
+    /// The riding policy is the argmax of the riding MDP's D-mixture with v0.2's
+    /// terminal-cost-free out-of-horizon values, so a ride whose alight ETA is beyond the
+    /// horizon hops off at once (section 6, bug 14.4); otherwise the paper's rule (stay until
+    /// the ETA is due, then alight).
+    pub fn riding_mdp(&self) -> bool {
+        self.v02()
+    }
+
+    /// The periodic replanning period the fidelity asks for, s: none in v0.2 (event-driven
+    /// only, section 7.8), the paper's Delta T (50 s, HEAD's value) otherwise.
+    pub fn default_replan_period(&self) -> Option<f64> {
+        if self.v02() { None } else { Some(50.0) }
+    }
+
+    /// Boarding tolerance of the simulator, as a multiple of the success radius, when the
+    /// feed gives only epoch positions: 1 in v0.2; 2 when corrected, because three samples 5 s
+    /// apart rarely catch a 20 m/s car within 25 m of its waypoint.
+    pub fn board_radius_mult(&self) -> f64 {
+        if self.v02() { 1.0 } else { 2.0 }
+    }
+
+    /// UF value iteration as the LAVI solver of v0.2 ran it: in-place sweeps in vertex order
+    /// from V = 0, at most 100 (section 5), which stop short of convergence; otherwise the
+    /// accelerated iteration of `mdp::uf` run to `uf_tolerance` (same fixed point).
+    pub fn lavi_uf(&self) -> bool {
+        self.v02()
     }
 
     /// Number of control actions (accelerations), 49 for the paper.
@@ -398,7 +480,7 @@ mod tests {
     #[test]
     fn toml_round_trip_and_hash() {
         let p = Params {
-            fidelity: Fidelity::Reference,
+            fidelity: Fidelity::DreamrV02,
             ..Params::paper()
         };
         let q = Params::from_toml_str(&p.to_toml_string()).unwrap();
@@ -432,6 +514,12 @@ mod tests {
         assert!(err.to_string().contains("horizn"), "{err}");
         let err = Params::from_toml_str("fidelity = \"v02\"").unwrap_err();
         assert!(err.to_string().contains("fidelity"), "{err}");
+        // The old name says what to use instead.
+        let err = Params::from_toml_str("fidelity = \"reference\"").unwrap_err();
+        assert!(err.to_string().contains("dreamrhhp-v0.2"), "{err}");
+        let p = Params::from_toml_str("fidelity = \"dreamrhhp-v0.2\"").unwrap();
+        assert!(p.to_toml_string().contains("fidelity = \"dreamrhhp-v0.2\""));
+        assert_ne!(p.solver_hash_hex(), Params::paper().solver_hash_hex());
     }
 
     #[test]

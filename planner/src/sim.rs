@@ -88,12 +88,12 @@ impl Drone {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimRules {
     /// Boarding distance tolerance of the epoch-point rule, as a multiple of the model's
-    /// success radius: 2 as in HEAD in both fidelities (v0.2 used 1), because three samples 5 s
-    /// apart rarely catch a 20 m/s car within 25 m of its waypoint.
+    /// success radius ([`Params::board_radius_mult`]: 1 as v0.2, 2 when corrected).
     pub board_radius_mult: f64,
-    /// The same for the track rule (sub-epoch positions): 1 when corrected, 2 in the reference.
+    /// The same for the track rule (sub-epoch positions): 1 (v0.2 had no tracks; its
+    /// tolerance was 1).
     pub track_radius_mult: f64,
-    /// A failed BOARD freezes the drone for the step (reference bug, section 14 item 8); when
+    /// A failed BOARD freezes the drone for the step (v0.2 bug, section 14 item 8); when
     /// false the step is a zero-acceleration flight step.
     pub failed_board_freezes: bool,
     /// Where the drone must get to.
@@ -103,11 +103,11 @@ pub struct SimRules {
 impl SimRules {
     /// The rules of a parameter set (goal at the origin until [`SimRules::with_goal`]).
     pub fn new(p: &Params) -> Self {
-        let reference = p.fidelity == Fidelity::Reference;
+        let v02 = p.fidelity == Fidelity::DreamrV02;
         Self {
-            board_radius_mult: 2.0,
-            track_radius_mult: if reference { 2.0 } else { 1.0 },
-            failed_board_freezes: reference,
+            board_radius_mult: p.board_radius_mult(),
+            track_radius_mult: 1.0,
+            failed_board_freezes: v02,
             goal: [0.0, 0.0],
         }
     }
@@ -295,6 +295,13 @@ pub struct AgentCounters {
     pub replans: u32,
     /// Constrained flights aborted.
     pub aborts: u32,
+    /// Flight actions that fell back to a simple control because a solve failed (RHC).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub fallbacks: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// Per-episode results (one JSON line each).
@@ -324,6 +331,10 @@ pub struct Metrics {
     pub replans: u32,
     /// Straight-line start-goal distance (m).
     pub straight_line: f64,
+    /// Flight actions that fell back to a simple control because a solve failed (RHC; the
+    /// trace's mode says which, e.g. `cf-fallback`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub fallbacks: u32,
 }
 
 /// One epoch of the trace: the drone after the step.
@@ -420,7 +431,7 @@ pub fn run_episode<A: Agent + ?Sized, F: TransitFeed + ?Sized>(
         prev = cur;
     }
     let c = agent.counters();
-    (metrics.replans, metrics.aborts) = (c.replans, c.aborts);
+    (metrics.replans, metrics.aborts, metrics.fallbacks) = (c.replans, c.aborts, c.fallbacks);
     Ok(EpisodeResult { metrics, trace })
 }
 

@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context as _;
-use clap::{Args, ValueEnum};
+use clap::Args;
 use dreamr_bridge::trace::TraceWriter;
-use dreamr_planner::agent::{AgentConfig, DirectAgent, HhpAgent};
+use dreamr_planner::agent::{AgentConfig, AgentKind};
 use dreamr_planner::dynamics::DroneModel;
 use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};
 use dreamr_planner::feed::TransitFeed;
@@ -110,15 +110,6 @@ pub fn run_grid(args: GridArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Which agent `dreamr simulate` runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum AgentKind {
-    /// Hierarchical hybrid planning (Algorithm 1).
-    Hhp,
-    /// Fly straight to the goal with the unconstrained-flight policy.
-    Direct,
-}
-
 /// How the agents of `simulate` and `tradeoff` are set up.
 #[derive(Debug, Args)]
 pub struct PlannerArgs {
@@ -128,9 +119,10 @@ pub struct PlannerArgs {
     /// Policy cache directory [default: <project cache>/policies].
     #[arg(long, value_name = "DIR")]
     pub(crate) cache_dir: Option<PathBuf>,
-    /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning.
-    #[arg(long, default_value_t = 50.0)]
-    pub(crate) replan_period: f64,
+    /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning
+    /// [default: 50, or event-only in the dreamrhhp-v0.2 fidelity, as that code].
+    #[arg(long)]
+    pub(crate) replan_period: Option<f64>,
     /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
     #[arg(long, default_value_t = 15)]
     pub(crate) sim_seed: u64,
@@ -147,8 +139,8 @@ pub struct SimulateArgs {
     count: u32,
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// The agent.
-    #[arg(long, value_enum, default_value_t = AgentKind::Hhp)]
+    /// The agent: hhp, rhc (the receding-horizon control baseline) or direct.
+    #[arg(long, default_value = "hhp")]
     agent: AgentKind,
     /// Energy weight alpha of the paper's cost, in [0, 1].
     #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
@@ -235,10 +227,7 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
             (args.max_steps, record),
         )
         .with_context(|| format!("episode {name}"))?;
-        let agent_name = match args.agent {
-            AgentKind::Hhp => "hhp",
-            AgentKind::Direct => "direct",
-        };
+        let agent_name = args.agent.name();
         let line = MetricsLine {
             episode: &name,
             agent: agent_name,
@@ -412,33 +401,24 @@ fn make_agent(
     agent(args.agent, args.planner.replan_period, set, bounds, h, seed)
 }
 
-/// A fresh agent of `kind` for the episode of header `h` (`replan_period` 0: event-only).
+/// A fresh agent of `kind` for the episode of header `h` (`replan_period`: the flag, 0 for
+/// event-only; `None` for the fidelity's default).
 pub(crate) fn agent(
     kind: AgentKind,
-    replan_period: f64,
+    replan_period: Option<f64>,
     set: &Arc<PolicySet>,
     bounds: &Arc<HhpBounds>,
     h: &EpisodeHeader,
     seed: u64,
 ) -> Box<dyn Agent> {
-    match kind {
-        AgentKind::Hhp => {
-            let period = (replan_period > 0.0).then_some(replan_period);
-            let cfg = AgentConfig {
-                replan_period: period,
-                seed,
-                ..AgentConfig::default()
-            };
-            Box::new(HhpAgent::with_bounds(
-                set.clone(),
-                bounds.clone(),
-                cfg,
-                h.start,
-                h.goal,
-            ))
-        }
-        AgentKind::Direct => Box::new(DirectAgent::new(set.clone(), h.goal, seed)),
-    }
+    let cfg = AgentConfig {
+        replan_period: replan_period.map_or(set.params().default_replan_period(), |p| {
+            (p > 0.0).then_some(p)
+        }),
+        seed,
+        ..AgentConfig::default()
+    };
+    dreamr_planner::agent::build(kind, set, bounds, cfg, h.start, h.goal)
 }
 
 pub(crate) fn bar(len: u64, what: &str) -> ProgressBar {

@@ -16,11 +16,12 @@ use dreamr_bridge::net::{Network, read_net};
 use dreamr_bridge::session::{SessionConfig, SessionReport, default_start_goal, run_session};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
 use dreamr_networks::{BuildOptions, BuiltNetwork, Progress, Recipe};
-use dreamr_planner::agent::{AgentConfig, HhpAgent};
+use dreamr_planner::agent::{AgentConfig, AgentKind, HhpAgent, RhcAgent};
 use dreamr_planner::episode::{EpisodeHeader, EpisodeWriter};
 use dreamr_planner::feed::{TransitFeed, Vec2};
 use dreamr_planner::params::Params;
 use dreamr_planner::policy::PolicyCache;
+use dreamr_planner::sim::Agent;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cmd::sumo::VersionArgs;
@@ -65,6 +66,9 @@ pub struct TrafficArgs {
 pub struct RunArgs {
     #[command(flatten)]
     traffic: TrafficArgs,
+    /// The agent: hhp, rhc (the receding-horizon control baseline) or direct.
+    #[arg(long, default_value = "hhp")]
+    agent: AgentKind,
     /// Energy weight alpha of the cost (paper eq. 3).
     #[arg(long, value_parser = super::unit_interval, default_value_t = 0.5)]
     alpha: f64,
@@ -218,7 +222,14 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let w = world(t)?;
     let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
     let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
-    let mut agent = make_agent(&params, args.alpha, args.beta, t.seed, start, goal)?;
+    let mut agent = make_agent(
+        args.agent,
+        &params,
+        (args.alpha, args.beta),
+        t.seed,
+        start,
+        goal,
+    )?;
     let model = dreamr_planner::dynamics::DroneModel::new(&params);
     let rules = dreamr_planner::sim::SimRules::new(&params);
     let mut feed = feed_config(t)?;
@@ -257,7 +268,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         &w.built.sumocfg,
         w.net.clone(),
         &cfg,
-        &mut agent,
+        agent.as_mut(),
         &model,
         &rules,
         &mut |s| bar.set_position(s as u64),
@@ -405,15 +416,23 @@ fn export_epochs<W: Write>(
     Ok((out, epochs, failure))
 }
 
-/// The HHP agent on the cached policies of (params, alpha, beta), solving them first if needed.
+/// The agent of `kind`: RHC on the parameters alone, HHP and the direct flight on the cached
+/// policies of (params, alpha, beta), solved first if needed.
 fn make_agent(
+    kind: AgentKind,
     params: &Params,
-    alpha: f64,
-    beta: f64,
+    (alpha, beta): (f64, f64),
     seed: u64,
     start: Vec2,
     goal: Vec2,
-) -> anyhow::Result<HhpAgent> {
+) -> anyhow::Result<Box<dyn Agent + Send>> {
+    let config = AgentConfig {
+        seed,
+        ..AgentConfig::for_params(params)
+    };
+    if kind == AgentKind::Rhc {
+        return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal)));
+    }
     let cache = PolicyCache::new(traci_client::sumo::project_cache_dir().join("policies"));
     let cached = cache.contains(params, alpha, beta);
     let bar = if cached {
@@ -431,10 +450,9 @@ fn make_agent(
         bar.set_message(p.to_string());
     });
     bar.finish_and_clear();
-    let set = set.context("solving the policies (`dreamr policies build` caches them)")?;
-    let config = AgentConfig {
-        seed,
-        ..AgentConfig::default()
-    };
-    Ok(HhpAgent::new(Arc::new(set), config, start, goal))
+    let set = Arc::new(set.context("solving the policies (`dreamr policies build` caches them)")?);
+    Ok(match kind {
+        AgentKind::Hhp | AgentKind::Rhc => Box::new(HhpAgent::new(set, config, start, goal)),
+        AgentKind::Direct => Box::new(dreamr_planner::agent::DirectAgent::new(set, goal, seed)),
+    })
 }

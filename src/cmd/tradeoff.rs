@@ -1,6 +1,6 @@
 //! `dreamr tradeoff`: the paper's energy-time trade-off and hops-vs-beta figures on synthetic
-//! grid episodes: HHP at every (beta, alpha) and the direct flight at every alpha, each on the
-//! same seeded episodes, as a CSV, every episode's metrics, and two SVG plots.
+//! grid episodes: HHP at every (beta, alpha), the RHC baseline and the direct flight at every
+//! alpha, each on the same seeded episodes, as a CSV, every episode's metrics, and two SVG plots.
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
@@ -13,8 +13,9 @@ use dreamr_planner::policy::PolicySet;
 use dreamr_planner::sim::Metrics;
 use dreamr_planner::synthetic::{SyntheticConfig, SyntheticFeed};
 
-use super::grid::{AgentKind, PlannerArgs, ScenarioArgs, agent, bar, policy_set, run_one};
+use super::grid::{PlannerArgs, ScenarioArgs, agent, bar, policy_set, run_one};
 use crate::plot::{Chart, Point, Series};
+use dreamr_planner::agent::AgentKind;
 
 /// Arguments of `dreamr tradeoff`.
 #[derive(Debug, Args)]
@@ -185,9 +186,11 @@ pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
     };
     let mut settings: Vec<(AgentKind, Option<f64>)> =
         betas.iter().map(|&b| (AgentKind::Hhp, Some(b))).collect();
+    settings.push((AgentKind::Rhc, None));
     settings.push((AgentKind::Direct, None));
-    // runs[setting][alpha]; each (alpha, beta) policy set loaded once: the direct flight needs
-    // no abort policy, so it flies with the first beta's.
+    // runs[setting][alpha]; each (alpha, beta) policy set loaded once: RHC and the direct
+    // flight need no abort policy, so they fly with the first beta's (RHC only takes its
+    // parameters and alpha).
     let mut runs: Vec<Vec<Vec<Metrics>>> = vec![Vec::new(); settings.len()];
     let bar = bar((settings.len() * alphas.len()) as u64, "points");
     for &alpha in &alphas {
@@ -198,18 +201,16 @@ pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
             runs[k].push(sweep.run(AgentKind::Hhp, &set, &bounds)?);
             bar.inc(1);
             if k == 0 {
-                let direct = settings.len() - 1;
-                runs[direct].push(sweep.run(AgentKind::Direct, &set, &bounds)?);
-                bar.inc(1);
+                for (j, &(kind, _)) in settings.iter().enumerate().skip(betas.len()) {
+                    runs[j].push(sweep.run(kind, &set, &bounds)?);
+                    bar.inc(1);
+                }
             }
         }
     }
     let mut rows = Vec::new();
     for (&(kind, beta), per_alpha) in settings.iter().zip(&runs) {
-        let method = match kind {
-            AgentKind::Hhp => "hhp",
-            AgentKind::Direct => "direct",
-        };
+        let method = kind.name();
         for (&alpha, point) in alphas.iter().zip(per_alpha) {
             for (i, m) in point.iter().enumerate() {
                 let line = EpisodeLine {
@@ -255,9 +256,10 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
 fn tradeoff_chart(rows: &[Row], count: u32) -> Chart {
     let mut series: Vec<Series> = Vec::new();
     for r in rows {
-        let name = match r.beta {
-            Some(b) => format!("HHP, beta = {b}"),
-            None => "direct flight".to_owned(),
+        let name = match (r.beta, r.method) {
+            (Some(b), _) => format!("HHP, beta = {b}"),
+            (None, "rhc") => "RHC".to_owned(),
+            (None, _) => "direct flight".to_owned(),
         };
         if series.last().is_none_or(|s| s.name != name) {
             series.push(Series {

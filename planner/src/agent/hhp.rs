@@ -1,4 +1,7 @@
-//! The HHP agent: Algorithm 1 of the paper, driven one epoch at a time.
+//! The planning agents: Algorithm 1 of the paper, driven one epoch at a time, generic over the
+//! local layer that prices the graph's edges and flies its macro-actions ([`LocalLayer`]): HHP's
+//! policies ([`HhpAgent`]) or the RHC baseline's nominal weights and receding-horizon control
+//! ([`super::RhcAgent`]).
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -12,6 +15,7 @@ use crate::global::astar::Counts;
 use crate::global::{
     Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig,
 };
+use crate::params::Params;
 use crate::policy::{CfAction, PolicySet, RideAction};
 use crate::sim::{Action, Agent, AgentCounters, BoardingTarget};
 
@@ -35,6 +39,106 @@ impl Default for AgentConfig {
             seed: 15,
             beta_test: true,
         }
+    }
+}
+
+impl AgentConfig {
+    /// The defaults of a parameter set: the replanning period its fidelity asks for
+    /// ([`Params::default_replan_period`]).
+    pub fn for_params(p: &Params) -> Self {
+        Self {
+            replan_period: p.default_replan_period(),
+            ..Self::default()
+        }
+    }
+}
+
+/// What a planning agent's local layer does: price the graph's edges and fly its macro-actions.
+pub trait LocalLayer: std::fmt::Debug {
+    /// The parameters (time step, fidelity).
+    fn params(&self) -> &Params;
+    /// The energy weight alpha.
+    fn alpha(&self) -> f64;
+    /// Plans with these weights: `beta_test` as [`AgentConfig::beta_test`].
+    fn plan(
+        &self,
+        planner: &mut Planner,
+        graph: &Graph,
+        source: crate::global::VertexId,
+        vel: Vec2,
+        search: &SearchConfig,
+        beta_test: bool,
+    ) -> Option<Plan>;
+    /// The constrained-flight action toward `target`, due in `tau` s.
+    fn cf_action(
+        &mut self,
+        drone: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta_std: Option<f64>,
+        rng: &mut ChaCha8Rng,
+    ) -> CfAction;
+    /// The unconstrained-flight acceleration toward `goal`.
+    fn uf_action(&mut self, drone: &DroneState, goal: Vec2, rng: &mut ChaCha8Rng) -> Vec2;
+    /// The ride action, `tau` s before the alight waypoint's ETA.
+    fn ride_action(&mut self, tau: f64, eta_std: Option<f64>, rng: &mut ChaCha8Rng) -> RideAction;
+    /// Whether the last flight action was a fallback (a failed solve), for the trace's mode.
+    fn fell_back(&self) -> bool {
+        false
+    }
+    /// Flight actions that fell back so far.
+    fn fallbacks(&self) -> u32 {
+        0
+    }
+}
+
+/// HHP's local layer: the macro-action policies of one policy set, and its edge weights.
+#[derive(Debug)]
+pub struct HhpLocal {
+    set: Arc<PolicySet>,
+    bounds: Arc<HhpBounds>,
+}
+
+impl LocalLayer for HhpLocal {
+    fn params(&self) -> &Params {
+        self.set.params()
+    }
+
+    fn alpha(&self) -> f64 {
+        self.set.alpha()
+    }
+
+    fn plan(
+        &self,
+        planner: &mut Planner,
+        graph: &Graph,
+        source: crate::global::VertexId,
+        vel: Vec2,
+        search: &SearchConfig,
+        beta_test: bool,
+    ) -> Option<Plan> {
+        let mut weights = HhpWeights::new(&self.set, &self.bounds);
+        weights.beta_test = beta_test;
+        planner.plan(graph, source, vel, &weights, search)
+    }
+
+    fn cf_action(
+        &mut self,
+        drone: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta_std: Option<f64>,
+        rng: &mut ChaCha8Rng,
+    ) -> CfAction {
+        self.set.cf_action(drone, target, tau, eta_std, rng)
+    }
+
+    fn uf_action(&mut self, drone: &DroneState, goal: Vec2, rng: &mut ChaCha8Rng) -> Vec2 {
+        self.set.uf_action(drone, goal, rng)
+    }
+
+    fn ride_action(&mut self, tau: f64, eta_std: Option<f64>, rng: &mut ChaCha8Rng) -> RideAction {
+        self.set.ride_action(tau, eta_std, rng)
     }
 }
 
@@ -81,11 +185,11 @@ enum Last {
     Alighted,
 }
 
-/// The HHP agent (see the module doc of [`crate::agent`]).
+/// A planning agent (Algorithm 1) over the local layer `L` (see the module doc of
+/// [`crate::agent`]).
 #[derive(Debug)]
-pub struct HhpAgent {
-    set: Arc<PolicySet>,
-    bounds: Arc<HhpBounds>,
+pub struct PlanningAgent<L> {
+    local: L,
     cfg: AgentConfig,
     search: SearchConfig,
     graph: Graph,
@@ -109,6 +213,9 @@ fn wall_clock() -> f64 {
     START.get_or_init(Instant::now).elapsed().as_secs_f64()
 }
 
+/// The HHP agent: Algorithm 1 with the macro-action policies.
+pub type HhpAgent = PlanningAgent<HhpLocal>;
+
 impl HhpAgent {
     /// An agent flying from `start` to `goal` with the policies of one (params, alpha, beta).
     pub fn new(policies: Arc<PolicySet>, cfg: AgentConfig, start: Vec2, goal: Vec2) -> Self {
@@ -121,10 +228,21 @@ impl HhpAgent {
         policies: Arc<PolicySet>,
         bounds: Arc<HhpBounds>,
         cfg: AgentConfig,
-        _start: Vec2,
+        start: Vec2,
         goal: Vec2,
     ) -> Self {
-        let search = SearchConfig::new(policies.params(), policies.alpha());
+        let local = HhpLocal {
+            set: policies,
+            bounds,
+        };
+        PlanningAgent::with_local(local, cfg, start, goal)
+    }
+}
+
+impl<L: LocalLayer> PlanningAgent<L> {
+    /// An agent from `start` to `goal` over the local layer `local`.
+    pub fn with_local(local: L, cfg: AgentConfig, _start: Vec2, goal: Vec2) -> Self {
+        let search = SearchConfig::new(local.params(), local.alpha());
         Self {
             search,
             graph: Graph::new(goal),
@@ -140,8 +258,7 @@ impl HhpAgent {
             mode: "",
             searches: Vec::new(),
             clock: wall_clock,
-            set: policies,
-            bounds,
+            local,
             cfg,
         }
     }
@@ -151,6 +268,11 @@ impl HhpAgent {
     pub fn with_search_clock(mut self, clock: fn() -> f64) -> Self {
         self.clock = clock;
         self
+    }
+
+    /// The local layer.
+    pub fn local(&self) -> &L {
+        &self.local
     }
 
     /// The current plan, if any.
@@ -200,12 +322,15 @@ impl HhpAgent {
         } else {
             drone.vel
         };
-        let mut weights = HhpWeights::new(&self.set, &self.bounds);
-        weights.beta_test = self.cfg.beta_test;
         let t = (self.clock)();
-        self.plan = self
-            .planner
-            .plan(&self.graph, source, vel, &weights, &self.search);
+        self.plan = self.local.plan(
+            &mut self.planner,
+            &self.graph,
+            source,
+            vel,
+            &self.search,
+            self.cfg.beta_test,
+        );
         self.searches.push(SearchRecord {
             time: self.now,
             seconds: (self.clock)() - t,
@@ -231,7 +356,7 @@ impl HhpAgent {
         // replans anyway, and a plan made now could no longer reach the waypoint in time.
         let due = self.first().is_some_and(|m| {
             m.kind == MacroKind::ConstrainedFlight
-                && self.graph.time(m.to) - self.now < self.set.params().timestep
+                && self.graph.time(m.to) - self.now < self.local.params().timestep
         });
         let periodic = !due
             && self
@@ -259,13 +384,17 @@ impl HhpAgent {
     }
 
     fn constrained(&mut self, drone: &DroneState, m: MacroAction) -> Action {
-        self.mode = "cf";
         let tau = self.graph.time(m.to) - self.now;
         let std = self.graph.eta_std(m.to);
-        match self
-            .set
-            .cf_action(drone, self.graph.pos(m.to), tau, std, &mut self.rng)
-        {
+        let action = self
+            .local
+            .cf_action(drone, self.graph.pos(m.to), tau, std, &mut self.rng);
+        self.mode = if self.local.fell_back() {
+            "cf-fallback"
+        } else {
+            "cf"
+        };
+        match action {
             CfAction::Accelerate(u) => {
                 self.last = Last::Flew;
                 Action::Accel(u)
@@ -294,7 +423,7 @@ impl HhpAgent {
         let tau = self.graph.time(m.to) - self.now;
         let alight = tau < 0.0
             || self
-                .set
+                .local
                 .ride_action(tau, self.graph.eta_std(m.to), &mut self.rng)
                 == RideAction::Alight;
         if alight {
@@ -312,7 +441,7 @@ impl HhpAgent {
     }
 }
 
-impl Agent for HhpAgent {
+impl<L: LocalLayer> Agent for PlanningAgent<L> {
     fn observe(&mut self, epoch: &Epoch) {
         self.graph.update(epoch);
         self.now = epoch.time;
@@ -348,9 +477,14 @@ impl Agent for HhpAgent {
             }
             (None, Some(m)) if m.kind == MacroKind::ConstrainedFlight => self.constrained(drone, m),
             (None, Some(m)) if m.kind == MacroKind::UnconstrainedFlight => {
-                self.mode = "uf";
+                let u = self.local.uf_action(drone, self.goal, &mut self.rng);
+                self.mode = if self.local.fell_back() {
+                    "uf-fallback"
+                } else {
+                    "uf"
+                };
                 self.last = Last::Flew;
-                Action::Accel(self.set.uf_action(drone, self.goal, &mut self.rng))
+                Action::Accel(u)
             }
             (None, _) => {
                 self.mode = "wait";
@@ -361,7 +495,10 @@ impl Agent for HhpAgent {
     }
 
     fn counters(&self) -> AgentCounters {
-        self.counters
+        AgentCounters {
+            fallbacks: self.local.fallbacks(),
+            ..self.counters
+        }
     }
 
     fn mode(&self) -> &'static str {

@@ -1,4 +1,5 @@
-//! Agents: the HHP agent (Algorithm 1) and the direct-flight baseline.
+//! Agents: the HHP agent (Algorithm 1), the RHC baseline and the direct-flight baseline, and
+//! [`AgentKind`] / [`build`], the one place a command line or a sweep makes any of them.
 //!
 //! Both implement [`crate::sim::Agent`], a step-wise interface that any loop can drive, the
 //! episode simulator ([`crate::sim::run_episode`]) or a co-simulation (the SUMO bridge):
@@ -40,9 +41,90 @@
 
 mod direct;
 mod hhp;
+mod rhc;
 
 pub use direct::DirectAgent;
-pub use hhp::{AgentConfig, HhpAgent, SearchRecord, Target};
+pub use hhp::{AgentConfig, HhpAgent, HhpLocal, LocalLayer, PlanningAgent, SearchRecord, Target};
+pub use rhc::{RhcAgent, RhcLocal};
+
+use std::sync::Arc;
+
+use crate::feed::Vec2;
+use crate::global::HhpBounds;
+use crate::policy::PolicySet;
+use crate::sim::Agent;
+
+/// The agents a run can use (`--agent` on the command line).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AgentKind {
+    /// Hierarchical hybrid planning (Algorithm 1).
+    Hhp,
+    /// The receding-horizon control baseline (paper section V-A).
+    Rhc,
+    /// Fly straight to the goal with the unconstrained-flight policy.
+    Direct,
+}
+
+impl AgentKind {
+    /// Every kind, in the order of the paper's comparison.
+    pub const ALL: [AgentKind; 3] = [AgentKind::Hhp, AgentKind::Rhc, AgentKind::Direct];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            AgentKind::Hhp => "hhp",
+            AgentKind::Rhc => "rhc",
+            AgentKind::Direct => "direct",
+        }
+    }
+
+    /// Whether the agent flies with the policy set's beta (only HHP does).
+    pub fn uses_beta(self) -> bool {
+        self == AgentKind::Hhp
+    }
+}
+
+impl std::fmt::Display for AgentKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for AgentKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown agent \"{s}\": expected hhp, rhc or direct"))
+    }
+}
+
+/// A fresh agent of `kind` from `start` to `goal`: HHP on the policy set `set` (with its
+/// `bounds`), RHC on the set's parameters and alpha (its policies unused), the direct flight on
+/// its UF policy; `cfg.seed` seeds the agent's own RNG.
+pub fn build(
+    kind: AgentKind,
+    set: &Arc<PolicySet>,
+    bounds: &Arc<HhpBounds>,
+    cfg: AgentConfig,
+    start: Vec2,
+    goal: Vec2,
+) -> Box<dyn Agent + Send> {
+    match kind {
+        AgentKind::Hhp => Box::new(HhpAgent::with_bounds(
+            set.clone(),
+            bounds.clone(),
+            cfg,
+            start,
+            goal,
+        )),
+        AgentKind::Rhc => Box::new(RhcAgent::new(set.params(), set.alpha(), cfg, start, goal)),
+        AgentKind::Direct => Box::new(DirectAgent::new(set.clone(), goal, cfg.seed)),
+    }
+}
 
 #[cfg(test)]
 mod tests;

@@ -370,7 +370,7 @@ impl<'a> HhpWeights<'a> {
     }
 
     fn reference(&self) -> bool {
-        self.set.params().fidelity == Fidelity::Reference
+        self.set.params().fidelity == Fidelity::DreamrV02
     }
 }
 
@@ -547,9 +547,9 @@ impl HhpWeights<'_> {
     fn any_exact(&self, axis_dist: f64) -> f64 {
         let j = self.bounds.ring(axis_dist);
         if self.reference() {
-            // h = round(dt / step) and a feasible edge has dt > ratio d / top speed.
+            // h = round(dt / step) and a feasible edge has dt > ratio d / the per-axis speed.
             let (p, b) = (self.set.params(), self.bounds);
-            let t_min = p.valid_flight_edge_dist_ratio * axis_dist / p.max_drone_speed;
+            let t_min = p.valid_flight_edge_dist_ratio * axis_dist / p.speed_limit;
             let h_min = ((t_min / p.timestep).round() as usize).min(b.horizon);
             return shave(
                 (h_min..=b.horizon)

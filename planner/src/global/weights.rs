@@ -95,13 +95,14 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
 /// formulas as [`crate::policy::PolicySet::flight_edge_feasible`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Feasibility {
-    /// v0.2: `speed * dt > ratio * max(|dx|, |dy|)`, which suits the per-axis velocity box.
+    /// v0.2 (the `dreamrhhp-v0.2` fidelity): `speed * dt > ratio * max(|dx|, |dy|)`, which
+    /// suits the per-axis velocity box.
     PerAxis {
         /// Per-axis speed limit, m/s.
         speed: f64,
     },
-    /// HEAD (reference fidelity): `speed * dt > ratio * |d|`; admits some axis-aligned edges
-    /// the velocity box cannot fly.
+    /// HEAD (a8c97a7): `speed * dt > ratio * |d|` with the top drone speed; admits some
+    /// axis-aligned edges the velocity box cannot fly (bug 14.7). No fidelity uses it.
     Euclidean {
         /// Top drone speed, m/s.
         speed: f64,
@@ -143,9 +144,9 @@ pub struct SearchConfig {
 impl SearchConfig {
     /// The settings of a parameter set and energy weight `alpha` (paper convention).
     pub fn new(p: &Params, alpha: f64) -> Self {
-        let feasibility = if p.euclidean_feasibility() {
-            Feasibility::Euclidean {
-                speed: p.max_drone_speed,
+        let feasibility = if p.per_axis_speed_feasibility() {
+            Feasibility::PerAxis {
+                speed: p.speed_limit,
             }
         } else {
             Feasibility::MinTime {

@@ -26,7 +26,7 @@
 //! let grid = drone_grid(&p);
 //! let model = DroneModel::new(&p);
 //! let table = Transitions::build(&grid, &model, &controls(&p), p.mc_samples, p.seed, &|_, _| {});
-//! let spec = CfSpec { alpha: 0.5, time_cost: 5.0, horizon: 2, phi: 1000.0, phi_beta: 1000.0, betas: vec![0.5] };
+//! let spec = CfSpec { alpha: 0.5, out_of_horizon_alpha: 0.5, time_cost: 5.0, horizon: 2, phi: 1000.0, phi_beta: 1000.0, betas: vec![0.5] };
 //! let sol = solve(&table, &spec, &|_, _| {});
 //! // Every layer-1 value is at least the abort value and at most 0.
 //! let n = grid.num_vertices();
@@ -47,6 +47,8 @@ pub const MAX_BETAS: usize = LANES - 2;
 pub struct CfSpec {
     /// Energy weight.
     pub alpha: f64,
+    /// Energy weight of the out-of-horizon lane (v0.2 solved it at 0.5 whatever `alpha`).
+    pub out_of_horizon_alpha: f64,
     /// Unweighted time cost of one step (time coefficient x dt).
     pub time_cost: f64,
     /// K.
@@ -87,7 +89,14 @@ pub fn solve(table: &Transitions, spec: &CfSpec, progress: &dyn Fn(usize, usize)
     );
     let n = table.num_vertices();
     let k = spec.horizon;
-    let costs = step_costs(table, spec);
+    let costs = step_costs(table, spec.alpha, spec.time_cost);
+    // The out-of-horizon lane's own costs only when its alpha differs (v0.2).
+    let own = (spec.out_of_horizon_alpha != spec.alpha)
+        .then(|| step_costs(table, spec.out_of_horizon_alpha, spec.time_cost));
+    let costs = Costs {
+        all: &costs,
+        out_of_horizon: own.as_deref(),
+    };
     let mut layers: Vec<Vec<Lanes>> = Vec::with_capacity(k + 1);
     layers.push(vec![[0.0; LANES]; n]);
     let mut worst = vec![0.0; k + 1];
@@ -95,9 +104,9 @@ pub fn solve(table: &Transitions, spec: &CfSpec, progress: &dyn Fn(usize, usize)
     for h in 1..=k {
         let mut layer = vec![[0.0; LANES]; n];
         if h == 1 {
-            first_layer(table, spec, &costs, &mut layer);
+            first_layer(table, spec, costs, &mut layer);
         } else {
-            backup_layer(table, &costs, &layers[h - 1], &mut layer);
+            backup_layer(table, costs, &layers[h - 1], &mut layer);
         }
         let (lo, hi) = layer
             .iter()
@@ -127,15 +136,34 @@ pub fn solve(table: &Transitions, spec: &CfSpec, progress: &dyn Fn(usize, usize)
 }
 
 /// The weighted mean step cost of every (vertex, control).
-fn step_costs(table: &Transitions, spec: &CfSpec) -> Vec<f32> {
-    let t = ((1.0 - spec.alpha) * spec.time_cost) as f32;
-    let a = spec.alpha as f32;
+fn step_costs(table: &Transitions, alpha: f64, time_cost: f64) -> Vec<f32> {
+    let t = ((1.0 - alpha) * time_cost) as f32;
+    let a = alpha as f32;
     table.energies().iter().map(|&e| a * e + t).collect()
+}
+
+/// The step costs of every lane: `all`, and for lane 1 `out_of_horizon` when it has its own.
+#[derive(Clone, Copy)]
+struct Costs<'a> {
+    all: &'a [f32],
+    out_of_horizon: Option<&'a [f32]>,
+}
+
+impl Costs<'_> {
+    /// The cost of (vertex, control) index `i` in every lane.
+    #[inline]
+    fn lanes(&self, i: usize) -> Lanes {
+        let mut c = [self.all[i]; LANES];
+        if let Some(o) = self.out_of_horizon {
+            c[1] = o[i];
+        }
+        c
+    }
 }
 
 /// Layer 1: the next layer is terminal (value 0), so a control is worth minus its cost minus the
 /// failure penalty on its failing samples.
-fn first_layer(table: &Transitions, spec: &CfSpec, costs: &[f32], out: &mut [Lanes]) {
+fn first_layer(table: &Transitions, spec: &CfSpec, costs: Costs<'_>, out: &mut [Lanes]) {
     let nc = table.num_controls();
     let mut pen = [0.0f64; LANES];
     pen[0] = spec.phi;
@@ -147,11 +175,11 @@ fn first_layer(table: &Transitions, spec: &CfSpec, costs: &[f32], out: &mut [Lan
         let mut best = [f32::NEG_INFINITY; LANES];
         for a in 0..nc {
             let fail = f64::from(table.fail(v, a));
-            let c = f64::from(costs[v * nc + a]);
+            let c = costs.lanes(v * nc + a);
             for (lane, b) in best.iter_mut().enumerate() {
                 // 0 x infinity must stay 0: only failing samples pay.
                 let penalty = if fail > 0.0 { pen[lane] * fail } else { 0.0 };
-                *b = b.max((-c - penalty) as f32);
+                *b = b.max((-f64::from(c[lane]) - penalty) as f32);
             }
         }
         *o = best;
@@ -159,7 +187,7 @@ fn first_layer(table: &Transitions, spec: &CfSpec, costs: &[f32], out: &mut [Lan
 }
 
 /// Layers h >= 2: the best control per lane from the interpolated layer h - 1.
-fn backup_layer(table: &Transitions, costs: &[f32], prev: &[Lanes], out: &mut [Lanes]) {
+fn backup_layer(table: &Transitions, costs: Costs<'_>, prev: &[Lanes], out: &mut [Lanes]) {
     let nc = table.num_controls();
     out.par_chunks_mut(64)
         .enumerate()
@@ -169,9 +197,9 @@ fn backup_layer(table: &Transitions, costs: &[f32], prev: &[Lanes], out: &mut [L
                 let mut best = [f32::NEG_INFINITY; LANES];
                 for a in 0..nc {
                     let acc = gather(table.row(v, a), prev);
-                    let c = costs[v * nc + a];
+                    let c = costs.lanes(v * nc + a);
                     for lane in 0..LANES {
-                        best[lane] = best[lane].max(acc[lane] - c);
+                        best[lane] = best[lane].max(acc[lane] - c[lane]);
                     }
                 }
                 *o = best;

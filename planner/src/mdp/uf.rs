@@ -26,7 +26,7 @@
 //! let grid = drone_grid(&p);
 //! let model = DroneModel::new(&p);
 //! let table = Transitions::build(&grid, &model, &controls(&p), p.mc_samples, p.seed, &|_, _| {});
-//! let spec = UfSpec { alpha: 0.5, time_cost: 5.0, reach_bonus: 0.0, tolerance: 1e-3, max_sweeps: 500 };
+//! let spec = UfSpec { alpha: 0.5, time_cost: 5.0, reach_bonus: 0.0, tolerance: 1e-3, max_sweeps: 500, lavi: false };
 //! let sol = solve(&grid, &model, &table, &spec, &|_, _| {});
 //! assert!(sol.residual < 1e-3);
 //! // The goal vertex (at rest on the goal) is terminal: value 0.
@@ -51,7 +51,13 @@ pub struct UfSpec {
     pub tolerance: f64,
     /// Sweep cap.
     pub max_sweeps: usize,
+    /// Plain in-place sweeps in vertex order from V = 0, as LAVI ran them in v0.2 (which
+    /// stops at its sweep cap short of convergence), instead of the accelerated iteration.
+    pub lavi: bool,
 }
+
+/// The sweep cap of v0.2's UF solve.
+pub const LAVI_V02_SWEEPS: usize = 100;
 
 /// The UF value function and how the iteration ended.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,6 +81,9 @@ pub fn solve(
     spec: &UfSpec,
     progress: &dyn Fn(usize, usize),
 ) -> UfSolution {
+    if spec.lavi {
+        return lavi(grid, model, table, spec, progress);
+    }
     let order = sweep_order(grid, model);
     // Pessimistic start: from V = 0 the iteration would crawl, each sweep lowering values by
     // the cost of the cheapest cycle; from a value below V* the improvements spread from
@@ -121,6 +130,57 @@ pub fn solve(
                 values[v] = backup(table.row_unfinished(v, a), v, reward(v, a), &values);
             }
         }
+    }
+    UfSolution {
+        values: values.iter().map(|&v| v as f32).collect(),
+        sweeps,
+        residual,
+    }
+}
+
+/// v0.2's UF solve: LAVI's in-place Gauss-Seidel sweeps in vertex order, from V = 0 with the
+/// terminal vertices at 0, each backup the best mean of reward plus interpolated next value
+/// (terminal next states dropped), until the largest change is below the tolerance or the
+/// sweep cap (hhp-reference.md section 5).
+fn lavi(
+    grid: &Grid,
+    model: &DroneModel,
+    table: &Transitions,
+    spec: &UfSpec,
+    progress: &dyn Fn(usize, usize),
+) -> UfSolution {
+    let n = grid.num_vertices();
+    let mut terminal = vec![false; n];
+    for v in terminal_vertices(grid, model) {
+        terminal[v] = true;
+    }
+    let mut values = vec![0.0f64; n];
+    let nc = table.num_controls();
+    let t = (1.0 - spec.alpha) * spec.time_cost;
+    let (mut sweeps, mut residual) = (0, f64::INFINITY);
+    while sweeps < spec.max_sweeps && residual >= spec.tolerance {
+        residual = 0.0;
+        for v in (0..n).filter(|&v| !terminal[v]) {
+            let best = (0..nc)
+                .map(|a| {
+                    let arrived = 1.0 - f64::from(table.fail(v, a));
+                    let reward = -(spec.alpha * f64::from(table.energy(v, a)) + t)
+                        + spec.reach_bonus * arrived;
+                    let row = table.row_unfinished(v, a);
+                    let next: f64 = row
+                        .index
+                        .iter()
+                        .zip(row.weight)
+                        .map(|(&i, &w)| f64::from(w) * values[usize::from(i)])
+                        .sum();
+                    reward + next
+                })
+                .fold(f64::NEG_INFINITY, f64::max);
+            residual = residual.max((best - values[v]).abs());
+            values[v] = best;
+        }
+        sweeps += 1;
+        progress(sweeps, spec.max_sweeps);
     }
     UfSolution {
         values: values.iter().map(|&v| v as f32).collect(),

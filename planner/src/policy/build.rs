@@ -66,17 +66,17 @@ impl PolicySet {
         let sampling_seconds = start.elapsed().as_secs_f64();
         let time_cost = model.step_time_cost();
         let phi = failure_penalty(params, &model, &table, alpha);
-        let phi_beta = if params.beta_resolve_phi_infinite() {
-            f64::INFINITY
-        } else {
-            phi
-        };
+        // Both fidelities re-solve beta with the finite phi: v0.2's policy files (the names its
+        // solver loads, `...-poly-abort_thresh-0.75.jld`) come from its combined script, which
+        // keeps phi; only HEAD's separate beta script ran with phi = infinity (bug 14.2).
+        let phi_beta = phi;
         let chunks: Vec<&[f64]> = betas.chunks(MAX_BETAS).collect();
         let passes = chunks.len().max(1);
         let mut solutions = Vec::new();
         for (pass, chunk) in chunks.iter().enumerate() {
             let spec = CfSpec {
                 alpha,
+                out_of_horizon_alpha: params.out_of_horizon_alpha(alpha),
                 time_cost,
                 horizon: params.horizon,
                 phi,
@@ -92,18 +92,23 @@ impl PolicySet {
         let uf_spec = UfSpec {
             alpha,
             time_cost,
-            reach_bonus: if params.fidelity == crate::params::Fidelity::Reference {
+            reach_bonus: if params.fidelity == crate::params::Fidelity::DreamrV02 {
                 params.flight_reach_reward
             } else {
                 0.0
             },
             tolerance: params.uf_tolerance,
-            max_sweeps: params.uf_max_sweeps,
+            max_sweeps: if params.lavi_uf() {
+                uf::LAVI_V02_SWEEPS
+            } else {
+                params.uf_max_sweeps
+            },
+            lavi: params.lavi_uf(),
         };
         let ufs = uf::solve(&grid, &model, &table, &uf_spec, &|d, t| {
             report(Stage::UnconstrainedFlight, d, t, SAMPLING + CF, UF)
         });
-        if ufs.residual >= params.uf_tolerance {
+        if ufs.residual >= params.uf_tolerance && !params.lavi_uf() {
             tracing::warn!(
                 sweeps = ufs.sweeps,
                 residual = ufs.residual,
@@ -205,15 +210,15 @@ pub(super) struct StoredValues {
 
 /// The failure penalty phi (paper eq. 8).
 ///
-/// Reference: K x the largest mean sampled step cost over all (vertex, control), the
-/// reference's one-pass procedure (section 4.3). Corrected: K x a deterministic upper bound of
+/// v0.2: K x the largest mean sampled step cost over all (vertex, control), the authors'
+/// one-pass procedure (section 4.3). Corrected: K x a deterministic upper bound of
 /// any step cost, alpha E_max + (1 - alpha) T, which bounds the difference of any two K-step
 /// control costs as the paper asks, is positive even at alpha = 0 and does not depend on the
 /// seed.
 fn failure_penalty(params: &Params, model: &DroneModel, table: &Transitions, alpha: f64) -> f64 {
     let k = params.horizon as f64;
     let time = (1.0 - alpha) * model.step_time_cost();
-    if params.fidelity == crate::params::Fidelity::Reference {
+    if params.fidelity == crate::params::Fidelity::DreamrV02 {
         let max_energy = table.energies().iter().fold(0.0f32, |m, &e| m.max(e));
         k * (alpha * f64::from(max_energy) + time)
     } else {

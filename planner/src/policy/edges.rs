@@ -4,14 +4,14 @@
 //! heuristic are time only. Each function applies the fidelity differences itself.
 
 use super::{PolicySet, TimeDist};
-use crate::dynamics::{DroneState, distance};
+use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 use crate::grid::Corners;
 use crate::params::Fidelity;
 
 impl PolicySet {
     fn reference(&self) -> bool {
-        self.params.fidelity == Fidelity::Reference
+        self.params.fidelity == Fidelity::DreamrV02
     }
 
     /// The state an edge from `from` encodes, relative to `target`: the reference always uses
@@ -223,16 +223,16 @@ impl PolicySet {
     /// Whether a CF edge from (`from`, time `from_t`) to a waypoint (`to`, ETA `to_t`) can be
     /// flown in time.
     ///
-    /// Reference (HEAD): `max_drone_speed` x dt > ratio x Euclidean distance. Corrected: dt >
-    /// ratio x the rest-to-rest minimum time of the per-axis double integrator over the larger
-    /// axis offset (accelerate at the limit, cruise at the speed limit, brake).
+    /// v0.2: `speed_limit` x dt > ratio x the larger axis offset. Corrected: dt > ratio x the
+    /// rest-to-rest minimum time of the per-axis double integrator over the larger axis offset
+    /// (accelerate at the limit, cruise at the speed limit, brake).
     pub fn flight_edge_feasible(&self, from: Vec2, from_t: f64, to: Vec2, to_t: f64) -> bool {
         let p = &self.params;
         let dt = to_t - from_t;
-        if self.reference() {
-            return p.max_drone_speed * dt > p.valid_flight_edge_dist_ratio * distance(from, to);
-        }
         let d = (to[0] - from[0]).abs().max((to[1] - from[1]).abs());
+        if self.reference() {
+            return p.speed_limit * dt > p.valid_flight_edge_dist_ratio * d;
+        }
         dt > p.valid_flight_edge_dist_ratio * min_axis_time(d, p.speed_limit, p.accel_limit)
     }
 }

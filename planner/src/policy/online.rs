@@ -126,7 +126,7 @@ impl PolicySet {
             .map(|&(h, prob)| -prob * (t + self.abort_penalty(h)))
             .sum();
         if beyond > 0.0 {
-            if self.params.fidelity == crate::params::Fidelity::Reference {
+            if self.params.fidelity == crate::params::Fidelity::DreamrV02 {
                 return f64::NEG_INFINITY;
             }
             total -= beyond * (t + self.abort_penalty(self.params.horizon));
@@ -153,7 +153,7 @@ impl PolicySet {
     /// keep their interpolated value (its online lookahead); corrected: like the solve, a next
     /// state in the success set contributes 0.
     pub fn uf_q(&self, rel: &DroneState, rng: &mut impl Rng) -> Vec<f64> {
-        let reference = self.params.fidelity == crate::params::Fidelity::Reference;
+        let reference = self.params.fidelity == crate::params::Fidelity::DreamrV02;
         let bonus = if reference {
             self.params.flight_reach_reward
         } else {
@@ -169,12 +169,13 @@ impl PolicySet {
 
     /// The riding action, `tau` seconds before the alight waypoint's ETA.
     ///
-    /// Corrected (paper): stay until the ETA is due (tau < dt), then alight. Reference: the
-    /// argmax of the D-mixture of the riding MDP's Q (HEAD: out of horizon, STAY at -T (K + 1)
-    /// against the penalty).
+    /// Corrected (paper): stay until the ETA is due (tau < dt), then alight. v0.2: the argmax
+    /// of the D-mixture of the riding MDP's Q, whose out-of-horizon values come from a
+    /// terminal-cost-free solve, Q(STAY) = -2T and Q(HOPOFF) = -T (hhp-reference.md section 6):
+    /// a ride whose alight ETA is all beyond the horizon hops off at once.
     pub fn ride_action(&self, tau: f64, eta_std: Option<f64>, rng: &mut impl Rng) -> RideAction {
         let p = &self.params;
-        if p.fidelity != crate::params::Fidelity::Reference {
+        if !p.riding_mdp() {
             return if tau < p.timestep {
                 RideAction::Alight
             } else {
@@ -188,8 +189,9 @@ impl PolicySet {
             off += prob * self.ride.q_hopoff[h];
         }
         if dist.beyond() > 0.0 {
-            stay += dist.beyond() * (-self.model.step_time_cost() + self.ride.value[p.horizon]);
-            off += dist.beyond() * -p.no_hopoff_penalty;
+            let t = self.model.step_time_cost();
+            stay += dist.beyond() * -2.0 * t;
+            off += dist.beyond() * -t;
         }
         if off > stay {
             RideAction::Alight

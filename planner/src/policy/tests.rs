@@ -135,7 +135,7 @@ fn fidelity_changes_the_time_terms_and_feasibility() {
     let c = PolicySet::build(&small(), 0.75, 0.75, &|_| {}).unwrap();
     let r = PolicySet::build(
         &Params {
-            fidelity: Fidelity::Reference,
+            fidelity: Fidelity::DreamrV02,
             ..small()
         },
         0.75,
@@ -147,31 +147,35 @@ fn fidelity_changes_the_time_terms_and_feasibility() {
     assert!((r.ride_edge_cost(100.0) - 100.0).abs() < 1e-9);
     assert!((c.heuristic(3500.0) - 25.0).abs() < 1e-9);
     assert!((r.heuristic(3500.0) - 100.0).abs() < 1e-9);
-    // 1 km along one axis in 105 s: Euclidean 14.25 m/s passes, the per-axis rest-to-rest time
-    // (110 s) x 1.1 does not.
-    assert!(r.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 105.0));
-    assert!(!c.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 105.0));
+    // 1 km along one axis in 115 s: v0.2's 10 m/s x 115 s > 1.1 km passes, the per-axis
+    // rest-to-rest time (110 s) x 1.1 does not; 1 km diagonally in 115 s passes both per-axis
+    // tests, 105 s neither.
+    assert!(r.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 115.0));
+    assert!(!r.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 105.0));
+    assert!(!c.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 115.0));
     assert!(c.flight_edge_feasible([0.0, 0.0], 0.0, [1000.0, 0.0], 125.0));
-    assert!(r.phi_beta().is_infinite());
+    // Both re-solve beta with the finite phi (v0.2's combined script).
+    assert!(r.phi_beta().is_finite() && r.phi_beta() == r.phi());
     assert!(c.phi_beta().is_finite());
     assert!(!r.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
     assert!(c.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0));
 }
 
 #[test]
-fn reference_abort_at_horizon_one_and_no_abort_beyond_the_horizon() {
+fn v02_abort_at_horizon_one_and_no_abort_beyond_the_horizon() {
     let p = Params {
-        fidelity: Fidelity::Reference,
+        fidelity: Fidelity::DreamrV02,
         ..small()
     };
     let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    // 1 km away with one step left: every control fails, phi_beta is infinite, so only ABORT
-    // is finite and wins.
+    // 1 km away with one step left: every control fails and pays phi, more than ABORT's
+    // beta |worst(1)|, so ABORT wins.
     let far = DroneState::at_rest([1000.0, 0.0]);
     let q = set.cf_mixture_q(&far, &TimeDist::exact(p.horizon, 1.0, 0.0), &mut rng);
-    assert!(q[..q.len() - 1].iter().all(|v| *v == f64::NEG_INFINITY));
-    assert!(q[q.len() - 1].is_finite());
+    let abort = q[q.len() - 1];
+    assert!(abort.is_finite());
+    assert!(q[..q.len() - 1].iter().all(|v| *v < abort));
     assert_eq!(
         set.cf_action(&far, [0.0, 0.0], 5.0, Some(0.0), &mut rng),
         CfAction::Abort
@@ -191,19 +195,19 @@ fn reference_abort_at_horizon_one_and_no_abort_beyond_the_horizon() {
 }
 
 #[test]
-fn reference_ride_follows_the_mixture_and_uf_edges_add_the_bonus() {
+fn v02_ride_follows_the_mixture_and_uf_edges_add_the_bonus() {
     let p = Params {
-        fidelity: Fidelity::Reference,
+        fidelity: Fidelity::DreamrV02,
         car_time_std: 0.0,
         ..small()
     };
     let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     // One step (5 s) before the alight ETA, the riding MDP hops off; two steps before, it stays;
-    // beyond the horizon HEAD's policy stays.
+    // beyond the horizon v0.2's terminal-cost-free values hop off at once (bug 14.4).
     assert_eq!(set.ride_action(5.0, None, &mut rng), RideAction::Alight);
     assert_eq!(set.ride_action(10.0, None, &mut rng), RideAction::Stay);
-    assert_eq!(set.ride_action(1e4, None, &mut rng), RideAction::Stay);
+    assert_eq!(set.ride_action(1e4, None, &mut rng), RideAction::Alight);
     let at_goal = DroneState::at_rest([0.0, 0.0]);
     assert!((set.uf_edge_cost(&at_goal, [0.0, 0.0]) - 10000.0).abs() < 1e-6);
     assert!((set.ride_value(3) + 15.0).abs() < 1e-12);

@@ -272,7 +272,7 @@ mod tests {
     #[test]
     fn reference_bins_are_reversed_and_ignore_the_observed_std() {
         let p = Params {
-            fidelity: Fidelity::Reference,
+            fidelity: Fidelity::DreamrV02,
             car_time_std: 0.0,
             ..Params::paper()
         };

@@ -185,7 +185,7 @@ fn boarding_needs_low_speed_and_failure_rules_differ() {
         riding: None,
     };
     let reference = SimRules::new(&Params {
-        fidelity: Fidelity::Reference,
+        fidelity: Fidelity::DreamrV02,
         ..p.clone()
     });
     let mut d = fast.clone();

@@ -26,7 +26,7 @@ pub(crate) fn medium(fidelity: Fidelity) -> Params {
 }
 
 fn sets() -> Vec<PolicySet> {
-    [Fidelity::Corrected, Fidelity::Reference]
+    [Fidelity::Corrected, Fidelity::DreamrV02]
         .into_iter()
         .map(|f| PolicySet::build(&medium(f), 0.6, 0.75, &|_| {}).unwrap())
         .collect()

@@ -85,7 +85,7 @@ fn consistent_with_nominal_weights() {
 
 #[test]
 fn consistent_with_hhp_weights_in_both_fidelities() {
-    for fidelity in [Fidelity::Corrected, Fidelity::Reference] {
+    for fidelity in [Fidelity::Corrected, Fidelity::DreamrV02] {
         let p = medium(fidelity);
         let set = PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap();
         let bounds = HhpBounds::new(&set);

@@ -124,7 +124,7 @@ fn a_car_left_on_the_path_is_never_boarded_again() {
         cars: vec![a, b],
     };
     let reference = Params {
-        fidelity: crate::params::Fidelity::Reference,
+        fidelity: crate::params::Fidelity::DreamrV02,
         ..Params::paper()
     };
     let plan = plan_with(&reference, &epoch, [6000.0, 0.0], 1.0).unwrap();

@@ -18,6 +18,7 @@ fn noiseless() -> Params {
 
 fn spec(p: &Params, alpha: f64, betas: Vec<f64>) -> CfSpec {
     CfSpec {
+        out_of_horizon_alpha: alpha,
         alpha,
         time_cost: p.time_coefficient * p.timestep,
         horizon: p.horizon,
