@@ -13,6 +13,20 @@ use dreamr_planner::params::{Fidelity, Params};
 use dreamr_planner::rhc::{Rhc, RhcConfig};
 use rand::{Rng, SeedableRng};
 
+/// This thread's CPU time in seconds (Linux schedstat), so that the other jobs of a shared
+/// machine do not count; the wall clock where it is missing.
+fn cpu_clock() -> f64 {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    match text
+        .split_whitespace()
+        .next()
+        .and_then(|ns| ns.parse::<u64>().ok())
+    {
+        Some(ns) => ns as f64 * 1e-9,
+        None => f64::NAN,
+    }
+}
+
 fn percentile(v: &mut [f64], q: f64) -> f64 {
     v.sort_by(f64::total_cmp);
     if v.is_empty() {
@@ -23,7 +37,8 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 
 /// Solve times (s) of every epoch of `flights` seeded flights; `fresh`: a new controller per
 /// solve (setup included).
-fn run(p: &Params, flights: u64, fresh: bool) -> (Vec<f64>, Vec<u32>, usize) {
+fn run(p: &Params, flights: u64, fresh: bool) -> (Vec<f64>, Vec<u32>, usize, f64) {
+    let cpu0 = cpu_clock();
     let model = DroneModel::new(p);
     let mut rhc = Rhc::new(RhcConfig::new(p, 0.5));
     let (mut times, mut iters, mut failures) = (Vec::new(), Vec::new(), 0);
@@ -63,7 +78,8 @@ fn run(p: &Params, flights: u64, fresh: bool) -> (Vec<f64>, Vec<u32>, usize) {
             tau = tau.map(|t| t - p.timestep);
         }
     }
-    (times, iters, failures)
+    let cpu = (cpu_clock() - cpu0) / times.len().max(1) as f64;
+    (times, iters, failures, cpu)
 }
 
 fn main() {
@@ -73,9 +89,9 @@ fn main() {
         .unwrap_or(200);
     let goal_ms = 1.0;
     println!(
-        "| formulation | setup | solves | median ms | p90 ms | max ms | iterations (median) | failed | goal / median |"
+        "| formulation | setup | solves | median ms | p90 ms | max ms | CPU ms per epoch (mean, incl. stepping) | iterations (median) | failed | goal / median |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for (name, fidelity) in [
         ("paper (corrected)", Fidelity::Corrected),
         ("dreamrhhp-v0.2", Fidelity::DreamrV02),
@@ -88,7 +104,7 @@ fn main() {
         // Alternate cached and fresh runs, so both see the same machine load.
         for fresh in [false, true, false, true] {
             let n = if fresh { flights / 4 } else { flights };
-            let (mut t, mut it, failed) = run(&p, n.max(1), fresh);
+            let (mut t, mut it, failed, cpu) = run(&p, n.max(1), fresh);
             let solves = t.len();
             let med = percentile(&mut t, 0.5) * 1e3;
             let p90 = percentile(&mut t, 0.9) * 1e3;
@@ -98,8 +114,9 @@ fn main() {
                 it.get(it.len() / 2).copied().unwrap_or(0)
             };
             println!(
-                "| {name} | {} | {solves} | {med:.3} | {p90:.3} | {max:.3} | {it_med} | {failed} | {:.1}x |",
+                "| {name} | {} | {solves} | {med:.3} | {p90:.3} | {max:.3} | {:.3} | {it_med} | {failed} | {:.1}x |",
                 if fresh { "fresh per solve" } else { "cached" },
+                cpu * 1e3,
                 goal_ms / med
             );
             medians.push((fresh, med));
@@ -108,7 +125,7 @@ fn main() {
         let fresh: Vec<f64> = medians.iter().filter(|m| m.0).map(|m| m.1).collect();
         let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
         println!(
-            "| {name} | fresh / cached | | {:.2}x | | | | | |",
+            "| {name} | fresh / cached | | {:.2}x | | | | | | |",
             mean(&fresh) / mean(&cached)
         );
     }

@@ -160,6 +160,10 @@ const MIN_PRICE: f64 = 1e-4;
 const CONTROL_PRICE: f64 = 1e-3;
 /// The terminal set's margin: half the boarding radius and speed.
 const MARGIN: f64 = 0.5;
+/// Clarabel's gap and feasibility tolerances (its defaults are 1e-8), with its iterative
+/// refinement off (39% of the instructions of a solve, callgrind): the dynamics then hold to
+/// well below a millimetre, far under the noise of one step (about a metre), in 13 iterations.
+const TOLERANCE: f64 = 1e-6;
 /// A box radius that never binds (m).
 const FAR: f64 = 1e5;
 
@@ -468,6 +472,10 @@ impl Shape {
             presolve_enable: false,
             input_sparse_dropzeros: false,
             max_iter: 100,
+            tol_gap_abs: TOLERANCE,
+            tol_gap_rel: TOLERANCE,
+            tol_feas: TOLERANCE,
+            iterative_refinement_enable: false,
             ..DefaultSettings::default()
         };
         let solver = DefaultSolver::new(&p, &q, &a, &r.b, &cones, settings)

@@ -271,3 +271,83 @@ fn the_agent_names_the_car_it_flies_to_board() {
         None
     );
 }
+
+fn rhc(alpha: f64, goal: Vec2) -> RhcAgent {
+    let p = Params::paper();
+    RhcAgent::new(&p, alpha, AgentConfig::for_params(&p), [0.0, 0.0], goal)
+}
+
+#[test]
+fn rhc_boards_the_one_car_when_energy_matters() {
+    let (cars, goal) = one_car();
+    let mut agent = rhc(0.5, goal);
+    let m = run(&mut agent, &mut episode(&cars, 360), goal);
+    assert!(m.success, "{m:?}");
+    assert!(m.hops_successful >= 1, "{m:?}");
+    assert_eq!(m.fallbacks, 0, "{m:?}");
+    assert_eq!(agent.last_solver_error(), None);
+    // Riding most of the way: far less energy than the 4 km of the direct flight.
+    assert!(m.energy < 2500.0, "{m:?}");
+    // Only time: straight to the goal.
+    let mut agent = rhc(0.0, goal);
+    let m = run(&mut agent, &mut episode(&cars, 360), goal);
+    assert!(m.success && m.hops_attempted == 0, "{m:?}");
+}
+
+#[test]
+fn rhc_episodes_are_deterministic() {
+    let (cars, goal) = one_car();
+    let p = Params::paper();
+    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p).with_goal(goal));
+    let setup = EpisodeSetup {
+        start: [0.0, 0.0],
+        max_steps: 359,
+        trace: true,
+    };
+    let bytes = |seed: u64| {
+        let mut agent = rhc(0.5, goal);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let r = run_episode(
+            &mut agent,
+            &mut episode(&cars, 360),
+            &setup,
+            &model,
+            &rules,
+            &mut rng,
+        )
+        .unwrap();
+        serde_json::to_string(&(r.metrics, r.trace)).unwrap()
+    };
+    assert_eq!(bytes(3), bytes(3));
+    assert_ne!(bytes(3), bytes(4));
+}
+
+#[test]
+fn agent_kinds_parse_and_build() {
+    for kind in AgentKind::ALL {
+        assert_eq!(kind.name().parse::<AgentKind>(), Ok(kind));
+    }
+    assert!("mpc".parse::<AgentKind>().unwrap_err().contains("rhc"));
+    let set = policies(0.5);
+    let bounds = Arc::new(crate::global::HhpBounds::new(&set));
+    let goal = [3000.0, 0.0];
+    for kind in AgentKind::ALL {
+        let mut a = build(
+            kind,
+            &set,
+            &bounds,
+            AgentConfig::default(),
+            [0.0, 0.0],
+            goal,
+        );
+        a.observe(&Epoch {
+            index: 0,
+            time: 0.0,
+            cars: vec![],
+        });
+        assert!(matches!(
+            a.act(&DroneState::at_rest([0.0, 0.0]), None),
+            crate::sim::Action::Accel(u) if u[0] > 0.0
+        ));
+    }
+}
