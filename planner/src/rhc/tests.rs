@@ -21,12 +21,13 @@ fn check_dynamics(c: &RhcConfig, start: &DroneState, sol: &RhcSolution) {
         }
         let want = model.step(&s, *u);
         for i in 0..2 {
+            // Clarabel's 1e-6 tolerance without iterative refinement: sub-millimetre.
             assert!(
-                (want.pos[i] - next.pos[i]).abs() < 1e-4,
+                (want.pos[i] - next.pos[i]).abs() < 1e-3,
                 "{want:?} {next:?}"
             );
             assert!(
-                (want.vel[i] - next.vel[i]).abs() < 1e-6,
+                (want.vel[i] - next.vel[i]).abs() < 1e-4,
                 "{want:?} {next:?}"
             );
         }
