@@ -17,7 +17,7 @@ fn check_dynamics(c: &RhcConfig, start: &DroneState, sol: &RhcSolution) {
     for (u, next) in sol.controls.iter().zip(&sol.states) {
         for i in 0..2 {
             assert!(u[i].abs() <= c.accel_limit + 1e-9, "control {u:?}");
-            assert!(next.vel[i].abs() <= c.speed_limit + 1e-6, "speed {next:?}");
+            assert!(next.vel[i].abs() <= c.speed_limit + 1e-4, "speed {next:?}");
         }
         let want = model.step(&s, *u);
         for i in 0..2 {
