@@ -80,6 +80,21 @@ impl<'de> Deserialize<'de> for Fidelity {
     }
 }
 
+/// How the corrected fidelity prices a constrained-flight edge in the graph search, and what
+/// its beta test compares (the v0.2 fidelity always uses `value`, as that code).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CfEdgeCost {
+    /// The paper's edge weight, -V^beta over D, and its beta test on V^pre (eq. 9).
+    Value,
+    /// The expected cost ([`crate::policy::PolicySet::cf_expected_cost`]): the flight cost
+    /// over D's reachable bins plus the failure cost where the waypoint cannot be reached;
+    /// the beta test (eq. 9) on the risk-aware value with the forecast probability of missing
+    /// the connection ([`crate::policy::PolicySet::cf_miss_probability`]).
+    #[default]
+    Expected,
+}
+
 /// All planner parameters, in metres, seconds and cost units (see the module doc).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -147,6 +162,8 @@ pub struct Params {
     pub betas: Vec<f64>,
     /// Horizon cap of the RHC baseline's program, steps (the reference's 20).
     pub rhc_horizon: usize,
+    /// The CF edge weight and beta test of the corrected fidelity.
+    pub cf_edge_cost: CfEdgeCost,
 }
 
 /// A parameter file that cannot be read, parsed, or holds an invalid value.
@@ -217,6 +234,7 @@ impl Params {
             seed: 5,
             betas: vec![0.35, 0.55, 0.75, 0.95],
             rhc_horizon: 20,
+            cf_edge_cost: CfEdgeCost::default(),
         }
     }
 
@@ -356,8 +374,8 @@ impl Params {
 
     /// SHA-256 (hex) of the parameters that change a solved policy set: the online-only ones
     /// (`max_drone_speed`, `max_car_speed`, `valid_flight_edge_dist_ratio`, `time_samples`,
-    /// `car_time_std`, `betas`, `rhc_horizon`) are left out, so tuning them does not force a
-    /// re-solve.
+    /// `car_time_std`, `betas`, `rhc_horizon`, `cf_edge_cost`) are left out, so tuning them
+    /// does not force a re-solve.
     pub fn solver_hash_hex(&self) -> String {
         let paper = Params::paper();
         Params {
@@ -368,6 +386,7 @@ impl Params {
             car_time_std: paper.car_time_std,
             betas: Vec::new(),
             rhc_horizon: paper.rhc_horizon,
+            cf_edge_cost: paper.cf_edge_cost,
             ..self.clone()
         }
         .hash_hex()
@@ -375,6 +394,12 @@ impl Params {
 
     fn v02(&self) -> bool {
         self.fidelity == Fidelity::DreamrV02
+    }
+
+    /// The search prices CF edges with the expected cost and the beta test uses the forecast
+    /// miss probability (corrected fidelity with `cf_edge_cost = "expected"`).
+    pub fn expected_cf_edges(&self) -> bool {
+        !self.v02() && self.cf_edge_cost == CfEdgeCost::Expected
     }
 
     /// D_k histogram bin weights reversed, as the authors' code (section 4.5, bug 14.1).

@@ -55,6 +55,9 @@ pub struct Graph {
     car_index: HashMap<String, u32>,
     goal: VertexId,
     now: f64,
+    /// Sum of squared ETA changes of re-observed waypoints, and the seconds they span: their
+    /// ratio is the ETA drift rate (s^2 per s) of the feed.
+    drift: (f64, f64),
 }
 
 impl Graph {
@@ -68,6 +71,7 @@ impl Graph {
             wp_id: Vec::new(),
             eta_stats: Vec::new(),
             cars: Vec::new(),
+            drift: (0.0, 0.0),
             car_index: HashMap::new(),
             goal: VertexId(0),
             now: 0.0,
@@ -93,6 +97,7 @@ impl Graph {
 
     /// Update vertex times and car ranges from an epoch (section 7.2); appends new cars.
     pub fn update(&mut self, epoch: &Epoch) {
+        let elapsed = epoch.time - self.now;
         self.now = epoch.time;
         let mut seen = vec![false; self.cars.len()];
         for info in &epoch.cars {
@@ -106,7 +111,7 @@ impl Graph {
             match self.car_index.get(&info.id).copied() {
                 Some(c) => {
                     seen[c as usize] = true;
-                    self.update_car(c, info.pos, route);
+                    self.update_car(c, info.pos, route, elapsed);
                 }
                 None if !route.is_empty() => self.add_car(&info.id, info.pos, route),
                 None => {}
@@ -138,7 +143,7 @@ impl Graph {
         self.car_index.insert(id.to_string(), c);
     }
 
-    fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint]) {
+    fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint], elapsed: f64) {
         let car = &mut self.cars[c as usize];
         car.pos = pos;
         car.active = !route.is_empty();
@@ -155,6 +160,10 @@ impl Graph {
                 continue;
             }
             new_remaining.get_or_insert(v);
+            if elapsed > 0.0 && self.eta_stats[v].count() > 0 && w.eta.is_finite() {
+                self.drift.0 += (w.eta - self.time[v]).powi(2);
+                self.drift.1 += elapsed;
+            }
             self.last_time[v] = self.time[v];
             self.time[v] = w.eta;
             self.eta_stats[v].push(w.eta);
@@ -221,6 +230,23 @@ impl Graph {
     /// Standard deviation of the ETAs observed so far for a waypoint vertex (two or more seen).
     pub fn eta_std(&self, v: VertexId) -> Option<f64> {
         self.eta_stats[v.0 as usize].std()
+    }
+
+    /// The feed's ETA drift rate, s^2 per s: the mean squared change of a waypoint's ETA per
+    /// second between two observations, over all waypoints seen so far (`None` before the
+    /// second epoch). The ETAs of a random walk of changes spread by its square root.
+    pub fn eta_drift_rate(&self) -> Option<f64> {
+        (self.drift.1 > 0.0).then(|| self.drift.0 / self.drift.1)
+    }
+
+    /// A forecast of the standard deviation of the ETA of `v` `ahead` seconds from now:
+    /// sqrt(sigma^2 + q ahead), sigma the std of its observed ETAs (or `default_std`), q the
+    /// drift rate. The planner's D (the paper's) takes sigma only, the spread observed so far;
+    /// the ETA the drone meets is the one `ahead` seconds later.
+    pub fn eta_forecast_std(&self, v: VertexId, ahead: f64, default_std: f64) -> f64 {
+        let s = self.eta_std(v).unwrap_or(default_std);
+        let q = self.eta_drift_rate().unwrap_or(0.0);
+        (s * s + q * ahead.max(0.0)).sqrt()
     }
 
     /// The ETA of a vertex at the previous update.

@@ -372,6 +372,11 @@ impl<'a> HhpWeights<'a> {
     fn reference(&self) -> bool {
         self.set.params().fidelity == Fidelity::DreamrV02
     }
+
+    /// CF edges priced with the expected cost (`Params::expected_cf_edges`).
+    fn expected(&self) -> bool {
+        self.set.params().expected_cf_edges()
+    }
 }
 
 /// Guaranteed masses of D within `SHELLS[i].0` sigma of the mean: erf(a / sqrt 2), less a
@@ -452,7 +457,11 @@ const WINDOW: usize = 48;
 
 impl EdgeWeights for HhpWeights<'_> {
     fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64 {
-        self.set.cf_edge_cost(from, to, dt, eta_std)
+        if self.expected() {
+            self.set.cf_expected_cost(from, to, dt, eta_std)
+        } else {
+            self.set.cf_edge_cost(from, to, dt, eta_std)
+        }
     }
 
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64 {
@@ -494,8 +503,12 @@ impl EdgeWeights for HhpWeights<'_> {
         let p = self.set.params();
         let (b, k) = (self.bounds, self.bounds.horizon);
         // At rest the layer values are exact bilinear interpolations of the rest slice;
-        // otherwise the ring bounds hold for any velocity.
-        let cell = rest_offset.and_then(|rel| b.rest_cell(rel));
+        // otherwise the ring bounds hold for any velocity. The expected cost interpolates
+        // subsets of corners, which only the ring bounds cover.
+        let expected = self.expected();
+        let cell = rest_offset
+            .filter(|_| !expected)
+            .and_then(|rel| b.rest_cell(rel));
         let values = self.set.cf_by_vertex();
         let j = if cell.is_none() { b.ring(axis_dist) } else { 0 };
         if self.reference() {
@@ -511,6 +524,20 @@ impl EdgeWeights for HhpWeights<'_> {
             Some(c) => {
                 b.rest_fill(values, c, lo, out);
                 b.rest_at(values, k, c)
+            }
+            None if expected => {
+                // Per bin, the expected cost is the analytic flight cost (at least its floor)
+                // or an interpolation over some corners (at least the ring bound).
+                let floor = |h: usize| {
+                    let s = self
+                        .set
+                        .reachable_cost_floor(axis_dist, h as f64 * p.timestep);
+                    b.at(h, j).min(s)
+                };
+                for (h, o) in (lo..).zip(out.iter_mut()) {
+                    *o = floor(h);
+                }
+                floor(k)
             }
             None => {
                 for (h, o) in (lo..).zip(out.iter_mut()) {
@@ -533,8 +560,8 @@ impl EdgeWeights for HhpWeights<'_> {
         self.any_exact(axis_dist)
     }
 
-    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
-        self.beta_test && self.set.cf_edge_rejected(from, to, dt)
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, forecast_std: f64) -> bool {
+        self.beta_test && self.set.cf_edge_rejected(from, to, dt, forecast_std)
     }
 
     fn flight_bound_steps(&self) -> &[(f64, f64)] {
@@ -560,11 +587,18 @@ impl HhpWeights<'_> {
         // any_min already folds in the failure penalty of bin 0 off target; on target bin 0
         // is free. The min with ring 0 keeps the bound non-decreasing in the distance, which
         // the search relies on (a car's bound at its box covers all its waypoints).
-        if axis_dist > self.bounds.board_radius {
-            self.bounds.any_min[j]
-        } else {
-            shave(0.0).min(self.bounds.any_min[0])
+        if axis_dist <= self.bounds.board_radius {
+            return shave(0.0).min(self.bounds.any_min[0]);
         }
+        if self.expected() {
+            // The analytic flight cost of any bin h >= 1 is at least its floor at one step
+            // and the ring's distance (rings are at most the offset).
+            let p = self.set.params();
+            let ring = self.bounds.rings[j];
+            let floor = shave(self.set.reachable_cost_floor(ring, p.timestep));
+            return self.bounds.any_min[j].min(floor);
+        }
+        self.bounds.any_min[j]
     }
 }
 

@@ -45,8 +45,9 @@ pub trait EdgeWeights {
         0.0
     }
     /// Whether the successor function drops this constrained-flight edge outright (the paper's
-    /// beta test); never by default.
-    fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64) -> bool {
+    /// beta test); never by default. `forecast_std` is the forecast standard deviation of the
+    /// target's ETA at the connection ([`super::Graph::eta_forecast_std`]).
+    fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64, _forecast_std: f64) -> bool {
         false
     }
     /// Steps `(d, b)` of a lower bound on `flight` by distance: every flight whose larger
@@ -83,8 +84,8 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
     fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
         (**self).flight_lower_bound_any(axis_dist)
     }
-    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64) -> bool {
-        (**self).rejected(from, to, dt)
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, forecast_std: f64) -> bool {
+        (**self).rejected(from, to, dt, forecast_std)
     }
     fn flight_bound_steps(&self) -> &[(f64, f64)] {
         (**self).flight_bound_steps()
@@ -139,6 +140,8 @@ pub struct SearchConfig {
     /// Raise the heuristic to the relaxed cost-to-go of `global/relaxed.rs` (same plans' costs,
     /// far fewer expansions); off, the search uses the time-only heuristic above.
     pub relaxed_heuristic: bool,
+    /// The ETA std of a waypoint observed fewer than twice, s (`car_time_std`).
+    pub default_eta_std: f64,
 }
 
 impl SearchConfig {
@@ -159,6 +162,7 @@ impl SearchConfig {
             ratio: p.valid_flight_edge_dist_ratio,
             heuristic_per_metre: time_scale(p, alpha) * p.time_coefficient / p.max_car_speed,
             relaxed_heuristic: true,
+            default_eta_std: p.car_time_std,
         }
     }
 

@@ -175,17 +175,57 @@ impl PolicySet {
         cost
     }
 
-    /// The paper's successor-function test (eq. 9): reject a CF edge whose pre-abort value is
-    /// below beta x worst(h), h = round(tau / dt) clamped to 1..=K. Always false in the
-    /// reference fidelity, which has no such test (divergence 13.7).
-    pub fn cf_edge_rejected(&self, from: &DroneState, target: Vec2, tau: f64) -> bool {
+    /// The probability that a CF edge misses its connection: that the car reaches the
+    /// waypoint before the drone can be at rest on it (per-axis minimum time from the state
+    /// the edge encodes), the ETA at the connection taken as N(tau, `forecast_std`).
+    pub fn cf_miss_probability(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        forecast_std: f64,
+    ) -> f64 {
+        let rel = self.edge_state(from, target);
+        let need = self.time_to_rest(&rel);
+        if forecast_std > 0.0 && forecast_std.is_finite() {
+            super::time_dist::normal_cdf((need - tau) / forecast_std)
+        } else {
+            f64::from(u8::from(need > tau))
+        }
+    }
+
+    /// The paper's successor-function test (eq. 9), V < beta worst(h) with h = round(tau / dt)
+    /// clamped to 1..=K: the edge is dropped when its value is below beta times the worst
+    /// value of horizon h. Always false in the v0.2 fidelity, which has no such test
+    /// (divergence 13.7).
+    ///
+    /// With `cf_edge_cost = "value"`, V is the pre-abort value V^pre of the edge's state. It
+    /// cannot change a plan: V^pre < beta worst(h) means a cost above beta (phi + ...), at
+    /// least a third of phi (8,900 at alpha 0.5), where no plan A* keeps costs more than the
+    /// direct flight (planner/README.md). With `"expected"` (the default), V is the risk-aware
+    /// value -((1 - P) c + P phi), c the flight's cost and P [`PolicySet::cf_miss_probability`]
+    /// under the forecast ETA spread `forecast_std`, so the test drops edges whose chance of
+    /// missing exceeds about beta, which A* pricing them at D's spread would keep.
+    pub fn cf_edge_rejected(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        forecast_std: f64,
+    ) -> bool {
         if self.reference() {
             return false;
         }
         let p = &self.params;
         let h = ((tau / p.timestep).round().max(1.0) as usize).min(p.horizon);
         let rel = self.edge_state(from, target);
-        self.cf_pre_abort_value(&rel, h) < self.beta * self.worst[h]
+        if !p.expected_cf_edges() {
+            return self.cf_pre_abort_value(&rel, h) < self.beta * self.worst[h];
+        }
+        let miss = self.cf_miss_probability(from, target, tau, forecast_std);
+        let seconds = tau.max(self.time_to_rest(&rel));
+        let risk = (1.0 - miss) * self.reachable_cost(&rel, seconds) + miss * self.phi;
+        -risk < self.beta * self.worst[h]
     }
 
     /// Cost of the UF edge from `from` (absolute) to the goal: -V_UF (reference: plus the

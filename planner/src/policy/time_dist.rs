@@ -203,7 +203,7 @@ fn normal_pdf(z: f64) -> f64 {
 }
 
 /// Standard normal CDF through erfc.
-fn normal_cdf(z: f64) -> f64 {
+pub(crate) fn normal_cdf(z: f64) -> f64 {
     0.5 * erfc(-z / std::f64::consts::SQRT_2)
 }
 

@@ -25,11 +25,20 @@ pub(crate) fn medium(fidelity: Fidelity) -> Params {
     }
 }
 
+/// Both fidelities, and the corrected one with either CF edge cost.
 fn sets() -> Vec<PolicySet> {
-    [Fidelity::Corrected, Fidelity::DreamrV02]
-        .into_iter()
-        .map(|f| PolicySet::build(&medium(f), 0.6, 0.75, &|_| {}).unwrap())
-        .collect()
+    let value = Params {
+        cf_edge_cost: crate::params::CfEdgeCost::Value,
+        ..medium(Fidelity::Corrected)
+    };
+    [
+        medium(Fidelity::Corrected),
+        value,
+        medium(Fidelity::DreamrV02),
+    ]
+    .into_iter()
+    .map(|p| PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap())
+    .collect()
 }
 
 #[test]
@@ -192,8 +201,8 @@ fn pruned_and_unpruned_searches_agree() {
         fn ride(&self, dt: f64) -> f64 {
             self.0.ride(dt)
         }
-        fn rejected(&self, a: &DroneState, b: Vec2, dt: f64) -> bool {
-            self.0.rejected(a, b, dt)
+        fn rejected(&self, a: &DroneState, b: Vec2, dt: f64, s: f64) -> bool {
+            self.0.rejected(a, b, dt, s)
         }
     }
     for set in sets() {

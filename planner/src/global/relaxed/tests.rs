@@ -60,7 +60,7 @@ fn check_consistent<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f
                 for u in rd.remaining as usize..rd.end as usize {
                     let (pu, dt) = (g.pos[u], g.time[u] - tv);
                     let from = DroneState::at_rest(pv);
-                    if dt <= 0.0 || !cfg.feasible(pv, pu, dt) || w.rejected(&from, pu, dt) {
+                    if dt <= 0.0 || !cfg.feasible(pv, pu, dt) || w.rejected(&from, pu, dt, 2.5) {
                         continue;
                     }
                     let f = w.flight(&from, pu, dt, g.eta_stats[u].std()) + h[u];
@@ -259,16 +259,26 @@ fn never_above_the_exact_relaxation() {
             "nominal: banded {banded} against exact {exact}"
         );
     }
-    let p = medium(Fidelity::Corrected);
-    let set = PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap();
-    let bounds = HhpBounds::new(&set);
-    let (w, cfg) = (HhpWeights::new(&set, &bounds), SearchConfig::new(&p, 0.6));
-    for seed in 7..10 {
-        let [banded, exact] = compare_with_exact(&graph(80, seed, 2), &w, &cfg);
-        assert!(
-            banded > 0.8 * exact,
-            "HHP: banded {banded} against exact {exact}"
-        );
+    // -V^beta's bands are the value rings (tight); the expected cost's are floored by the
+    // analytic flight cost at one step, which is far below most rings' values.
+    for (cost, tight) in [
+        (crate::params::CfEdgeCost::Value, 0.8),
+        (crate::params::CfEdgeCost::Expected, 0.35),
+    ] {
+        let p = Params {
+            cf_edge_cost: cost,
+            ..medium(Fidelity::Corrected)
+        };
+        let set = PolicySet::build(&p, 0.6, 0.75, &|_| {}).unwrap();
+        let bounds = HhpBounds::new(&set);
+        let (w, cfg) = (HhpWeights::new(&set, &bounds), SearchConfig::new(&p, 0.6));
+        for seed in 7..10 {
+            let [banded, exact] = compare_with_exact(&graph(80, seed, 2), &w, &cfg);
+            assert!(
+                banded > tight * exact,
+                "HHP ({cost:?}): banded {banded} against exact {exact}"
+            );
+        }
     }
 }
 
