@@ -41,7 +41,6 @@ struct Priced {
     rejected: bool,
     p_d: f64,
     p_forecast: f64,
-    cost: f64,
 }
 
 #[derive(Debug, Default)]
@@ -99,7 +98,6 @@ impl EdgeWeights for Recording<'_> {
             rejected: false,
             p_d: p_miss(p, from, to, dt, sigma),
             p_forecast: p_miss(p, from, to, dt, forecast),
-            cost,
         });
         cost
     }
@@ -127,7 +125,6 @@ impl EdgeWeights for Recording<'_> {
                 rejected: true,
                 p_d: p_miss(p, from, to, dt, p.car_time_std),
                 p_forecast: p_miss(p, from, to, dt, forecast),
-                cost: f64::NAN,
             });
         }
         r
@@ -393,8 +390,8 @@ fn main() {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../.dreamr/policies"),
     );
     let cost = match env("EDGES_COST").as_deref() {
-        Some("value") => dreamr_planner::params::CfEdgeCost::Value,
-        _ => dreamr_planner::params::CfEdgeCost::Expected,
+        Some("expected") => dreamr_planner::params::CfEdgeCost::Expected,
+        _ => dreamr_planner::params::CfEdgeCost::Value,
     };
     let p = Params {
         cf_edge_cost: cost,
@@ -435,7 +432,6 @@ fn main() {
             t.success,
             t.episodes,
         );
-        let _ = &t.priced.iter().map(|e| e.cost).count();
         all_attempts.extend(t.attempts.into_iter().map(|a| (beta, a)));
     }
     println!(

@@ -86,12 +86,13 @@ impl<'de> Deserialize<'de> for Fidelity {
 #[serde(rename_all = "lowercase")]
 pub enum CfEdgeCost {
     /// The paper's edge weight, -V^beta over D, and its beta test on V^pre (eq. 9).
+    #[default]
     Value,
     /// The expected cost ([`crate::policy::PolicySet::cf_expected_cost`]): the flight cost
     /// over D's reachable bins plus the failure cost where the waypoint cannot be reached;
     /// the beta test (eq. 9) on the risk-aware value with the forecast probability of missing
-    /// the connection ([`crate::policy::PolicySet::cf_miss_probability`]).
-    #[default]
+    /// the connection ([`crate::policy::PolicySet::cf_miss_probability`]). Better on the
+    /// synthetic grid, worse on SUMO traffic (planner/README.md), so not the default.
     Expected,
 }
 

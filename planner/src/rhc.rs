@@ -506,9 +506,9 @@ impl Shape {
         let w = [target[0] - drone.pos[0], target[1] - drone.pos[1]];
         let v0 = drone.vel;
         // Step 0's dynamics: p_1 - dt^2/2 u_0 = dt v_0, v_1 - dt u_0 = v_0.
-        for i in 0..2 {
-            self.b[l.dyn_row(0, i)] = c.dt * v0[i];
-            self.b[l.dyn_row(0, 2 + i)] = v0[i];
+        for (i, &v) in v0.iter().enumerate() {
+            self.b[l.dyn_row(0, i)] = c.dt * v;
+            self.b[l.dyn_row(0, 2 + i)] = v;
         }
         let q = &mut self.q;
         q.iter_mut().for_each(|x| *x = 0.0);
@@ -552,9 +552,9 @@ impl Shape {
         self.b[tp + 1] = -w[0];
         self.b[tp + 2] = -w[1];
         self.b[l.term_vel()] = speed;
-        for i in 0..2 {
-            self.b[l.box_row(2 * i)] = w[i] + box_r;
-            self.b[l.box_row(2 * i + 1)] = box_r - w[i];
+        for (i, &wi) in w.iter().enumerate() {
+            self.b[l.box_row(2 * i)] = wi + box_r;
+            self.b[l.box_row(2 * i + 1)] = box_r - wi;
         }
     }
 }

@@ -109,8 +109,8 @@ fn simulate_writes_the_solver_log_of_the_episode_it_ran() {
     }
 }
 
-/// `dreamr tradeoff` writes a row per method and alpha whose means are those of its episodes'
-/// lines, the two plots, and the same bytes when run again.
+/// `dreamr tradeoff` writes a row per method (HHP per beta, RHC, direct) and alpha whose means
+/// are those of its episodes' lines, the two plots, and the same bytes when run again.
 #[test]
 fn tradeoff_summarises_its_episodes_and_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
@@ -147,13 +147,13 @@ fn tradeoff_summarises_its_episodes_and_is_deterministic() {
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
-    assert_eq!(rows.len(), 2, "{csv}");
+    assert_eq!(rows.len(), 3, "{csv}");
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(a.join("episodes.jsonl"))
         .unwrap()
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(lines.len(), 6);
+    assert_eq!(lines.len(), 9);
     for row in &rows {
         let mine: Vec<&serde_json::Value> = lines
             .iter()
@@ -171,8 +171,63 @@ fn tradeoff_summarises_its_episodes_and_is_deterministic() {
     let svg = std::fs::read_to_string(a.join("tradeoff.svg")).unwrap();
     assert_eq!(
         svg.matches("class=\"series\"").count(),
-        2,
-        "HHP and direct flight"
+        3,
+        "HHP, RHC and direct flight"
     );
-    assert!(svg.contains("HHP, beta = 0.75") && svg.contains("direct flight"));
+    assert!(
+        svg.contains("HHP, beta = 0.75") && svg.contains("RHC") && svg.contains("direct flight")
+    );
+}
+
+/// `dreamr simulate --agent rhc` runs the RHC baseline: it rides on a seeded generated episode,
+/// names itself in the metrics, writes the same bytes twice, and the old fidelity name gets an
+/// error naming the new one.
+#[test]
+fn simulate_runs_the_rhc_baseline() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |f: &str| dir.path().join(f).to_str().unwrap().to_owned();
+    let args = |m: &str| {
+        [
+            "simulate",
+            "--agent",
+            "rhc",
+            "--count",
+            "2",
+            "--min-cars",
+            "100",
+            "--max-cars",
+            "200",
+            "--out",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([out(m)])
+        .collect::<Vec<_>>()
+    };
+    let run = |m: &str| {
+        let a = args(m);
+        dreamr(&a.iter().map(String::as_str).collect::<Vec<_>>());
+        std::fs::read_to_string(dir.path().join(m)).unwrap()
+    };
+    let (a, b) = (run("a.jsonl"), run("b.jsonl"));
+    assert_eq!(a, b, "same seed, same bytes");
+    let lines: Vec<serde_json::Value> = a
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2);
+    for m in &lines {
+        assert_eq!(m["agent"], "rhc", "{m}");
+        assert_eq!(m["success"], true, "{m}");
+    }
+    let params = dir.path().join("old.toml");
+    std::fs::write(&params, "fidelity = \"reference\"\n").unwrap();
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args(["simulate", "--params"])
+        .arg(&params)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("dreamrhhp-v0.2"), "{stderr}");
 }

@@ -202,7 +202,7 @@ impl PolicySet {
     /// With `cf_edge_cost = "value"`, V is the pre-abort value V^pre of the edge's state. It
     /// cannot change a plan: V^pre < beta worst(h) means a cost above beta (phi + ...), at
     /// least a third of phi (8,900 at alpha 0.5), where no plan A* keeps costs more than the
-    /// direct flight (planner/README.md). With `"expected"` (the default), V is the risk-aware
+    /// direct flight (planner/README.md). With `"expected"`, V is the risk-aware
     /// value -((1 - P) c + P phi), c the flight's cost and P [`PolicySet::cf_miss_probability`]
     /// under the forecast ETA spread `forecast_std`, so the test drops edges whose chance of
     /// missing exceeds about beta, which A* pricing them at D's spread would keep.

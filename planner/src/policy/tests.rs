@@ -212,3 +212,27 @@ fn v02_ride_follows_the_mixture_and_uf_edges_add_the_bonus() {
     assert!((set.uf_edge_cost(&at_goal, [0.0, 0.0]) - 10000.0).abs() < 1e-6);
     assert!((set.ride_value(3) + 15.0).abs() < 1e-12);
 }
+
+#[test]
+fn v02_switches_follow_the_v02_notes() {
+    let v02 = Params {
+        fidelity: Fidelity::DreamrV02,
+        ..small()
+    };
+    let c = small();
+    // Event-only replanning, 1 x the boarding radius, the out-of-horizon solve at alpha 0.5.
+    assert_eq!(v02.default_replan_period(), None);
+    assert_eq!(c.default_replan_period(), Some(50.0));
+    assert_eq!(crate::sim::SimRules::new(&v02).board_radius_mult, 1.0);
+    assert_eq!(crate::sim::SimRules::new(&c).board_radius_mult, 2.0);
+    assert_eq!(v02.out_of_horizon_alpha(0.9), 0.5);
+    assert_eq!(c.out_of_horizon_alpha(0.9), 0.9);
+    // UF by LAVI's plain sweeps, capped at v0.2's 100 whatever `uf_max_sweeps` says.
+    let p = Params {
+        uf_max_sweeps: 500,
+        uf_tolerance: 1e-12,
+        ..v02
+    };
+    let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+    assert!(set.stats().uf_sweeps <= crate::mdp::uf::LAVI_V02_SWEEPS);
+}

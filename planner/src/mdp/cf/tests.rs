@@ -185,3 +185,22 @@ fn infinite_phi_forces_sure_success_or_abort_at_horizon_one() {
     assert_eq!(sol.beta[0][n + corner], abort);
     assert!(sol.beta[0].iter().all(|v| v.is_finite()));
 }
+
+#[test]
+fn the_out_of_horizon_lane_can_have_its_own_alpha() {
+    // v0.2 solved the out-of-horizon MDP at alpha 0.5 whatever the alpha asked: lane 1 of a
+    // solve at alpha 0.2 with out_of_horizon_alpha 0.5 is lane 1 of a solve at 0.5, and the
+    // other lanes are those of the solve at 0.2.
+    let p = noiseless();
+    let mixed = CfSpec {
+        out_of_horizon_alpha: 0.5,
+        ..spec(&p, 0.2, vec![0.75])
+    };
+    let (_, sol) = solve_small(&p, &mixed);
+    let (_, at_half) = solve_small(&p, &spec(&p, 0.5, vec![0.75]));
+    let (_, at_low) = solve_small(&p, &spec(&p, 0.2, vec![0.75]));
+    assert_eq!(sol.out_of_horizon, at_half.out_of_horizon);
+    assert_ne!(sol.out_of_horizon, at_low.out_of_horizon);
+    assert_eq!(sol.pre, at_low.pre);
+    assert_eq!(sol.beta, at_low.beta);
+}
