@@ -13,7 +13,7 @@
 //!
 //! ```
 //! use dreamr_planner::params::{Fidelity, Params};
-//! let p = Params::from_toml_str("fidelity = \"reference\"\nmc_samples = 4\n").unwrap();
+//! let p = Params::from_toml_str("fidelity = \"dreamrhhp-v0.2\"\nmc_samples = 4\n").unwrap();
 //! assert_eq!(p.fidelity, Fidelity::DreamrV02);
 //! assert_eq!(p.mc_samples, 4);
 //! assert_eq!(p.horizon, 100);
@@ -134,7 +134,7 @@ pub struct Params {
     pub time_coefficient: f64,
     /// Riding-MDP penalty for missing the alight step (NO_HOPOFF_PENALTY 1000).
     pub no_hopoff_penalty: f64,
-    /// UF terminal bonus, reference fidelity only (FLIGHT_REACH_REWARD 10000).
+    /// UF terminal bonus, v0.2 fidelity only (FLIGHT_REACH_REWARD 10000).
     pub flight_reach_reward: f64,
     /// Slack factor of the flight-edge feasibility filter (VALID_FLIGHT_EDGE_DIST_RATIO 1.1).
     pub valid_flight_edge_dist_ratio: f64,
@@ -149,7 +149,7 @@ pub struct Params {
     /// Monte-Carlo next-state samples per (state, action) offline and online
     /// (MC_GENERATIVE_NUMSAMPLES 20).
     pub mc_samples: usize,
-    /// Samples of the termination-time histogram D, reference fidelity (MC_TIME_NUMSAMPLES 20).
+    /// Samples of the termination-time histogram D, v0.2 fidelity (MC_TIME_NUMSAMPLES 20).
     pub time_samples: usize,
     /// Default std dev of a waypoint ETA when none was observed, s (CAR_TIME_STD 2.5).
     pub car_time_std: f64,

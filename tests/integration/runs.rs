@@ -312,3 +312,26 @@ fn ctrl_c_ends_export_episode_with_a_valid_shorter_episode() {
     }
     assert!((1..721).contains(&n), "{n} epochs");
 }
+
+/// `dreamr run --agent rhc`: the RHC baseline co-simulated on the grid network, seeded, reaches
+/// the goal and rides, its solver never falling back.
+#[test]
+fn dreamr_run_with_the_rhc_baseline_reaches_the_goal() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = dreamr_run(&sumo, &out, &["--agent", "rhc"])
+        .output()
+        .expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "dreamr run --agent rhc: {stderr}");
+    let m = json_file(&out.join("metrics.json"));
+    assert_eq!(m["metrics"]["success"], true, "{m}");
+    assert!(
+        m["metrics"]["hops_successful"].as_u64().unwrap() >= 1,
+        "{m}"
+    );
+    assert!(m["metrics"].get("fallbacks").is_none(), "{m}");
+}

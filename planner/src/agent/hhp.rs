@@ -24,7 +24,8 @@ use crate::sim::{Action, Agent, AgentCounters, BoardingTarget};
 #[serde(default)]
 pub struct AgentConfig {
     /// Replan at least this often (s), the paper's Delta T; `None` for event-only replanning
-    /// (the v0.2 code). 50 s as in the reference's HEAD.
+    /// (the v0.2 code). 50 s by default (HEAD's value); [`AgentConfig::for_params`] takes the
+    /// fidelity's ([`Params::default_replan_period`]).
     pub replan_period: Option<f64>,
     /// Seed of the agent's own RNG (Monte Carlo in the online policies).
     pub seed: u64,

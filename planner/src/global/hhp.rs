@@ -355,7 +355,7 @@ fn shave(x: f64) -> f64 {
 pub struct HhpWeights<'a> {
     set: &'a PolicySet,
     bounds: &'a HhpBounds,
-    /// Drop CF edges that fail the paper's beta test (no effect in the reference fidelity).
+    /// Drop CF edges that fail the paper's beta test (no effect in the v0.2 fidelity).
     pub beta_test: bool,
 }
 

@@ -55,7 +55,8 @@ pub struct CfSpec {
     pub horizon: usize,
     /// Failure penalty of the pre-abort solve.
     pub phi: f64,
-    /// Failure penalty of the beta re-solves (infinite in the reference fidelity).
+    /// Failure penalty of the beta re-solves (phi in both fidelities; HEAD's separate beta
+    /// script ran with infinity).
     pub phi_beta: f64,
     /// Beta values (at most [`MAX_BETAS`]).
     pub betas: Vec<f64>,

@@ -2,7 +2,7 @@
 //!
 //! State: the drone relative to the goal on the 4-D grid. A control step costs
 //! alpha E + (1 - alpha) T; a sampled next state in the success set ends the episode (its value
-//! is dropped) and, in the reference fidelity, earns the FLIGHT_REACH_REWARD bonus. Grid vertices
+//! is dropped) and, in the v0.2 fidelity, earns the FLIGHT_REACH_REWARD bonus. Grid vertices
 //! inside the success set are terminal, value 0 (hhp-reference.md section 5).
 //!
 //! Gauss-Seidel sweeps update values in place. Four choices make it converge in tens of sweeps
@@ -45,7 +45,7 @@ pub struct UfSpec {
     pub alpha: f64,
     /// Unweighted time cost of one step.
     pub time_cost: f64,
-    /// Bonus per sampled arrival (10000 in the reference fidelity, 0 corrected).
+    /// Bonus per sampled arrival (10000 in the v0.2 fidelity, 0 corrected).
     pub reach_bonus: f64,
     /// Stop when the largest change of a sweep is below this.
     pub tolerance: f64,

@@ -125,7 +125,7 @@ impl PolicySet {
         )
     }
 
-    /// The skeleton both CF edge costs share: in the reference fidelity -V^beta at
+    /// The skeleton both CF edge costs share: in the v0.2 fidelity -V^beta at
     /// h = round(tau / dt) (beyond K: -V^beta_K + T (h - K), unweighted); corrected, the
     /// expectation over the exact D of tau with phi in bin 0 unless the state is already
     /// boardable, `bin(rel, corners, h)` for each bin h >= 1 and `beyond(rel, corners, s)` for

@@ -32,11 +32,11 @@
 //!    * constrained flight (u -> car waypoint w): [`PolicySet::cf_edge_cost`]`(&from, w.pos,
 //!      w.t - u.t, eta_std)`, where `from` is the drone's actual state when u is the drone's
 //!      current vertex and `DroneState::at_rest(u.pos)` when u is a car waypoint (alighting
-//!      leaves the drone at rest); in the reference fidelity the velocity is ignored anyway
+//!      leaves the drone at rest); in the v0.2 fidelity the velocity is ignored anyway
 //!      (divergence 13.19). `eta_std` is the std of the ETAs observed so far for w (keep an
 //!      [`EtaStats`] per waypoint) or `None`. Optionally drop edges for which
 //!      [`PolicySet::cf_edge_rejected`] is true (the paper's beta test in the successor
-//!      function; always false in the reference fidelity, which has no such test).
+//!      function; always false in the v0.2 fidelity, which has no such test).
 //!      [`PolicySet::cf_expected_cost`] takes the same arguments and is accurate (within 10% of
 //!      executed successful flights, where -V is 2x to 12x high) but is not a convex
 //!      combination of stored values: bound it per bin with
@@ -275,7 +275,7 @@ impl PolicySet {
         self.phi
     }
 
-    /// The failure penalty of the beta solve (infinite in the reference fidelity).
+    /// The failure penalty of the beta solve (phi in both fidelities).
     pub fn phi_beta(&self) -> f64 {
         self.phi_beta
     }

@@ -9,7 +9,7 @@
 //!   linearly between bins l (weight 1 - f) and l + 1 (weight f); u < 0 goes to bin 0, u >= K
 //!   beyond the horizon; the expectation of that split under the normal has a closed form in
 //!   the normal CDF and density. Masses below 1e-9 are dropped.
-//! * Reference fidelity: 20 samples from N(τ, CAR_TIME_STD) (the observed σ is ignored), each
+//! * v0.2 fidelity: 20 samples from N(τ, CAR_TIME_STD) (the observed σ is ignored), each
 //!   split with the *reversed* weights f to bin l and 1 - f to bin l + 1 (bug 14.1), indices
 //!   clamped at 0, an exact integer wholly to its bin; then normalised.
 //!
@@ -40,7 +40,7 @@ pub struct TimeDist {
 
 impl TimeDist {
     /// D for `tau` seconds to go with the observed ETA std `eta_std` (None: the configured
-    /// default). `rng` is used only by the reference fidelity, which samples.
+    /// default). `rng` is used only by the v0.2 fidelity, which samples.
     pub fn new(p: &Params, tau: f64, eta_std: Option<f64>, rng: &mut impl Rng) -> Self {
         if p.reversed_time_bins() {
             Self::sampled_reversed(p, tau, rng)
