@@ -140,7 +140,7 @@ fn bench_net(path: &Path) {
 }
 
 fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool) {
-    let sumo = traci_client::sumo::locate(&Default::default()).expect("SUMO is installed");
+    let sumo = dreamr_networks::sumo::locate(&Default::default()).expect("SUMO is installed");
     let net = Arc::new(read_net(net).expect("net parses"));
     let config = FeedConfig {
         horizon: minutes * 60.0,

@@ -170,7 +170,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SessionError + '_ {
 /// gets the episode time after every epoch.
 #[allow(clippy::too_many_arguments)]
 pub fn run_session(
-    sumo: &traci_client::sumo::Sumo,
+    sumo: &dreamr_networks::sumo::Sumo,
     sumocfg: &Path,
     net: Arc<Network>,
     cfg: &SessionConfig,

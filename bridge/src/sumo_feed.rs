@@ -244,19 +244,22 @@ fn client_err(e: ClientError) -> BridgeError {
 impl SumoFeed {
     /// Starts SUMO on `sumocfg` (whose network is `net`), subscribes, and warms up.
     pub fn start(
-        sumo: &traci_client::sumo::Sumo,
+        sumo: &dreamr_networks::sumo::Sumo,
         sumocfg: &Path,
         net: Arc<Network>,
         cfg: FeedConfig,
     ) -> Result<Self, BridgeError> {
         let frames = Frames::new(&net.location).map_err(|e| BridgeError::Sumo(e.to_string()))?;
-        let mut opts = LaunchOptions::config(sumocfg);
+        let binary = sumo.binary(if cfg.gui { "sumo-gui" } else { "sumo" });
+        let mut opts = LaunchOptions::new(binary)
+            .env("SUMO_HOME", &sumo.home)
+            .config(sumocfg);
         opts.gui = cfg.gui;
         opts.log_path = cfg.log_path.clone();
         opts.args
             .extend(["--no-step-log".into(), "--duration-log.disable".into()]);
         opts.args.extend(cfg.sumo_args.iter().cloned());
-        let mut sim = traci_client::launch(sumo, &opts)?;
+        let mut sim = traci_client::launch(&opts)?;
         // Read before pinning (which leaves this thread one core, SUMO the other).
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
         let overlap = cfg.pin_cpus || cores > 1;

@@ -18,7 +18,7 @@
 //!
 //! ```no_run
 //! use dreamr_networks::{BuildOptions, Recipe};
-//! let sumo = traci_client::sumo::locate(&Default::default())?;
+//! let sumo = dreamr_networks::sumo::locate(&Default::default())?;
 //! let recipe = Recipe::builtin("grid")?;
 //! let net = dreamr_networks::build(&sumo, &recipe, &BuildOptions::default(), &mut |p| eprintln!("{p:?}"))?;
 //! println!("{} -> {}", net.sumocfg.display(), net.stats);
@@ -26,11 +26,14 @@
 //! ```
 
 mod build;
+pub mod cache;
 mod error;
-mod lock;
+pub mod lock;
 pub mod paths;
 mod recipe;
+pub mod scenario;
 pub mod stats;
+pub mod sumo;
 mod tool;
 
 pub use build::{BuildOptions, BuiltNetwork, Download, Progress, Stage, build, check_inputs};

@@ -1,16 +1,16 @@
 //! Where the builder reads data and writes networks.
 //!
 //! Data: the `--data-dir` flag, else `DREAMR_OSM_DIR`, else `../shared/data/osm` next to the
-//! workspace root. Output: `<project cache>/networks/<name>/`, the project cache being
-//! `DREAMR_CACHE_DIR` or `<workspace>/.dreamr` (git-ignored), see
-//! [`traci_client::sumo::project_cache_dir`].
+//! root of the checkout the current directory is inside (next to the current directory
+//! outside a checkout). Output: `<project cache>/networks/<name>/`, see
+//! [`crate::cache::project_cache_dir`].
 
 use std::path::{Path, PathBuf};
 
 /// The environment variable naming the OSM data directory.
 pub const DATA_DIR_ENV: &str = "DREAMR_OSM_DIR";
 
-/// The data directory: `flag`, else `DREAMR_OSM_DIR`, else `<workspace>/../shared/data/osm`.
+/// The data directory: `flag`, else `DREAMR_OSM_DIR`, else [`default_data_dir`].
 pub fn data_dir(flag: Option<&Path>) -> PathBuf {
     if let Some(dir) = flag {
         return dir.to_path_buf();
@@ -21,20 +21,20 @@ pub fn data_dir(flag: Option<&Path>) -> PathBuf {
     default_data_dir()
 }
 
-/// `../shared/data/osm` relative to the workspace root.
+/// `../shared/data/osm` relative to the checkout root (or to the current directory outside a
+/// checkout), found at run time.
 pub fn default_data_dir() -> PathBuf {
-    traci_client::sumo::workspace_root()
-        .join("..")
-        .join("shared")
-        .join("data")
-        .join("osm")
+    let base = crate::cache::current_checkout()
+        .or_else(|| std::env::current_dir().ok())
+        .unwrap_or_default();
+    base.join("..").join("shared").join("data").join("osm")
 }
 
 /// The directory holding all built networks: `cache` if given, else `<project cache>/networks`.
 pub fn networks_dir(cache: Option<&Path>) -> PathBuf {
     match cache {
         Some(dir) => dir.to_path_buf(),
-        None => traci_client::sumo::project_cache_dir().join("networks"),
+        None => crate::cache::project_cache_dir().join("networks"),
     }
 }
 

@@ -343,10 +343,7 @@ pub(crate) fn policy_set(
     alpha: f64,
     beta: f64,
 ) -> anyhow::Result<PolicySet> {
-    let dir = cache_dir.map_or_else(
-        || traci_client::sumo::project_cache_dir().join("policies"),
-        Path::to_path_buf,
-    );
+    let dir = cache_dir.map_or_else(super::policy_cache_dir, Path::to_path_buf);
     let cache = PolicyCache::new(&dir);
     let bar = ProgressBar::new(1000);
     bar.set_style(

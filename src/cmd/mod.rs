@@ -11,7 +11,13 @@ use anyhow::Context as _;
 use dreamr_planner::params::Params;
 use std::path::Path;
 
-/// The planner parameters in the TOML file `path`, or the paper's values.
+/// Where solved policies are cached: `policies/` in the project cache (see
+/// [`dreamr_networks::cache::project_cache_dir`]).
+pub fn policy_cache_dir() -> std::path::PathBuf {
+    dreamr_networks::cache::project_cache_dir().join("policies")
+}
+
+/// The planner parameters of `path` (TOML), or the paper's.
 pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
     match path {
         Some(p) => Params::load(p).with_context(|| format!("planner parameters {}", p.display())),

@@ -78,7 +78,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     };
     // A missing data file is reported before SUMO is looked for (or installed, which takes minutes).
     dreamr_networks::check_inputs(&recipe, &opts)?;
-    let sumo = traci_client::sumo::locate_or_install(&args.version.options())
+    let sumo = dreamr_networks::sumo::locate_or_install(&args.version.options())
         .context("finding SUMO for the network build")?;
     let bar = ProgressBar::new_spinner();
     bar.set_style(

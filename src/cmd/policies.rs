@@ -45,7 +45,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     let dir = args
         .cache_dir
         .clone()
-        .unwrap_or_else(|| traci_client::sumo::project_cache_dir().join("policies"));
+        .unwrap_or_else(super::policy_cache_dir);
     let cache = PolicyCache::new(dir);
     let todo: Vec<f64> = args
         .beta

@@ -141,14 +141,14 @@ fn epoch_bar(total: u64, what: &str) -> ProgressBar {
 
 /// SUMO, the network (built if needed) and its parsed model.
 struct World {
-    sumo: traci_client::sumo::Sumo,
+    sumo: dreamr_networks::sumo::Sumo,
     built: BuiltNetwork,
     net: Arc<Network>,
 }
 
 fn world(t: &TrafficArgs) -> anyhow::Result<World> {
     let bar = spinner("locating SUMO (installing it into .dreamr/ if missing)".into());
-    let sumo = traci_client::sumo::locate_or_install(&t.version.options());
+    let sumo = dreamr_networks::sumo::locate_or_install(&t.version.options());
     bar.finish_and_clear();
     let sumo = sumo.context("finding SUMO (try `dreamr sumo install`)")?;
     let recipe = Recipe::load(&t.network).with_context(|| format!("network {}", t.network))?;
@@ -433,7 +433,7 @@ fn make_agent(
     if kind == AgentKind::Rhc {
         return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal)));
     }
-    let cache = PolicyCache::new(traci_client::sumo::project_cache_dir().join("policies"));
+    let cache = PolicyCache::new(super::policy_cache_dir());
     let cached = cache.contains(params, alpha, beta);
     let bar = if cached {
         spinner(format!("loading policies (alpha {alpha}, beta {beta})"))

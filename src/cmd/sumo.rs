@@ -1,7 +1,7 @@
 //! `dreamr sumo locate|install`: find SUMO or install the pinned wheel project-locally.
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
-use traci_client::sumo::{self, LocateOptions};
+use dreamr_networks::sumo::{self, LocateOptions};
 
 /// SUMO subcommands.
 #[derive(Debug, Subcommand)]

@@ -4,10 +4,10 @@
 use dreamr_bridge::fleet::FleetEvent;
 use dreamr_bridge::net::{Network, read_net};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
+use dreamr_networks::sumo::Sumo;
 use dreamr_planner::feed::{Epoch, TransitFeed};
 use std::path::PathBuf;
 use std::sync::Arc;
-use traci_client::sumo::Sumo;
 
 /// A 3 x 3 grid of 200 m one-lane edges with hand-written routes, for the event scenarios.
 struct Scripted {

@@ -9,8 +9,8 @@ use std::process::{Command, Output};
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
+use dreamr_networks::sumo::Sumo;
 use dreamr_networks::{BuildOptions, BuiltNetwork, Recipe};
-use traci_client::sumo::Sumo;
 
 /// The shared OSM data this environment provides (see `../shared/data/osm/README.txt`).
 fn shared_data_dir() -> PathBuf {

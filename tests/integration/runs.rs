@@ -2,8 +2,8 @@
 //! and sf-north: whole episodes, determinism, Ctrl-C, SUMO killed under a run, the export read
 //! back by the planner.
 
+use dreamr_networks::sumo::Sumo;
 use dreamr_planner::feed::TransitFeed;
-use traci_client::sumo::Sumo;
 
 fn dreamr_run(sumo: &Sumo, out: &std::path::Path, args: &[&str]) -> std::process::Command {
     let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));

@@ -7,11 +7,11 @@ use std::sync::OnceLock;
 /// With `REQUIRE_SUMO=1` a missing SUMO panics, so CI fails instead of skipping. When SUMO is not
 /// found the pinned wheel is installed project-locally first, so a fresh machine needs no manual
 /// set-up.
-pub fn sumo() -> Option<traci_client::sumo::Sumo> {
-    static SUMO: OnceLock<Result<traci_client::sumo::Sumo, String>> = OnceLock::new();
+pub fn sumo() -> Option<dreamr_networks::sumo::Sumo> {
+    static SUMO: OnceLock<Result<dreamr_networks::sumo::Sumo, String>> = OnceLock::new();
     let found = SUMO.get_or_init(|| {
-        let opts = traci_client::sumo::LocateOptions::default();
-        traci_client::sumo::locate_or_install(&opts).map_err(|e| e.to_string())
+        let opts = dreamr_networks::sumo::LocateOptions::default();
+        dreamr_networks::sumo::locate_or_install(&opts).map_err(|e| e.to_string())
     });
     match found {
         Ok(s) => Some(s.clone()),
@@ -23,4 +23,14 @@ pub fn sumo() -> Option<traci_client::sumo::Sumo> {
             None
         }
     }
+}
+
+/// Launch options for `sumo` of `sumo` running the configuration `cfg`.
+pub fn launch_options(
+    sumo: &dreamr_networks::sumo::Sumo,
+    cfg: impl AsRef<std::path::Path>,
+) -> traci_client::LaunchOptions {
+    traci_client::LaunchOptions::new(sumo.binary("sumo"))
+        .env("SUMO_HOME", &sumo.home)
+        .config(cfg)
 }

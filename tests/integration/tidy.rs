@@ -132,3 +132,37 @@ fn no_osm_data_is_tracked() {
         .collect();
     assert!(bad.is_empty(), "tracked OSM-derived files: {bad:?}");
 }
+
+/// Whether `line` has `word` (ASCII, any case) with no letter, digit or `_` on either side.
+fn has_word(line: &str, word: &str) -> bool {
+    let lower = line.to_ascii_lowercase();
+    let is_part = |c: Option<char>| c.is_some_and(|c| c.is_ascii_alphanumeric() || c == '_');
+    lower.match_indices(word).any(|(i, _)| {
+        !is_part(lower[..i].chars().next_back()) && !is_part(lower[i + word.len()..].chars().next())
+    })
+}
+
+/// Invariant: traci-client is a TraCI client and nothing else: no dreamr settings
+/// (`DREAMR_*`), no SUMO installation (pip, virtual environments) in its code, manifest or
+/// docs.
+#[test]
+fn traci_client_knows_nothing_of_dreamr_or_installing_sumo() {
+    let dir = root().join("traci-client");
+    let mut files = rust_files(&dir.join("src"));
+    files.extend([dir.join("Cargo.toml"), dir.join("README.md")]);
+    let mut hits = Vec::new();
+    for f in files {
+        let text = std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+        for (i, line) in text.lines().enumerate() {
+            if line.contains("DREAMR_") || has_word(line, "pip") || has_word(line, "venv") {
+                hits.push(format!("{}:{}: {}", f.display(), i + 1, line.trim()));
+            }
+        }
+    }
+    assert!(
+        hits.is_empty(),
+        "traci-client mentions dreamr's settings or SUMO's installation:\n{}",
+        hits.join("\n")
+    );
+    assert!(has_word("pip install x", "pip") && !has_word("pipeline", "pip"));
+}

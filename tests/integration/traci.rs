@@ -3,16 +3,14 @@
 //! errors, several simulations at once, setters taking effect.
 
 use crate::support;
+use dreamr_networks::scenario::{GridScenario, ScenarioFiles};
+use dreamr_networks::sumo::Sumo;
 use std::collections::{BTreeMap, BTreeSet};
 use std::time::Duration;
 use traci_client::proto::constants as c;
 use traci_client::proto::{Color, Domain, Pos2D};
-use traci_client::scenario::{GridScenario, ScenarioFiles};
-use traci_client::sumo::Sumo;
 use traci_client::vars::{poi, simulation, vehicle};
-use traci_client::{
-    Batch, ClientError, LaunchError, LaunchOptions, StopRequest, VehicleState, launch,
-};
+use traci_client::{Batch, ClientError, LaunchError, LaunchOptions, StopRequest, launch};
 
 fn scenario(sumo: &Sumo, dir: &std::path::Path, seed: u64) -> ScenarioFiles {
     let s = GridScenario {
@@ -66,12 +64,12 @@ fn traci_values_equal_sumo_fcd_output() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 11);
     let fcd_path = dir.path().join("fcd.xml");
-    let opts = LaunchOptions::config(&files.config)
+    let opts = crate::support::launch_options(&sumo, &files.config)
         .arg("--fcd-output")
         .arg(&fcd_path)
         .arg("--precision")
         .arg("6");
-    let mut sim = launch(&sumo, &opts).expect("launch");
+    let mut sim = launch(&opts).expect("launch");
     let cl = sim.client();
     let vars = [
         c::VAR_POSITION,
@@ -110,15 +108,29 @@ fn traci_values_equal_sumo_fcd_output() {
             ours.insert((stamp.clone(), k.1), v);
         }
         if step % 20 == 10 {
-            let states = cl.vehicle_states(&ids).expect("batch");
-            for s in states {
-                let s = s.expect("vehicle state");
-                let o = &ours[&(stamp.clone(), s.id.clone())];
-                assert_eq!(
-                    (s.position.x, s.position.y, s.speed, s.angle),
-                    (o.0, o.1, o.2, o.3),
-                    "batch vs subscription"
+            let mut b = Batch::new();
+            let handles: Vec<_> = ids
+                .iter()
+                .map(|id| {
+                    let h = (
+                        b.get(vehicle::POSITION, id),
+                        b.get(vehicle::SPEED, id),
+                        b.get(vehicle::ANGLE, id),
+                    );
+                    (id, h)
+                })
+                .collect();
+            let reply = cl.execute(&mut b).expect("batch");
+            for (id, (pos, speed, angle)) in handles {
+                let p = reply.get(pos).expect("position");
+                let got = (
+                    p.x,
+                    p.y,
+                    reply.get(speed).expect("speed"),
+                    reply.get(angle).expect("angle"),
                 );
+                let o = &ours[&(stamp.clone(), id.clone())];
+                assert_eq!(got, (o.0, o.1, o.2, o.3), "batch vs subscription");
             }
         }
     }
@@ -156,9 +168,9 @@ fn two_clients_with_set_order_step_together_and_skip_each_others_results() {
     let files = scenario(&sumo, dir.path(), 12);
     let opts = LaunchOptions {
         num_clients: 2,
-        ..LaunchOptions::config(&files.config)
+        ..crate::support::launch_options(&sumo, &files.config)
     };
-    let sim = launch(&sumo, &opts).expect("launch");
+    let sim = launch(&opts).expect("launch");
     let traci_client::Simulation { clients, process } = sim;
     let handles: Vec<_> = clients
         .into_iter()
@@ -214,7 +226,7 @@ fn an_error_inside_a_batch_leaves_the_others_intact() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 13);
-    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
     let cl = sim.client();
     cl.simulation_step(10.0).expect("step");
     let ids = cl.get(vehicle::ID_LIST, "").expect("ids");
@@ -237,10 +249,15 @@ fn an_error_inside_a_batch_leaves_the_others_intact() {
     assert_eq!(speed, cl.get(vehicle::SPEED, &ids[0]).expect("speed"));
     assert_eq!(route, cl.get(vehicle::ROUTE, &ids[1]).expect("route"));
     assert_eq!(time, 10.0);
-    let states = cl
-        .vehicle_states(&[ids[0].as_str(), "gone", ids[1].as_str()])
-        .expect("states");
-    assert!(states[0].is_ok() && states[1].is_err() && states[2].is_ok());
+    // One vehicle that is gone among others: its own error, the others' values intact.
+    let mut b = Batch::new();
+    let lanes: Vec<_> = [ids[0].as_str(), "gone", ids[1].as_str()]
+        .iter()
+        .map(|id| b.get(vehicle::LANE_ID, id))
+        .collect();
+    let reply = cl.execute(&mut b).expect("batch");
+    let got: Vec<bool> = lanes.iter().map(|&h| reply.get(h).is_ok()).collect();
+    assert_eq!(got, [true, false, true]);
     sim.close().expect("close");
 }
 
@@ -249,9 +266,9 @@ fn sumo_killed_mid_run_gives_a_clear_error() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 14);
-    let mut opts = LaunchOptions::config(&files.config);
+    let mut opts = crate::support::launch_options(&sumo, &files.config);
     opts.client.timeout = Duration::from_secs(10);
-    let mut sim = launch(&sumo, &opts).expect("launch");
+    let mut sim = launch(&opts).expect("launch");
     sim.client().simulation_step(5.0).expect("step");
     sim.process.kill().expect("kill sumo");
     match sim.client().simulation_step(0.0) {
@@ -270,8 +287,8 @@ fn sumo_start_up_errors_report_sumo_s_own_error_line() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 15);
-    let opts = LaunchOptions::config(&files.config).arg("--no-such-option");
-    match launch(&sumo, &opts) {
+    let opts = crate::support::launch_options(&sumo, &files.config).arg("--no-such-option");
+    match launch(&opts) {
         Err(LaunchError::Exited { errors, .. }) => {
             assert!(
                 errors
@@ -282,8 +299,8 @@ fn sumo_start_up_errors_report_sumo_s_own_error_line() {
         }
         other => panic!("expected an exit during start-up, got {other:?}"),
     }
-    let opts = LaunchOptions::config(dir.path().join("missing.sumocfg"));
-    let err = launch(&sumo, &opts).expect_err("missing config");
+    let opts = crate::support::launch_options(&sumo, dir.path().join("missing.sumocfg"));
+    let err = launch(&opts).expect_err("missing config");
     assert!(err.to_string().contains("missing.sumocfg"), "{err}");
 }
 
@@ -293,8 +310,8 @@ fn several_simulations_run_at_once_in_one_process() {
     let dir = tempfile::tempdir().expect("tempdir");
     let a = scenario(&sumo, &dir.path().join("a").tap_mkdir(), 16);
     let b = scenario(&sumo, &dir.path().join("b").tap_mkdir(), 17);
-    let mut sa = launch(&sumo, &LaunchOptions::config(&a.config)).expect("launch a");
-    let mut sb = launch(&sumo, &LaunchOptions::config(&b.config)).expect("launch b");
+    let mut sa = launch(&crate::support::launch_options(&sumo, &a.config)).expect("launch a");
+    let mut sb = launch(&crate::support::launch_options(&sumo, &b.config)).expect("launch b");
     assert_ne!(sa.process.port(), sb.process.port());
     for _ in 0..20 {
         sa.client().simulation_step(0.0).expect("step a");
@@ -325,7 +342,7 @@ fn departed_and_arrived_lists_track_the_running_vehicles() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 18);
-    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
     let cl = sim.client();
     let vars = [
         c::VAR_DEPARTED_VEHICLES_IDS,
@@ -373,7 +390,7 @@ fn setters_take_effect() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 19);
-    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
     let cl = sim.client();
     cl.simulation_step(1.0).expect("step");
     let red = Color {
@@ -407,19 +424,22 @@ fn setters_take_effect() {
     let mut stopped_steps = 0;
     for _ in 0..300 {
         cl.simulation_step(0.0).expect("step");
-        let s: VehicleState = cl
-            .vehicle_states(&[id.as_str()])
-            .expect("state")
-            .remove(0)
-            .expect("still running");
-        if s.road == last && s.speed < 0.01 {
+        let mut b = Batch::new();
+        let (road, speed, lane_pos) = (
+            b.get(vehicle::ROAD_ID, &id),
+            b.get(vehicle::SPEED, &id),
+            b.get(vehicle::LANE_POSITION, &id),
+        );
+        let reply = cl.execute(&mut b).expect("state");
+        let (road, speed) = (
+            reply.get(road).expect("road"),
+            reply.get(speed).expect("speed"),
+        );
+        if road == last && speed < 0.01 {
             stopped_steps += 1;
+            let at = reply.get(lane_pos).expect("lane position");
             if stopped_steps > 5 {
-                assert!(
-                    (s.lane_position - 30.0).abs() < 1.0,
-                    "stopped at {}",
-                    s.lane_position
-                );
+                assert!((at - 30.0).abs() < 1.0, "stopped at {at}");
                 break;
             }
         }
@@ -438,7 +458,7 @@ fn step_with_subscribes_departures_in_the_same_round_trip() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 20);
-    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
     let cl = sim.client();
     let sim_vars = [c::VAR_DEPARTED_VEHICLES_IDS];
     cl.subscribe(Domain::SIMULATION, "", &sim_vars)
@@ -495,7 +515,7 @@ fn load_restarts_and_move_to_xy_places_a_vehicle() {
     let Some(sumo) = support::sumo() else { return };
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 21);
-    let mut sim = launch(&sumo, &LaunchOptions::config(&files.config)).expect("launch");
+    let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
     let cl = sim.client();
     cl.simulation_step(20.0).expect("step");
     let id = cl
@@ -533,4 +553,31 @@ fn load_restarts_and_move_to_xy_places_a_vehicle() {
     cl.simulation_step(5.0).expect("step after load");
     assert_eq!(cl.get(simulation::TIME, "").expect("time"), 5.0);
     sim.close().expect("close");
+}
+
+/// `traci_client::proto::constants` is what its generator makes of the installed SUMO's
+/// `TraCIConstants.h` (`TRACI_REGENERATE=1` rewrites the committed file instead).
+#[test]
+fn constants_match_the_installed_sumo_header() {
+    let Some(sumo) = support::sumo() else { return };
+    let path = sumo.home.join("include/libsumo/TraCIConstants.h");
+    let header = std::fs::read_to_string(&path).expect("read TraCIConstants.h");
+    assert!(
+        header.contains("TRACI_VERSION = 22;"),
+        "SUMO at {path:?} is not API 22"
+    );
+    let rendered = traci_client::constants_gen::render(&header).expect("header parses");
+    let committed_path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/traci-client/src/proto/constants.rs"
+    );
+    if std::env::var("TRACI_REGENERATE").is_ok_and(|v| v == "1") {
+        std::fs::write(committed_path, &rendered).expect("write constants.rs");
+        return;
+    }
+    let committed = std::fs::read_to_string(committed_path).expect("read constants.rs");
+    assert!(
+        committed == rendered,
+        "constants.rs differs from {path:?}; run with TRACI_REGENERATE=1"
+    );
 }

@@ -7,13 +7,13 @@
 //! Every mode runs in its own process (this binary re-executed with `--child`, or Python) so peak
 //! memory is per mode; all modes start from the same warmed-up state of the same scenario.
 
+use dreamr_networks::scenario::GridScenario;
+use dreamr_networks::sumo::{LocateOptions, Sumo, locate};
 use std::process::Command;
 use std::time::{Duration, Instant};
 use traci_client::proto::Domain;
 use traci_client::proto::constants as c;
 use traci_client::proto::{Reader, SubscriptionResults};
-use traci_client::scenario::GridScenario;
-use traci_client::sumo::{LocateOptions, Sumo, locate};
 use traci_client::vars::{simulation, vehicle};
 use traci_client::{Batch, Client, LaunchOptions, launch};
 
@@ -49,6 +49,13 @@ struct Figures {
 }
 
 type BoxErr = Box<dyn std::error::Error>;
+
+/// Options starting `sumo` of `sumo` on `cfg`.
+fn launch_options(sumo: &Sumo, cfg: impl AsRef<std::path::Path>) -> LaunchOptions {
+    LaunchOptions::new(sumo.binary("sumo"))
+        .env("SUMO_HOME", &sumo.home)
+        .config(cfg)
+}
 
 fn main() -> Result<(), BoxErr> {
     let args: Vec<String> = std::env::args()
@@ -100,7 +107,7 @@ fn scenario_for(target: usize) -> GridScenario {
 
 /// The first time (multiple of 10 s) at which at least `target` vehicles are running.
 fn warmup_time(sumo: &Sumo, cfg: &std::path::Path, target: usize) -> Result<f64, BoxErr> {
-    let mut sim = launch(sumo, &LaunchOptions::config(cfg))?;
+    let mut sim = launch(&launch_options(sumo, cfg))?;
     let cl = sim.client();
     let mut t = 0.0;
     while t < 2000.0 {
@@ -271,8 +278,8 @@ fn child(args: &[String]) -> Result<(), BoxErr> {
     };
     let (warm, steps): (f64, usize) = (warm.parse()?, steps.parse()?);
     let sumo = locate(&LocateOptions::default())?;
-    let opts = LaunchOptions::config(cfg).arg("--no-warnings");
-    let mut sim = launch(&sumo, &opts)?;
+    let opts = launch_options(&sumo, cfg).arg("--no-warnings");
+    let mut sim = launch(&opts)?;
     sim.client().simulation_step(warm)?;
     let key = if mode == "subs" {
         Some(sim.client().subscribe_all_vehicles(&VARS)?)

@@ -583,9 +583,8 @@ impl Client {
     /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
     /// use traci_client::proto::Column;
     /// use traci_client::vars::vehicle;
-    /// let sumo = traci_client::sumo::locate(&Default::default())?;
-    /// let opts = traci_client::LaunchOptions::config("scenario.sumocfg");
-    /// let mut sim = traci_client::launch(&sumo, &opts)?;
+    /// let opts = traci_client::LaunchOptions::new("sumo").config("scenario.sumocfg");
+    /// let mut sim = traci_client::launch(&opts)?;
     /// let client = sim.client();
     /// let key = client.subscribe_all_vehicles_table(&[Column::of(vehicle::SPEED)])?;
     /// let res = client.simulation_step(0.0)?;

@@ -1,11 +1,11 @@
-//! Starting SUMO for a TraCI session: a free port (retried if SUMO cannot bind it), SUMO's output
-//! captured to a log file, a bounded number of connection attempts, and SUMO's own `Error:` lines
-//! when it exits during start-up. The process is killed when the [`Simulation`] is dropped, and
-//! nothing is global, so several simulations can run in one process.
+//! Starting SUMO for a TraCI session: the given `sumo` (or `sumo-gui`) binary on a free port
+//! (retried if SUMO cannot bind it), its output captured to a log file, a bounded number of
+//! connection attempts, and SUMO's own `Error:` lines when it exits during start-up. The process
+//! is killed when the [`Simulation`] is dropped, and nothing is global, so several simulations
+//! can run in one process.
 
 use crate::client::{Client, ClientError, ClientOptions};
-use crate::sumo::Sumo;
-use std::ffi::OsString;
+use std::ffi::{OsStr, OsString};
 use std::fs::File;
 use std::net::{Ipv4Addr, SocketAddr, TcpListener, TcpStream};
 use std::path::{Path, PathBuf};
@@ -16,7 +16,11 @@ use std::time::Duration;
 /// How to start SUMO.
 #[derive(Debug, Clone)]
 pub struct LaunchOptions {
-    /// Start `sumo-gui` (with `--start`) instead of `sumo`.
+    /// The SUMO binary: a path, or a name looked up on `PATH` (default `sumo`).
+    pub program: PathBuf,
+    /// Environment variables set for SUMO (e.g. `SUMO_HOME`), on top of this process's.
+    pub env: Vec<(OsString, OsString)>,
+    /// `program` is `sumo-gui`: it gets `--start`, so it runs without waiting for a click.
     pub gui: bool,
     /// SUMO arguments, e.g. `["-c", "scenario.sumocfg"]` (the port options are added).
     pub args: Vec<OsString>,
@@ -38,6 +42,8 @@ pub struct LaunchOptions {
 impl Default for LaunchOptions {
     fn default() -> Self {
         LaunchOptions {
+            program: PathBuf::from("sumo"),
+            env: Vec::new(),
             gui: false,
             args: Vec::new(),
             num_clients: 1,
@@ -51,18 +57,38 @@ impl Default for LaunchOptions {
 }
 
 impl LaunchOptions {
-    /// Options running the configuration file `cfg` (`-c cfg`).
-    pub fn config(cfg: impl AsRef<Path>) -> Self {
+    /// Options starting the SUMO binary `program` (a path, or a name looked up on `PATH`).
+    pub fn new(program: impl Into<PathBuf>) -> Self {
         LaunchOptions {
-            args: vec!["-c".into(), cfg.as_ref().as_os_str().to_owned()],
+            program: program.into(),
             ..Self::default()
         }
     }
 
-    /// Appends SUMO arguments.
+    /// Runs the configuration file `cfg` (`-c cfg`).
+    pub fn config(self, cfg: impl AsRef<Path>) -> Self {
+        self.arg("-c").arg(cfg.as_ref().as_os_str())
+    }
+
+    /// Appends a SUMO argument.
     pub fn arg(mut self, a: impl Into<OsString>) -> Self {
         self.args.push(a.into());
         self
+    }
+
+    /// Sets an environment variable for SUMO.
+    pub fn env(mut self, key: impl AsRef<OsStr>, value: impl AsRef<OsStr>) -> Self {
+        let key = key.as_ref().to_owned();
+        self.env.retain(|(k, _)| *k != key);
+        self.env.push((key, value.as_ref().to_owned()));
+        self
+    }
+
+    /// The command that starts `program` with `env` (the launcher adds the arguments).
+    fn command(&self) -> Command {
+        let mut c = Command::new(&self.program);
+        c.envs(self.env.iter().map(|(k, v)| (k, v)));
+        c
     }
 }
 
@@ -192,14 +218,13 @@ impl Simulation {
     }
 }
 
-/// Starts `sumo` (or `sumo-gui`) of `sumo` and connects `opts.num_clients` clients.
-pub fn launch(sumo: &Sumo, opts: &LaunchOptions) -> Result<Simulation, LaunchError> {
-    let name = if opts.gui { "sumo-gui" } else { "sumo" };
-    launch_with(|| sumo.command(name), opts)
+/// Starts `opts.program` and connects `opts.num_clients` clients.
+pub fn launch(opts: &LaunchOptions) -> Result<Simulation, LaunchError> {
+    launch_with(|| opts.command(), opts)
 }
 
-/// Like [`launch`] with a caller-built command (another binary or wrapper); `make` is called
-/// once per port attempt.
+/// Like [`launch`] with a caller-built command (a wrapper such as `taskset`, or a stub);
+/// `make` is called once per port attempt, `opts.program` and `opts.env` are not used.
 pub fn launch_with(
     make: impl Fn() -> Command,
     opts: &LaunchOptions,

@@ -98,12 +98,14 @@ fn raw(r: &Row) -> RawObs<'_> {
 
 /// Records `minutes` of epochs after `warmup` s of SUMO on `cfg` into `out`.
 pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path) {
-    let sumo = traci_client::sumo::locate(&Default::default()).expect("SUMO is installed");
+    let sumo = dreamr_networks::sumo::locate(&Default::default()).expect("SUMO is installed");
     let net = Arc::new(read_net(net_path).expect("net parses"));
-    let mut opts = LaunchOptions::config(cfg);
+    let mut opts = LaunchOptions::new(sumo.binary("sumo"))
+        .env("SUMO_HOME", &sumo.home)
+        .config(cfg);
     opts.args
         .extend(["--no-step-log".into(), "--duration-log.disable".into()]);
-    let mut sim = traci_client::launch(&sumo, &opts).expect("sumo starts");
+    let mut sim = traci_client::launch(&opts).expect("sumo starts");
     let client = sim.client();
     let all = client
         .subscribe_all_vehicles_table(&obs_columns())

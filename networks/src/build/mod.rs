@@ -8,8 +8,8 @@
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
+use crate::sumo::Sumo;
 use sha2::{Digest, Sha256};
-use traci_client::sumo::Sumo;
 
 use crate::error::NetworkError;
 use crate::lock::BuildLock;

@@ -3,11 +3,10 @@
 //!
 //! This is the one piece of code the CLI, the tests and the benchmarks use to get at SUMO.
 //! Search order: `SUMO_HOME`, then `sumo` on `PATH`, then the project-local install
-//! (`<cache>/venv`, see [`project_cache_dir`]). The version must be 1.28.x unless the caller
+//! (`<cache>/venv`, see [`crate::cache::project_cache_dir`]). The version must be 1.28.x unless the caller
 //! explicitly allows any version.
 
 use std::ffi::OsString;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -200,25 +199,9 @@ fn io_err(context: impl Into<String>) -> impl FnOnce(std::io::Error) -> SumoErro
     move |source| SumoError::Io { context, source }
 }
 
-/// The project's git-ignored cache directory: `DREAMR_CACHE_DIR`, else `<workspace>/.dreamr`.
-///
-/// Holds the project-local SUMO (`venv/`), built networks (`networks/`) and policies (`policies/`).
-pub fn project_cache_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("DREAMR_CACHE_DIR").filter(|d| !d.is_empty()) {
-        return PathBuf::from(dir);
-    }
-    workspace_root().join(".dreamr")
-}
-
-/// The workspace root this crate was built in (the parent of `traci-client/`).
-pub fn workspace_root() -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"));
-    manifest.parent().unwrap_or(manifest).to_path_buf()
-}
-
 /// The project-local virtual environment holding the pinned wheels.
 pub fn local_venv() -> PathBuf {
-    project_cache_dir().join("venv")
+    crate::cache::project_cache_dir().join("venv")
 }
 
 /// Finds SUMO: `SUMO_HOME`, then `PATH`, then the project-local install; checks the version.
@@ -401,16 +384,17 @@ fn system_python() -> Option<PathBuf> {
 /// output go to `log` and stderr. Safe against concurrent callers (a lock file).
 pub fn install(log: &mut dyn std::io::Write) -> Result<Sumo, SumoError> {
     let venv = local_venv();
-    let cache = project_cache_dir();
+    let cache = crate::cache::project_cache_dir();
     std::fs::create_dir_all(&cache).map_err(io_err(format!("creating {}", cache.display())))?;
     let lock_path = cache.join("install.lock");
-    let _lock = FileLock::acquire(&lock_path, Duration::from_secs(30 * 60)).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::TimedOut {
-            SumoError::LockTimeout(lock_path.clone())
-        } else {
-            io_err(format!("creating {}", lock_path.display()))(e)
-        }
-    })?;
+    let _lock =
+        crate::lock::FileLock::acquire(&lock_path, Duration::from_secs(30 * 60)).map_err(|e| {
+            if e.kind() == std::io::ErrorKind::TimedOut {
+                SumoError::LockTimeout(lock_path.clone())
+            } else {
+                io_err(format!("creating {}", lock_path.display()))(e)
+            }
+        })?;
     if venv.join(INSTALLED_MARKER).exists() {
         let _ = writeln!(
             log,
@@ -519,100 +503,9 @@ fn run_captured(cmd: &mut Command, show: bool) -> std::io::Result<(bool, String)
     Ok((out.status.success(), tail))
 }
 
-/// An exclusive lock file holding this process's id; removed on drop.
-///
-/// Used for the SUMO install and by the network builder, so parallel tests and two terminals
-/// take turns instead of overwriting each other's files. A lock whose process is gone (or whose
-/// content is unreadable and older than a minute) is taken over.
-#[derive(Debug)]
-pub struct FileLock(PathBuf);
-
-impl FileLock {
-    /// Waits up to `wait` until `path` can be created; `ErrorKind::TimedOut` after that.
-    pub fn acquire(path: &Path, wait: Duration) -> std::io::Result<Self> {
-        if let Some(dir) = path.parent() {
-            std::fs::create_dir_all(dir)?;
-        }
-        let deadline = Instant::now() + wait;
-        loop {
-            match std::fs::OpenOptions::new()
-                .write(true)
-                .create_new(true)
-                .open(path)
-            {
-                Ok(mut f) => {
-                    let _ = write!(f, "{}", std::process::id());
-                    return Ok(Self(path.to_path_buf()));
-                }
-                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                    if lock_holder_dead(path) {
-                        let _ = std::fs::remove_file(path);
-                        continue;
-                    }
-                    if Instant::now() > deadline {
-                        return Err(std::io::Error::new(
-                            std::io::ErrorKind::TimedOut,
-                            format!("lock {} still held", path.display()),
-                        ));
-                    }
-                    std::thread::sleep(Duration::from_millis(200));
-                }
-                Err(e) => return Err(e),
-            }
-        }
-    }
-}
-
-fn lock_holder_dead(path: &Path) -> bool {
-    let Ok(text) = std::fs::read_to_string(path) else {
-        return false;
-    };
-    match text.trim().parse::<u32>() {
-        Ok(pid) => Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists(),
-        // Being written right now, or garbage: treat garbage older than a minute as stale.
-        Err(_) => std::fs::metadata(path)
-            .and_then(|m| m.modified())
-            .is_ok_and(|t| t.elapsed().is_ok_and(|e| e > Duration::from_secs(60))),
-    }
-}
-
-impl Drop for FileLock {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_file(&self.0);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn second_holder_waits_and_a_dead_holder_is_taken_over() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("n.lock");
-        let wait = Duration::from_secs(60);
-        let first = FileLock::acquire(&path, wait).unwrap();
-        let p2 = path.clone();
-        let waiter =
-            std::thread::spawn(move || FileLock::acquire(&p2, wait).map(|_| Instant::now()));
-        std::thread::sleep(Duration::from_millis(300));
-        let released = Instant::now();
-        drop(first);
-        let got = waiter.join().unwrap().unwrap();
-        assert!(
-            got >= released,
-            "the second holder did not wait for the first"
-        );
-        // No process has pid u32::MAX: the lock is stale and taken over at once.
-        std::fs::write(&path, u32::MAX.to_string()).unwrap();
-        drop(FileLock::acquire(&path, wait).unwrap());
-        assert!(!path.exists());
-        // A live holder (this process) makes a short wait time out.
-        let held = FileLock::acquire(&path, wait).unwrap();
-        let err = FileLock::acquire(&path, Duration::from_millis(300)).unwrap_err();
-        assert_eq!(err.kind(), std::io::ErrorKind::TimedOut);
-        drop(held);
-    }
 
     #[test]
     fn parses_version_lines_of_several_releases() {
