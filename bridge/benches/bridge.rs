@@ -13,17 +13,17 @@
 //!   (outside the timing), standing in for SUMO's step that evicts the fleet from the caches.
 //! - `... -- record <name.sumocfg> <name.net.xml> <out> [minutes] [warm-up s]` (default 10
 //!   minutes from 1500 s: 500 to 600 vehicles) and `... -- replay <name.net.xml> <recording>
-//!   [rounds] [flush MB]` (default 5 rounds, 64 MB): the fleet's work per epoch on recorded
-//!   SUMO traffic, without SUMO (see `support/replay.rs`).
+//!   [rounds] [flush MB]` (default 5 rounds, 64 MB): the feed core's work per epoch on
+//!   recorded SUMO traffic, without SUMO (see `support/replay.rs`).
 
 #[path = "support/replay.rs"]
 mod replay;
 
-use dreamr_bridge::fleet::{Fleet, RawObs, StepEvents};
+use dreamr_bridge::fleet::{Fleet, Row, StepEvents};
 use dreamr_bridge::frames::Frames;
 use dreamr_bridge::net::{EdgeIdx, Network, read_net};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
-use dreamr_bridge::waypoints::{RoutePlan, WaypointConfig};
+use dreamr_bridge::waypoints::{Obs, RoutePlan, WaypointConfig};
 use dreamr_planner::feed::TransitFeed;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -177,9 +177,9 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         max_cars = max_cars.max(e.cars.len());
     }
     let episode = run.elapsed().as_secs_f64();
-    let t = feed.timings();
-    let n = f64::from(t.epochs.max(1));
-    let mean_cars = t.vehicle_epochs as f64 / n;
+    let (t, counts) = (feed.timings(), feed.counts());
+    let n = f64::from(counts.epochs.max(1));
+    let mean_cars = counts.vehicle_epochs as f64 / n;
     println!(
         "| network | sim minutes | from s | epochs | mean / max cars | warm-up wall s | episode wall s | x real time | epoch median ms |"
     );
@@ -189,7 +189,7 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         cfg.file_stem()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
-        t.epochs,
+        counts.epochs,
         minutes * 60.0 / episode,
         median(per_epoch)
     );
@@ -214,7 +214,7 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         ms(t.overlapped)
     );
     println!(
-        "| - of the whole work (own + while SUMO stepped): decoding the step replies | {:.3} |",
+        "| - of the whole work (own + while SUMO stepped): decoding the step replies, matching their rows | {:.3} |",
         ms(t.decode)
     );
     println!(
@@ -226,20 +226,17 @@ fn bench_feed(cfg: &Path, net: &Path, minutes: f64, warmup: f64, pin_cpus: bool)
         ms(t.epoch)
     );
     println!(
-        "| - of which the rest (batches' encoding and decoding, edges ahead, routes) | {:.3} |",
+        "| - of which the rest (batches' encoding and decoding, edges ahead) | {:.3} |",
         ms((t.bridge + t.overlapped).saturating_sub(t.decode + t.observe + t.epoch))
     );
     println!(
-        "| steps sent before the last one's observations were fed | {} of {} |",
-        t.steps_sent_early, t.steps
+        "| steps sent before the fleet worked on the step before | {} of {} |",
+        counts.steps_sent_early, counts.steps
     );
-    println!(
-        "| routes fetched before sending a step / then asked for | {} / {} |",
-        t.routes_prefetched, t.routes_used
-    );
+    println!("| routes fetched | {} |", counts.routes);
     println!(
         "| cars whose ETAs were computed while SUMO answered the travel-time queries | {} of {} |",
-        t.routes_early, t.vehicle_epochs
+        counts.routes_early, counts.vehicle_epochs
     );
     let (sumo_cpu, own_cpu) = (
         cpu_seconds(feed.sumo_pid()),
@@ -320,7 +317,7 @@ fn bench_fleet(path: &Path, vehicles: usize, flush_mb: usize) {
                 evict(&mut flush, t as u64);
             }
             // The bench's own generation of observations is not the bridge's cost.
-            let obs: Vec<RawObs> = (0..vehicles)
+            let obs: Vec<Row> = (0..vehicles)
                 .filter_map(|k| observe(&net, &plans[k], &ids[k], t))
                 .collect();
             let clock = Instant::now();
@@ -354,7 +351,7 @@ fn bench_fleet(path: &Path, vehicles: usize, flush_mb: usize) {
 }
 
 /// Vehicle `k` driving its route at 10 m/s from the start, at time `t` (None once past the end).
-fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<RawObs<'a>> {
+fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<Row<'a>> {
     let d = 5.0 + 10.0 * (t % (plan.total() / 10.0 - 1.0)).max(0.0);
     let i = (0..plan.edges.len())
         .rev()
@@ -362,15 +359,17 @@ fn observe<'a>(net: &Network, plan: &RoutePlan, id: &'a str, t: f64) -> Option<R
     let edge = net.edge(plan.edges[i]);
     let lane_pos = (d - plan.edge_start(i)?).min(edge.length());
     let front = edge.lanes.first()?.point_at(lane_pos);
-    Some(RawObs {
+    Some(Row {
         id: id.as_bytes(),
         route_id: b"r",
-        front,
-        angle: 0.0,
-        speed: 10.0,
-        on_internal: false,
-        lane_pos,
-        route_index: i as i32,
+        obs: Obs {
+            front,
+            angle: 0.0,
+            speed: 10.0,
+            on_internal: false,
+            lane_pos,
+            route_index: i as i32,
+        },
     })
 }
 

@@ -20,16 +20,6 @@ use std::collections::HashSet;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-/// A feed the loop can ask which cars continue under a new id.
-pub trait CosimFeed: TransitFeed {
-    /// (old id, new id) pairs of vehicles renamed since the last call (a reroute).
-    fn take_renames(&mut self) -> Vec<(String, String)> {
-        Vec::new()
-    }
-}
-
-impl CosimFeed for dreamr_planner::feed::VecFeed {}
-
 /// The outcome's error when the run was interrupted.
 pub const INTERRUPTED: &str = "interrupted (Ctrl-C)";
 
@@ -98,7 +88,7 @@ struct Loop<'a, A: ?Sized, F: ?Sized, W: Write> {
 /// Runs one episode, calling `progress` with the episode time after every epoch; IO errors of
 /// the trace are the only `Err`.
 #[allow(clippy::too_many_arguments)]
-pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
+pub fn run_cosim<A: Agent + ?Sized, F: TransitFeed + ?Sized, W: Write>(
     agent: &mut A,
     feed: &mut F,
     setup: &CosimSetup,
@@ -133,7 +123,7 @@ pub fn run_cosim<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write>(
     Ok(lp.out)
 }
 
-impl<A: Agent + ?Sized, F: CosimFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
+impl<A: Agent + ?Sized, F: TransitFeed + ?Sized, W: Write> Loop<'_, A, F, W> {
     fn next(&mut self) -> Option<Epoch> {
         match self.feed.next_epoch() {
             Ok(e) => e,

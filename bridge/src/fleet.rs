@@ -15,34 +15,23 @@ use crate::eta_quality::EtaTracker;
 use crate::fast_hash::FastMap;
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network, XY};
-use crate::waypoints::{RoutePlan, TravelTimes, VehicleState, WaypointConfig};
-use car::{Car, Seen};
+use crate::waypoints::{Obs, RoutePlan, TravelTimes, WaypointConfig};
+use car::Car;
 use dreamr_planner::feed::{CarInfo, TrackPoint, Vec2};
 pub use epoch::EpochDraft;
 use rows::StepRows;
 
-/// One vehicle as one SUMO step reports it (a subscription result), borrowed from the step's
-/// reply so a step allocates nothing per vehicle: its id and route id are the reply's raw
-/// bytes, checked for UTF-8 only when the fleet has not seen them before (a new vehicle, a
-/// changed route), which is rare: every other step compares bytes.
+/// One row of a SUMO step: a vehicle's id and route id as the reply's raw bytes (checked for
+/// UTF-8 only when the fleet has not seen them before: a new vehicle, a changed route; every
+/// other step compares bytes), and its observation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RawObs<'a> {
+pub struct Row<'a> {
     /// SUMO vehicle id (bytes).
     pub id: &'a [u8],
     /// Route id (bytes); a change means the vehicle was rerouted.
     pub route_id: &'a [u8],
-    /// Front-bumper position (SUMO x/y).
-    pub front: XY,
-    /// Heading, degrees clockwise from north.
-    pub angle: f64,
-    /// Speed (m/s).
-    pub speed: f64,
-    /// Whether the vehicle is on an internal lane.
-    pub on_internal: bool,
-    /// Front position on the current lane (m).
-    pub lane_pos: f64,
-    /// Index of the current edge in the route.
-    pub route_index: i32,
+    /// What SUMO says of it.
+    pub obs: Obs,
 }
 
 /// What happened to a vehicle, for the run log and the event tests.
@@ -79,6 +68,25 @@ pub struct StepEvents {
     pub arrived: Vec<String>,
     /// Vehicles that started teleporting in the step.
     pub teleport_start: Vec<String>,
+}
+
+/// A route the fleet cannot take.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RouteError {
+    /// An edge of the route is not in the network the fleet was made for.
+    #[error("vehicle {vehicle}: route edge {edge} is not in the network")]
+    UnknownEdge {
+        /// The SUMO id.
+        vehicle: String,
+        /// The edge id.
+        edge: String,
+    },
+    /// A route for a vehicle no step has reported.
+    #[error("vehicle {vehicle}: route set before any observation")]
+    NotObserved {
+        /// The SUMO id.
+        vehicle: String,
+    },
 }
 
 /// A vehicle whose route edges and length the shell must fetch.
@@ -128,6 +136,9 @@ pub struct Fleet {
     /// Number of cars with `active` set (so a step where every one was seen skips the scan
     /// for vanished cars, which would touch every car that ever drove).
     n_active: usize,
+    /// A step resolved by [`Fleet::resolve_step`] and not yet advanced: its time, and how many
+    /// active cars it saw.
+    resolved: Option<(f64, usize)>,
     /// Per network edge, how many cars have it ahead (see `ahead`).
     ahead_count: Vec<u32>,
 }
@@ -149,17 +160,6 @@ const STOPPED: f64 = 0.5;
 fn heading(angle: f64) -> XY {
     let a = angle.to_radians();
     [a.sin(), a.cos()]
-}
-
-/// The per-vehicle snapshot the waypoint model needs.
-fn vehicle_state(o: &Seen) -> VehicleState {
-    VehicleState {
-        route_index: o.route_index.max(0) as usize,
-        lane_pos: o.lane_pos,
-        on_internal: o.on_internal,
-        speed: o.speed,
-        span_elapsed: None,
-    }
 }
 
 /// Car `k`'s track since the last epoch: its points in the arena, then any beyond.
@@ -212,6 +212,7 @@ impl Fleet {
             epoch_index: 0,
             step: 0,
             n_active: 0,
+            resolved: None,
         }
     }
 
@@ -297,16 +298,17 @@ impl Fleet {
         edges: &[S],
         length: f64,
         time: f64,
-    ) -> Result<(), String> {
+    ) -> Result<(), RouteError> {
         let idx = edges
             .iter()
             .map(|e| {
                 let e = e.as_ref();
-                self.net
-                    .edge_idx(e)
-                    .ok_or_else(|| format!("vehicle {id}: route edge {e} is not in the network"))
+                self.net.edge_idx(e).ok_or_else(|| RouteError::UnknownEdge {
+                    vehicle: id.to_owned(),
+                    edge: e.to_owned(),
+                })
             })
-            .collect::<Result<Vec<EdgeIdx>, String>>()?;
+            .collect::<Result<Vec<EdgeIdx>, RouteError>>()?;
         let k = match self.by_sumo.get(id.as_bytes()).copied() {
             Some(k) => k,
             None => match self.unpark(id.as_bytes()) {
@@ -315,7 +317,9 @@ impl Fleet {
             },
         };
         let Some(obs) = self.cars[k].last else {
-            return Err(format!("vehicle {id}: route set before any observation"));
+            return Err(RouteError::NotObserved {
+                vehicle: id.to_owned(),
+            });
         };
         if self.cars[k].cold.plan.is_some() {
             self.renew_id(k, time);
@@ -324,9 +328,8 @@ impl Fleet {
         self.count_ahead(k, None);
         let net = self.net.clone();
         let car = &mut self.cars[k];
-        let state = vehicle_state(&obs);
         let probe = RoutePlan::bare(&net, idx, length);
-        let front = probe.front_dist(&net, &state);
+        let front = probe.front_dist(&net, &obs);
         let plan = RoutePlan::new(
             &net,
             probe.edges,
@@ -353,7 +356,7 @@ impl Fleet {
         car.last_centre_dist = None;
         car.entered = None;
         car.span_stopped = 0.0;
-        // Active with the route id of its row now (see `may_need_routes`).
+        // Active with the route id of its row now: its next row needs no route.
         let row = car.row;
         if self.rows.car(row) == Some(k) {
             self.rows.settle(row);

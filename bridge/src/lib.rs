@@ -7,6 +7,7 @@
 pub mod cosim;
 pub mod eta_quality;
 pub mod fast_hash;
+pub mod feed_core;
 pub mod fleet;
 pub mod frames;
 pub mod net;

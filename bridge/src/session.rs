@@ -181,7 +181,7 @@ pub fn run_session(
 ) -> Result<SessionReport, SessionError> {
     let wall = Instant::now();
     std::fs::create_dir_all(&cfg.out_dir).map_err(io(&cfg.out_dir))?;
-    let frames = Frames::new(&net.location).map_err(|e| BridgeError::Sumo(e.to_string()))?;
+    let frames = Frames::new(&net.location).map_err(BridgeError::from)?;
     let (s0, g0) = default_start_goal(net.location.conv_boundary, cfg.seed);
     let (start, goal) = (cfg.start.unwrap_or(s0), cfg.goal.unwrap_or(g0));
     let mut feed_cfg = cfg.feed.clone();
@@ -227,6 +227,7 @@ pub fn run_session(
         .and_then(TraceSink::close)
         .map_err(io(&trace_path))?;
     let timings = feed.timings();
+    let epochs = feed.counts().epochs;
     let eta = feed.fleet().eta().report();
     let events = count_events(feed.events());
     let log = feed.log_path().to_path_buf();
@@ -256,7 +257,7 @@ pub fn run_session(
             sumo_steps: timings.sumo_step.as_secs_f64(),
             bridge: (timings.bridge + timings.overlapped).as_secs_f64(),
             queries: timings.queries.as_secs_f64(),
-            epochs: timings.epochs,
+            epochs,
         },
         error: outcome.error.clone(),
         outputs: vec![trace_path, cfg.out_dir.join("metrics.json"), map_path, log],

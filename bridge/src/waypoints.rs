@@ -47,21 +47,31 @@ pub struct PlannedWaypoint {
     pub pos: XY,
 }
 
-/// What SUMO says about a vehicle at one moment (the per-vehicle part of a snapshot).
+/// What SUMO says about a vehicle at one step: the bridge's one observation type, decoded
+/// from a step's reply, kept by the fleet as a car's last observation and read by the
+/// waypoint model. SUMO's frame.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct VehicleState {
-    /// Index of the current edge in the route (SUMO keeps it on the last normal edge while the
-    /// vehicle crosses a junction).
-    pub route_index: usize,
-    /// Front-bumper position on the current lane (m).
-    pub lane_pos: f64,
-    /// Whether the current lane is internal (inside a junction).
-    pub on_internal: bool,
+pub struct Obs {
+    /// Front-bumper position (SUMO x/y).
+    pub front: XY,
+    /// Heading, degrees clockwise from north.
+    pub angle: f64,
     /// Speed (m/s).
     pub speed: f64,
-    /// Seconds since the vehicle entered its current span (edge and following junction), when
-    /// the bridge saw it enter.
-    pub span_elapsed: Option<f64>,
+    /// Whether the current lane is internal (inside a junction).
+    pub on_internal: bool,
+    /// Front-bumper position on the current lane (m).
+    pub lane_pos: f64,
+    /// Index of the current edge in the route, as SUMO reports it (SUMO keeps it on the last
+    /// normal edge while the vehicle crosses a junction; negative before departure).
+    pub route_index: i32,
+}
+
+impl Obs {
+    /// The route index as an index (a negative one is the route's first edge).
+    pub fn route_index(&self) -> usize {
+        self.route_index.max(0) as usize
+    }
 }
 
 /// One route with its fixed waypoints.
@@ -93,8 +103,8 @@ impl RoutePlan {
     /// let plan = RoutePlan::new(&net, vec![net.edge_idx("a").unwrap()], 4.0, 4.0, 1, &cfg);
     /// // 1000 m minus the margin and the vehicle: four waypoints about 245 m apart.
     /// assert_eq!(plan.waypoints.len(), 4);
-    /// let state = VehicleState { route_index: 0, lane_pos: 4.0, on_internal: false, speed: 10.0, span_elapsed: None };
-    /// let etas = plan.etas(&net, &state, &TravelTimes::free_flow(&net), 0.0);
+    /// let obs = Obs { front: [4.0, 0.0], angle: 90.0, speed: 10.0, on_internal: false, lane_pos: 4.0, route_index: 0 };
+    /// let etas = plan.etas(&net, &obs, None, &TravelTimes::free_flow(&net), 0.0);
     /// assert!((etas[0].1 - 24.65).abs() < 0.01);
     /// ```
     pub fn new(
@@ -195,10 +205,10 @@ impl RoutePlan {
         i.saturating_sub(1).min(n.saturating_sub(1))
     }
 
-    /// The vehicle's front route distance in `state`.
-    pub fn front_dist(&self, net: &Network, state: &VehicleState) -> f64 {
-        self.segment(net, state.route_index)
-            .map_or(0.0, |s| s.front_dist(state))
+    /// The vehicle's front route distance at observation `obs`.
+    pub fn front_dist(&self, net: &Network, obs: &Obs) -> f64 {
+        self.segment(net, obs.route_index())
+            .map_or(0.0, |s| s.front_dist(obs))
     }
 
     /// Where route edge `route_index` lies on the route (what [`Self::front_dist`] reads), to
@@ -220,7 +230,9 @@ impl RoutePlan {
         &self.waypoints[k..]
     }
 
-    /// Remaining waypoints with their ETAs (seconds, same clock as `now`).
+    /// Remaining waypoints with their ETAs (seconds, same clock as `now`) for a vehicle at
+    /// observation `obs` that entered its current span (edge and following junction)
+    /// `span_elapsed` seconds ago, if the bridge saw it enter.
     ///
     /// The vehicle covers the rest of its current span and each span ahead in the span's
     /// travel time (see [`TravelTimes::span_time`]): learned where vehicles were seen crossing
@@ -228,43 +240,36 @@ impl RoutePlan {
     pub fn etas(
         &self,
         net: &Network,
-        state: &VehicleState,
+        obs: &Obs,
+        span_elapsed: Option<f64>,
         times: &TravelTimes,
         now: f64,
     ) -> Vec<(PlannedWaypoint, f64)> {
         let mut out = Vec::new();
-        self.for_each_eta(net, state, times, now, |w, eta| out.push((*w, eta)));
+        let f = |w: &PlannedWaypoint, eta| out.push((*w, eta));
+        self.for_each_eta_hinted(net, obs, span_elapsed, (None, None), times, now, f);
         out
     }
 
-    /// [`Self::etas`] handed to `f` one by one (no vector in between); returns their number.
-    pub fn for_each_eta(
-        &self,
-        net: &Network,
-        state: &VehicleState,
-        times: &TravelTimes,
-        now: f64,
-        f: impl FnMut(&PlannedWaypoint, f64),
-    ) -> usize {
-        self.for_each_eta_hinted(net, state, (None, None), times, now, f)
-    }
-
-    /// [`Self::for_each_eta`] given what the vehicle kept from its last step: its edge's
+    /// [`Self::etas`] handed to `f` one by one (no vector in between), given what the vehicle
+    /// kept from its last step: its edge's
     /// [`Segment`] and the [`Bounds`] around its centre. Each is used only where it still holds
     /// (the same route index; the centre inside the bounds), so the ETAs are the same; they
     /// spare the epoch the edge's record and the search of the waypoints, cache misses each.
+    #[allow(clippy::too_many_arguments)]
     pub fn for_each_eta_hinted(
         &self,
         net: &Network,
-        state: &VehicleState,
+        obs: &Obs,
+        span_elapsed: Option<f64>,
         hint: (Option<Segment>, Option<Bounds>),
         times: &TravelTimes,
         now: f64,
         mut f: impl FnMut(&PlannedWaypoint, f64),
     ) -> usize {
         let front = match hint.0 {
-            Some(seg) if seg.route_index == state.route_index => seg.front_dist(state),
-            _ => self.front_dist(net, state),
+            Some(seg) if seg.route_index == obs.route_index() => seg.front_dist(obs),
+            _ => self.front_dist(net, obs),
         };
         let half = self.length / 2.0;
         let centre = front - half;
@@ -272,7 +277,15 @@ impl RoutePlan {
             Some(b) if b.fits(centre) => self.waypoints.get(b.index..).unwrap_or(&[]),
             _ => self.remaining(centre),
         };
-        let mut clock = TimeAlong::new(self, net, state, times, front, now);
+        let mut clock = TimeAlong::new(
+            self,
+            net,
+            obs.route_index(),
+            span_elapsed,
+            times,
+            front,
+            now,
+        );
         for w in remaining {
             let t = clock.time_to(w.centre_dist + half);
             f(w, now + t);
@@ -378,10 +391,10 @@ pub struct Segment {
 
 impl Segment {
     /// The vehicle's front route distance ([`RoutePlan::front_dist`]) on this edge.
-    pub fn front_dist(&self, state: &VehicleState) -> f64 {
-        match (state.on_internal, self.end) {
-            (true, Some(end)) => (end + state.lane_pos).min(self.next),
-            _ => self.start + state.lane_pos,
+    pub fn front_dist(&self, obs: &Obs) -> f64 {
+        match (obs.on_internal, self.end) {
+            (true, Some(end)) => (end + obs.lane_pos).min(self.next),
+            _ => self.start + obs.lane_pos,
         }
     }
 }
@@ -425,12 +438,13 @@ impl<'a> TimeAlong<'a> {
     fn new(
         plan: &'a RoutePlan,
         net: &'a Network,
-        state: &VehicleState,
+        route_index: usize,
+        span_elapsed: Option<f64>,
         times: &'a TravelTimes,
         front: f64,
         now: f64,
     ) -> Self {
-        let i = state.route_index.min(plan.edges.len().saturating_sub(1));
+        let i = route_index.min(plan.edges.len().saturating_sub(1));
         let mut t = TimeAlong {
             plan,
             net,
@@ -448,7 +462,7 @@ impl<'a> TimeAlong<'a> {
         }
         // Time already spent on the span tells more than the distance left: a car that queued
         // fast to a red light is near the end but still has to wait.
-        if let (Some(spent), Some(&end)) = (state.span_elapsed, plan.starts.get(i + 1)) {
+        if let (Some(spent), Some(&end)) = (span_elapsed, plan.starts.get(i + 1)) {
             let left = (end - front).max(0.0);
             let by_time = t.span_duration(i) - spent;
             if left > 1.0 && by_time > left / t.speed {

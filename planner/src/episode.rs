@@ -55,12 +55,6 @@ pub enum EpisodeError {
     },
 }
 
-impl From<EpisodeError> for FeedError {
-    fn from(e: EpisodeError) -> Self {
-        FeedError(e.to_string())
-    }
-}
-
 /// The episode's fixed facts: where the drone starts and must go, and how many epochs follow.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EpisodeHeader {

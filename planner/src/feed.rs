@@ -59,10 +59,17 @@ pub struct Epoch {
     pub cars: Vec<CarInfo>,
 }
 
-/// Error from a transit feed (a file that does not parse, a simulator that died).
+/// Error from a transit feed (a file that does not parse, a simulator that died), with its
+/// cause.
 #[derive(Debug, thiserror::Error)]
-#[error("transit feed: {0}")]
-pub struct FeedError(pub String);
+pub enum FeedError {
+    /// An episode file that cannot be read.
+    #[error(transparent)]
+    Episode(#[from] crate::episode::EpisodeError),
+    /// Another feed's failure (the SUMO bridge's, for one).
+    #[error(transparent)]
+    Source(Box<dyn std::error::Error + Send + Sync>),
+}
 
 /// A request the agent makes of the world it rides in; feeds that cannot honour it ignore it.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,6 +96,13 @@ pub trait TransitFeed {
 
     /// Pass a request to the world before the next epoch is produced. The default ignores it.
     fn request(&mut self, _request: FeedRequest) {}
+
+    /// (old id, new id) pairs of cars that continue under a new id since the last call (a
+    /// SUMO vehicle rerouted: the old id finishes, the new one has fresh waypoints), so a
+    /// drone riding the old one rides on. None by default.
+    fn take_renames(&mut self) -> Vec<(String, String)> {
+        Vec::new()
+    }
 }
 
 impl CarInfo {
@@ -158,5 +172,9 @@ impl<F: TransitFeed + ?Sized> TransitFeed for Box<F> {
 
     fn request(&mut self, request: FeedRequest) {
         (**self).request(request)
+    }
+
+    fn take_renames(&mut self) -> Vec<(String, String)> {
+        (**self).take_renames()
     }
 }

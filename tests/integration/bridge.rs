@@ -595,3 +595,69 @@ fn the_drone_is_a_poi_that_follows_its_position() {
     }
     feed.close().unwrap();
 }
+
+/// The feed's overlap changes when the bridge works, never what it sends or computes: a live
+/// run with the overlap on, recorded, gives the same epochs, events and ETA report as the same
+/// recorded replies fed to cores with the overlap off and on (ETAs prefetched for none, some
+/// or all cars while SUMO answers), and as a live run with the overlap off.
+#[test]
+fn the_overlap_gives_the_same_outputs_on_the_same_recorded_replies() {
+    use dreamr_bridge::feed_core::recording::{Recording, Replay};
+    use dreamr_bridge::feed_core::{FeedCore, Overlap};
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tempdir");
+    let grid = dreamr_networks::scenario::GridScenario {
+        grid: 4,
+        period: 0.5,
+        end: 300.0,
+        seed: 9,
+        ..Default::default()
+    };
+    let files = grid.generate(&sumo, dir.path()).expect("scenario");
+    let net = Arc::new(read_net(&files.net).expect("net parses"));
+    let live = |overlap: Overlap, record: Option<PathBuf>| {
+        let cfg = FeedConfig {
+            warmup: 20.0,
+            horizon: 150.0,
+            overlap,
+            record,
+            ..FeedConfig::default()
+        };
+        let mut feed = SumoFeed::start(&sumo, &files.config, net.clone(), cfg).expect("starts");
+        let epochs = epochs(&mut feed, 100);
+        let out = (epochs, feed.events().to_vec(), feed.fleet().eta().report());
+        feed.close().expect("closes");
+        out
+    };
+    let path = dir.path().join("feed.rec");
+    let on = live(Overlap::On, Some(path.clone()));
+    assert!(on.0.len() == 31 && on.0.iter().any(|e| e.cars.len() > 20));
+    assert!(
+        on.1.iter()
+            .any(|(_, e)| matches!(e, FleetEvent::Arrived(_)))
+    );
+    assert_eq!(live(Overlap::Off, None), on, "live, overlap off");
+    let rec = Recording::read(&path).expect("recording");
+    let frames = dreamr_bridge::frames::Frames::new(&net.location).unwrap();
+    for (overlap, prefetch) in [
+        (Overlap::Off, 0),
+        (Overlap::On, 0),
+        (Overlap::On, 1),
+        (Overlap::On, usize::MAX),
+    ] {
+        let cfg = FeedConfig {
+            warmup: 20.0,
+            horizon: 150.0,
+            overlap,
+            ..FeedConfig::default()
+        };
+        let mut core = FeedCore::new(net.clone(), frames.clone(), cfg.core());
+        let mut replay = Replay::new(&rec);
+        let epochs = replay.run(&mut core, 100, prefetch).expect("replays");
+        assert!(replay.done(), "{overlap:?}: every recorded reply used");
+        let got = (epochs, core.events().to_vec(), core.fleet().eta().report());
+        assert!(got == on, "{overlap:?}, prefetch {prefetch}: other outputs");
+    }
+}

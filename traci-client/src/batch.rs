@@ -187,6 +187,29 @@ impl Batch {
         })
     }
 
+    /// Queues a context subscription: `vars` of every `target` object within `range` metres of
+    /// `id` (`range` [`crate::client::ALL_RANGE`] and domain SIMULATION: every vehicle).
+    pub fn subscribe_context(
+        &mut self,
+        domain: Domain,
+        id: &str,
+        target: Domain,
+        range: f64,
+        vars: &[u8],
+    ) -> Handle<()> {
+        let start = self.buf.len();
+        let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
+        request::subscribe_context(&mut self.buf, domain, id, target, range, vars, b, e);
+        let header = if self.buf[start] == 0 { 6 } else { 2 };
+        let id_at = (start + header + 16 + 4) as u32;
+        self.push(Kind::Subscribe {
+            cmd: domain.context,
+            response: domain.context_response,
+            on: !vars.is_empty(),
+            id: id_at..id_at + id.len() as u32,
+        })
+    }
+
     /// The object id of queued command `i`, for GETs and subscriptions.
     pub(crate) fn object_of(&self, kind: &Kind) -> &str {
         let r = match kind {

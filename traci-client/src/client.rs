@@ -130,6 +130,8 @@ pub struct Client {
     step_sent: Cell<bool>,
     /// A batch was sent by [`Client::send_batch`] and its reply is not read yet.
     batch_sent: Cell<bool>,
+    /// A message was sent by [`Client::send_message`] and its reply is not read yet.
+    message_sent: Cell<bool>,
     /// Time a request was outstanding at SUMO (see [`Client::sumo_busy`]), and when the
     /// pending step was sent.
     busy: Cell<Duration>,
@@ -161,6 +163,7 @@ impl Client {
             io_wait: Cell::new(Duration::ZERO),
             step_sent: Cell::new(false),
             batch_sent: Cell::new(false),
+            message_sent: Cell::new(false),
             busy: Cell::new(Duration::ZERO),
             sent_at: Cell::new(None),
         };
@@ -212,9 +215,14 @@ impl Client {
         res
     }
 
+    /// Whether a step, batch or message was sent ahead and its reply is not read yet.
+    fn reply_pending(&self) -> bool {
+        self.step_sent.get() || self.batch_sent.get() || self.message_sent.get()
+    }
+
     /// Sends `msg` (already framed) and reads the reply payload into `rbuf`.
     fn round_trip(&mut self, msg: &[u8]) -> Result<(), ClientError> {
-        if self.step_sent.get() || self.batch_sent.get() {
+        if self.reply_pending() {
             return Err(ClientError::StepOrder(
                 "a command while a step's or batch's reply is unread",
             ));
@@ -311,7 +319,7 @@ impl Client {
     /// step's results meanwhile: SUMO steps while the caller works. Any other command before
     /// that receive is refused ([`ClientError::StepOrder`]), since SUMO answers in order.
     pub fn send_step(&self, target: f64) -> Result<(), ClientError> {
-        if self.step_sent.get() || self.batch_sent.get() {
+        if self.reply_pending() {
             return Err(ClientError::StepOrder(
                 "a step sent while another reply is unread",
             ));
@@ -384,7 +392,7 @@ impl Client {
     /// [`Client::send_step`] for a step: the caller works while SUMO answers). An empty batch
     /// sends nothing.
     pub fn send_batch(&self, batch: &mut Batch) -> Result<(), ClientError> {
-        if self.step_sent.get() || self.batch_sent.get() {
+        if self.reply_pending() {
             return Err(ClientError::StepOrder(
                 "a batch sent while another reply is unread",
             ));
@@ -404,7 +412,7 @@ impl Client {
     /// while SUMO answers polls this to stop handing SUMO's idle time to its own work. `false`
     /// when nothing was sent ahead; `true` when the socket cannot be polled (stop overlapping).
     pub fn reply_arrived(&self) -> bool {
-        if !(self.step_sent.get() || self.batch_sent.get()) {
+        if !self.reply_pending() {
             return false;
         }
         if self.stream.set_nonblocking(true).is_err() {
@@ -419,6 +427,43 @@ impl Client {
             self.broken.set(true);
         }
         arrived
+    }
+
+    /// Sends `msg`, a whole framed message (a [`Batch::message`], or commands framed with
+    /// [`crate::proto::frame`]), without waiting for its reply, which [`Client::recv_reply`]
+    /// reads: for a caller that encodes and decodes with [`crate::proto`] itself (a sans-IO
+    /// core), the client is then only the socket. As [`Client::send_step`], nothing else may
+    /// be sent before the reply is read.
+    pub fn send_message(&self, msg: &[u8]) -> Result<(), ClientError> {
+        if self.reply_pending() {
+            return Err(ClientError::StepOrder(
+                "a message sent while another reply is unread",
+            ));
+        }
+        let t = self.opts.timeout;
+        self.sent_at.set(Some(Instant::now()));
+        self.io(|| (&self.stream).write_all(msg).map_err(|e| io_error(e, t)))?;
+        self.message_sent.set(true);
+        Ok(())
+    }
+
+    /// Reads the reply to the message sent by [`Client::send_message`]: its payload (the bytes
+    /// after the length prefix) is swapped into `into`, whose old buffer the client keeps for
+    /// the next reply (no copy, no allocation once warm).
+    pub fn recv_reply(&mut self, into: &mut Vec<u8>) -> Result<(), ClientError> {
+        if !self.message_sent.get() {
+            return Err(ClientError::StepOrder(
+                "a reply received without a message sent",
+            ));
+        }
+        self.message_sent.set(false);
+        let res = self.receive();
+        if let Some(at) = self.sent_at.take() {
+            self.busy.set(self.busy.get() + at.elapsed());
+        }
+        res?;
+        std::mem::swap(&mut self.rbuf, into);
+        Ok(())
     }
 
     /// The answers to `batch`, sent by [`Client::send_batch`].

@@ -176,6 +176,45 @@ fn a_pipelined_step_is_the_same_exchange_and_keeps_the_order() {
     server.join().expect("server thread");
 }
 
+/// A framed message sent with `send_message` and its payload read with `recv_reply` is the
+/// same exchange as the typed calls (a caller with its own codec uses the client as a socket).
+#[test]
+fn a_raw_message_is_the_same_exchange_as_the_typed_call() {
+    let (addr, server) = replay(&["getVersion", "setOrder", "step0", "getTime", "close"]);
+    let mut cl = Client::connect(addr, &opts()).expect("connect");
+    cl.set_order(1).expect("order");
+    let mut reply = Vec::new();
+    assert!(matches!(
+        cl.recv_reply(&mut reply),
+        Err(ClientError::StepOrder(_))
+    ));
+    let mut step = Vec::new();
+    traci_client::proto::frame::begin_message(&mut step);
+    traci_client::proto::request::simulation_step(&mut step, 0.0);
+    traci_client::proto::frame::finish_message(&mut step);
+    cl.send_message(&step).expect("send step");
+    assert!(matches!(
+        cl.send_message(&step),
+        Err(ClientError::StepOrder(_))
+    ));
+    assert!(matches!(cl.send_step(0.0), Err(ClientError::StepOrder(_))));
+    cl.recv_reply(&mut reply).expect("step reply");
+    let mut r = traci_client::proto::Reader::new(&reply);
+    let status =
+        traci_client::proto::response::read_status(&mut r, c::CMD_SIMSTEP).expect("status");
+    assert!(status.is_ok());
+    let mut b = traci_client::Batch::new();
+    let time = b.get(simulation::TIME, "");
+    cl.send_message(b.message()).expect("send batch");
+    cl.recv_reply(&mut reply).expect("batch reply");
+    let mut entries = Vec::new();
+    let answer = b.decode(&reply, &mut entries).expect("decodes");
+    // The recorded getTime answer (taken after a step to 3 s).
+    assert_eq!(answer.get(time).expect("time"), 3.0);
+    cl.close().expect("close");
+    server.join().expect("server thread");
+}
+
 #[test]
 fn another_api_version_is_refused_naming_both() {
     let (addr, server) = fake(|mut s| {

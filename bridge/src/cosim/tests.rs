@@ -25,8 +25,6 @@ impl TransitFeed for Recording {
     }
 }
 
-impl CosimFeed for Recording {}
-
 /// Hovers in place and names a fixed boarding target.
 struct Hovering(Option<BoardingTarget>);
 

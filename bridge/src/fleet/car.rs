@@ -6,35 +6,10 @@
 //! touches every cache line of its record that holds a field it reads. Keeping ids, strings
 //! and the plan's vectors out of line halves the record a step touches.
 
-use super::RawObs;
 use crate::eta_quality::CarSlot;
 use crate::net::XY;
-use crate::waypoints::{Bounds, RoutePlan, Segment};
+use crate::waypoints::{Bounds, Obs, RoutePlan, Segment};
 use dreamr_planner::feed::{CarInfo, TrackPoint};
-
-/// The numeric part of a vehicle's last observation (what the fleet keeps).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub(super) struct Seen {
-    pub(super) front: XY,
-    pub(super) angle: f64,
-    pub(super) speed: f64,
-    pub(super) on_internal: bool,
-    pub(super) lane_pos: f64,
-    pub(super) route_index: i32,
-}
-
-impl From<&RawObs<'_>> for Seen {
-    fn from(o: &RawObs<'_>) -> Self {
-        Seen {
-            front: o.front,
-            angle: o.angle,
-            speed: o.speed,
-            on_internal: o.on_internal,
-            lane_pos: o.lane_pos,
-            route_index: o.route_index,
-        }
-    }
-}
 
 /// A vehicle: the per-step state inline, the rest in [`Cold`].
 #[derive(Debug, Clone)]
@@ -46,7 +21,7 @@ pub(super) struct Car {
     pub(super) length: f64,
     /// Whether `cold.plan` is set (read every step; the plan itself only when needed).
     pub(super) has_plan: bool,
-    pub(super) last: Option<Seen>,
+    pub(super) last: Option<Obs>,
     /// Centre position (SUMO x/y) at the last observation.
     pub(super) centre: XY,
     /// The last heading computed: the angle's bits and its unit vector.

@@ -8,12 +8,9 @@
 //! same inputs either way, and everything with an order (the tracker's predictions, the list of
 //! cars) happens in the second half in the cars' order, so the epoch is the same.
 
-use super::{Car, Fleet, take_track, vehicle_state};
+use super::{Car, Fleet, take_track};
 use crate::net::EdgeIdx;
 use dreamr_planner::feed::{CarInfo, Epoch, Waypoint};
-
-/// Cars between two questions to `epoch_begin`'s `stop` (a few microseconds of work).
-const STOP_EVERY: usize = 32;
 
 /// An epoch begun by [`Fleet::epoch_begin`], to finish with [`Fleet::epoch_finish`].
 #[derive(Debug)]
@@ -23,6 +20,8 @@ pub struct EpochDraft {
     live: Vec<usize>,
     /// Per car of `live`: its route if computed already.
     routes: Vec<Option<Vec<Waypoint>>>,
+    /// The next car of `live` [`Fleet::epoch_prefetch`] looks at.
+    next: usize,
 }
 
 impl EpochDraft {
@@ -37,53 +36,63 @@ impl Fleet {
     /// feed id that finished since the last epoch (route `None`, reported once). Records the
     /// ETAs in the quality tracker.
     pub fn epoch(&mut self, time: f64) -> Epoch {
-        let draft = self.epoch_begin(time, |_| false, || false);
+        let draft = self.epoch_begin(time);
         self.epoch_finish(draft)
     }
 
-    /// Begins the epoch at `time`: computes the routes of the cars whose remaining route has no
-    /// edge for which `pending` holds (edges whose travel time will be set before
-    /// [`Self::epoch_finish`]), until `stop` (asked every few cars) says so; the rest are left
-    /// to `epoch_finish`. Between the two, only travel times of `pending` edges may change;
-    /// then the epoch is the one [`Self::epoch`] gives at the end, whichever cars were done.
-    pub fn epoch_begin(
-        &mut self,
-        time: f64,
-        pending: impl Fn(EdgeIdx) -> bool,
-        mut stop: impl FnMut() -> bool,
-    ) -> EpochDraft {
+    /// Begins the epoch at `time` (nothing computed yet; see [`Self::epoch_prefetch`]).
+    pub fn epoch_begin(&mut self, time: f64) -> EpochDraft {
         // Cars activated since the last epoch were appended; the epoch lists cars in creation
         // order.
         let cars = &self.cars;
         self.live.sort_unstable_by_key(|&k| cars[k].seq);
         let live = std::mem::take(&mut self.live);
-        let mut stopped = false;
-        let routes = live
-            .iter()
-            .enumerate()
-            .map(|(n, &k)| {
-                stopped = stopped || (n % STOP_EVERY == 0 && stop());
-                if stopped {
-                    return None;
-                }
-                let car = &self.cars[k];
-                let plan = car.cold.plan.as_ref().filter(|_| car.active)?;
-                let o = car.last.as_ref()?;
-                // From the span the car is on (as the ETAs' clock starts).
-                let i = (o.route_index.max(0) as usize).min(plan.edges.len().saturating_sub(1));
-                let ahead = plan.edges.get(i..).unwrap_or(&[]);
-                if ahead.iter().any(|&e| pending(e)) {
-                    return None;
-                }
-                self.route_of(car, time)
-            })
-            .collect();
-        EpochDraft { time, live, routes }
+        let routes = vec![None; live.len()];
+        EpochDraft {
+            time,
+            live,
+            routes,
+            next: 0,
+        }
+    }
+
+    /// Computes the routes of up to `cars` more cars of `draft` ahead of
+    /// [`Self::epoch_finish`], skipping those whose remaining route has an edge for which
+    /// `pending` holds (edges whose travel time will be set before `epoch_finish`); returns
+    /// whether cars are left. Between the two, only travel times of `pending` edges may
+    /// change; then the epoch is the one [`Self::epoch`] gives at the end, however many cars
+    /// were done ahead.
+    pub fn epoch_prefetch(
+        &self,
+        draft: &mut EpochDraft,
+        pending: impl Fn(EdgeIdx) -> bool,
+        cars: usize,
+    ) -> bool {
+        let end = draft.next.saturating_add(cars).min(draft.live.len());
+        for n in draft.next..end {
+            let car = &self.cars[draft.live[n]];
+            let Some(plan) = car.cold.plan.as_ref().filter(|_| car.active) else {
+                continue;
+            };
+            let Some(o) = car.last.as_ref() else {
+                continue;
+            };
+            // From the span the car is on (as the ETAs' clock starts).
+            let i = o.route_index().min(plan.edges.len().saturating_sub(1));
+            let ahead = plan.edges.get(i..).unwrap_or(&[]);
+            if !ahead.iter().any(|&e| pending(e)) {
+                draft.routes[n] = self.route_of(car, draft.time);
+            }
+        }
+        draft.next = end;
+        end < draft.live.len()
     }
 
     /// Finishes an epoch begun by [`Self::epoch_begin`].
     pub fn epoch_finish(&mut self, draft: EpochDraft) -> Epoch {
-        let EpochDraft { time, live, routes } = draft;
+        let EpochDraft {
+            time, live, routes, ..
+        } = draft;
         let mut keep = Vec::with_capacity(live.len());
         let mut cars = Vec::with_capacity(live.len());
         for (&k, route) in live.iter().zip(routes) {
@@ -133,14 +142,14 @@ impl Fleet {
         let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
             return None;
         };
-        let mut state = vehicle_state(o);
-        state.span_elapsed = match car.entered {
-            Some((ri, at, true)) if ri == state.route_index => Some(time - at),
+        let span_elapsed = match car.entered {
+            Some((ri, at, true)) if ri == o.route_index() => Some(time - at),
             _ => None,
         };
         let mut route = Vec::with_capacity(plan.waypoints.len());
         let hint = (car.seg, car.wp_bounds);
-        plan.for_each_eta_hinted(&self.net, &state, hint, &self.times, time, |w, eta| {
+        let (net, times) = (&self.net, &self.times);
+        plan.for_each_eta_hinted(net, o, span_elapsed, hint, times, time, |w, eta| {
             route.push(Waypoint {
                 id: w.id,
                 pos: self.frames.sumo_to_planner(w.pos),

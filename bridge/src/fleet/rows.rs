@@ -14,8 +14,11 @@ pub(super) const PARKED: usize = usize::MAX;
 #[derive(Debug, Default)]
 pub(super) struct StepRows {
     cars: Vec<usize>,
+    /// Per row: its key in the step's input (where [`super::Fleet::advance_step`] reads its
+    /// observation).
+    keys: Vec<usize>,
     /// Per row: whether the car was active with this route id once the step was processed
-    /// (it will need no route while both stay so; see `Fleet::may_need_routes`).
+    /// (it will need no route while both stay so).
     settled: Vec<bool>,
     /// Per row: id bytes `ids[a..b]`, route id bytes `routes[c..d]`.
     spans: Vec<(u32, u32, u32, u32)>,
@@ -27,22 +30,41 @@ impl StepRows {
     /// Empties the rows (keeps the buffers).
     pub(super) fn clear(&mut self) {
         self.cars.clear();
+        self.keys.clear();
         self.settled.clear();
         self.spans.clear();
         self.ids.clear();
         self.routes.clear();
     }
 
-    /// Appends a row (`settled`: see the field); returns its index.
-    pub(super) fn push(&mut self, car: usize, id: &[u8], route: &[u8], settled: bool) -> usize {
+    /// Appends a row (`settled`, `key`: see the fields); returns its index.
+    pub(super) fn push(
+        &mut self,
+        car: usize,
+        id: &[u8],
+        route: &[u8],
+        settled: bool,
+        key: usize,
+    ) -> usize {
         let (a, c) = (self.ids.len() as u32, self.routes.len() as u32);
         self.ids.extend_from_slice(id);
         self.routes.extend_from_slice(route);
         let (b, d) = (self.ids.len() as u32, self.routes.len() as u32);
         self.spans.push((a, b, c, d));
         self.settled.push(settled);
+        self.keys.push(key);
         self.cars.push(car);
         self.cars.len() - 1
+    }
+
+    /// Number of rows.
+    pub(super) fn len(&self) -> usize {
+        self.cars.len()
+    }
+
+    /// The key of row `row` (0 out of range).
+    pub(super) fn key(&self, row: usize) -> usize {
+        self.keys.get(row).copied().unwrap_or(0)
     }
 
     /// The car of row `row` (`None` out of range or for a car parked since).
@@ -94,8 +116,9 @@ mod tests {
     #[test]
     fn rows_keep_ids_and_routes_apart() {
         let mut r = StepRows::default();
-        assert_eq!(r.push(7, b"veh1", b"r1", true), 0);
-        assert_eq!(r.push(3, b"veh10", b"", false), 1);
+        assert_eq!(r.push(7, b"veh1", b"r1", true, 4), 0);
+        assert_eq!(r.push(3, b"veh10", b"", false, 9), 1);
+        assert_eq!((r.len(), r.key(0), r.key(1)), (2, 4, 9));
         assert!(r.settled(0) && !r.settled(1) && !r.settled(2));
         r.settle(1);
         assert!(r.settled(1));

@@ -1,24 +1,50 @@
-//! The fleet's per-step update on the fast path: each observation found in the last step's
-//! order, its car advanced (centre, track, waypoint passes, learned span times).
+//! The fleet's per-step update on the fast path: each row found in the last step's order
+//! ([`Fleet::resolve_step`]), then its car advanced (centre, track, waypoint passes, learned
+//! span times; [`Fleet::advance_step`]).
 //!
 //! This runs for every vehicle at every SUMO step, right after SUMO's own step has evicted the
 //! fleet from the caches, so it is written to touch as little as it can: the last step's rows
 //! instead of a hash table, the car's inline state instead of its route.
 
 use super::rows::StepRows;
-use super::{Fleet, RawObs, RouteNeeded, STOPPED, Seen, StepEvents, heading, vehicle_state};
+use super::{Fleet, RouteNeeded, Row, STOPPED, StepEvents, heading};
 use crate::fleet::FleetEvent;
+use crate::waypoints::Obs;
 use dreamr_planner::feed::TrackPoint;
 
 impl Fleet {
-    /// Feeds one SUMO step at `time`: every vehicle's observation (all vehicles on the
-    /// network) and the step's event lists. Returns the vehicles whose route must be fetched
-    /// (new, rerouted, back from a teleport), to be answered with [`Fleet::set_route`]. A new
-    /// id or a changed route id that is not UTF-8 is logged and its observation skipped.
+    /// Feeds one SUMO step at `time`: every vehicle's row (all vehicles on the network) and the
+    /// step's event lists. Returns the vehicles whose route must be fetched (new, rerouted,
+    /// back from a teleport), to be answered with [`Fleet::set_route`]. A new id or a changed
+    /// route id that is not UTF-8 is logged and its row skipped.
+    ///
+    /// The same as [`Fleet::resolve_step`] then [`Fleet::advance_step`].
     pub fn observe_step<'a>(
         &mut self,
         time: f64,
-        obs: impl IntoIterator<Item = RawObs<'a>>,
+        rows: impl IntoIterator<Item = Row<'a>>,
+        ev: &StepEvents,
+    ) -> Vec<RouteNeeded> {
+        let rows: Vec<Row<'a>> = rows.into_iter().collect();
+        let keys = rows.iter().enumerate().map(|(k, r)| (k, r.id, r.route_id));
+        let needed = self.resolve_step(time, keys, ev);
+        self.advance_step(|k| Some(rows[k].obs));
+        needed
+    }
+
+    /// The first half of a step at `time`: the step's arrivals and teleports finish their
+    /// cars, each row (`(key, id, route id)`, in the step's order) is matched with its car (a
+    /// new vehicle gets one), and the vehicles whose route must be fetched are returned, as by
+    /// [`Fleet::observe_step`]. Nothing is advanced: [`Fleet::advance_step`] does that, reading
+    /// each row's observation by its key, once the routes are fetched (or while SUMO steps).
+    ///
+    /// Why split: the routes must be read at this step's state, and SUMO's next step can only
+    /// be sent after that; with the split, the rows are read once and the cars advance while
+    /// SUMO works.
+    pub fn resolve_step<'a>(
+        &mut self,
+        time: f64,
+        rows: impl IntoIterator<Item = (usize, &'a [u8], &'a [u8])>,
         ev: &StepEvents,
     ) -> Vec<RouteNeeded> {
         self.step += 1;
@@ -31,23 +57,23 @@ impl Fleet {
         let mut needed = Vec::new();
         let mut seen_active = 0;
         let prev = std::mem::take(&mut self.rows);
-        let mut rows = std::mem::take(&mut self.spare_rows);
-        rows.clear();
+        let mut next = std::mem::take(&mut self.spare_rows);
+        next.clear();
         let mut cursor = 0;
-        for o in obs {
-            let Some((k, prev_row)) = self.car_of(o.id, &prev, &mut cursor) else {
+        for (key, id, route_id) in rows {
+            let Some((k, prev_row)) = self.car_of(id, &prev, &mut cursor) else {
                 continue;
             };
             let car = &mut self.cars[k];
             // The route id bytes equal to the last step's: the comparison with the car's route
             // id is the one made then (unless the route was set since).
             let same_route = match (prev_row, car.route_same) {
-                (Some(j), Some(same)) if prev.route(j) == o.route_id => same,
-                _ => car.cold.route_id.as_bytes() == o.route_id,
+                (Some(j), Some(same)) if prev.route(j) == route_id => same,
+                _ => car.cold.route_id.as_bytes() == route_id,
             };
             let settled = car.active && same_route;
             if !settled {
-                let Ok(route_id) = std::str::from_utf8(o.route_id) else {
+                let Ok(route_id) = std::str::from_utf8(route_id) else {
                     tracing::warn!("vehicle {}: route id is not utf-8", car.cold.sumo_id);
                     continue;
                 };
@@ -58,70 +84,37 @@ impl Fleet {
             }
             car.route_same = Some(same_route);
             car.seen_step = self.step;
-            car.row = rows.push(k, o.id, o.route_id, settled);
-            car.last = Some(Seen::from(&o));
+            car.row = next.push(k, id, route_id, settled, key);
             // Counted once per car: SUMO reports each vehicle once per step.
             seen_active += usize::from(car.active);
-            if car.active && same_route {
-                self.advance(k, time);
-            }
         }
-        self.rows = rows;
+        self.rows = next;
         self.spare_rows = prev;
-        if seen_active != self.n_active {
-            self.vanish_unseen(time);
-        }
+        self.resolved = Some((time, seen_active));
         needed
     }
 
-    /// The SUMO ids of the vehicles of a step (its observations and event lists, not yet fed
-    /// to [`Fleet::observe_step`]) that may need their route fetched: a superset of what
-    /// `observe_step` will return, found without changing the fleet. Why: with it the shell
-    /// fetches those routes and sends SUMO its next step before feeding the observations, so
-    /// SUMO steps while the fleet works, yet every route is read at the step it belongs to.
-    ///
-    /// A row needs nothing when its vehicle was active with the same route id after the last
-    /// step (the row expected in the last step's order says so without reading the car) or,
-    /// found by id, is active with that route id now; and it is not finishing in this step.
-    pub fn may_need_routes<'a>(
-        &self,
-        obs: impl IntoIterator<Item = RawObs<'a>>,
-        ev: &StepEvents,
-    ) -> Vec<String> {
-        let prev = &self.rows;
-        let finishing = |id: &[u8]| {
-            let mut ids = ev.arrived.iter().chain(&ev.teleport_start);
-            ids.any(|a| a.as_bytes() == id)
+    /// The second half of the step [`Fleet::resolve_step`] began: each matched row's car gets
+    /// its observation (`obs` of the row's key) and, when it is active on the same route,
+    /// advances (centre, track, waypoint passes, learned span times); active cars absent from
+    /// the step vanish. A no-op without a resolved step; a row whose key has no observation
+    /// is left as it was.
+    pub fn advance_step(&mut self, obs: impl Fn(usize) -> Option<Obs>) {
+        let Some((time, seen_active)) = self.resolved.take() else {
+            return;
         };
-        let mut cursor = 0;
-        let mut out = Vec::new();
-        for o in obs {
-            let expected = [cursor, cursor + 1]
-                .into_iter()
-                .find(|&j| prev.car(j).is_some() && prev.id(j) == o.id);
-            let fine = match expected {
-                Some(j) => {
-                    cursor = j + 1;
-                    prev.settled(j) && prev.route(j) == o.route_id
-                }
-                None => self.by_sumo.get(o.id).is_some_and(|&k| {
-                    // The same resynchronisation as `car_of`'s, so both see the same rows.
-                    let car = &self.cars[k];
-                    if prev.car(car.row) == Some(k) {
-                        cursor = car.row + 1;
-                    }
-                    car.active && car.cold.route_id.as_bytes() == o.route_id
-                }),
+        for row in 0..self.rows.len() {
+            let (Some(k), Some(o)) = (self.rows.car(row), obs(self.rows.key(row))) else {
+                continue;
             };
-            // Ids or route ids that are not UTF-8 are skipped by `observe_step` too.
-            if (!fine || finishing(o.id))
-                && let (Ok(id), Ok(_)) =
-                    (std::str::from_utf8(o.id), std::str::from_utf8(o.route_id))
-            {
-                out.push(id.to_owned());
+            self.cars[k].last = Some(o);
+            if self.rows.settled(row) {
+                self.advance(k, time);
             }
         }
-        out
+        if seen_active != self.n_active {
+            self.vanish_unseen(time);
+        }
     }
 
     /// The car observed as `id`: the one expected at the cursor in the last step's order
@@ -186,14 +179,14 @@ impl Fleet {
         // The car keeps its edge's segment and the waypoints around its centre, so a step
         // that changes neither reads nothing of the route (after SUMO's step the route's
         // arrays are out of the caches; the car is read anyway).
-        let state = vehicle_state(&o);
+        let ri = o.route_index();
         let plan = || car.cold.plan.as_ref();
         let seg = match car.seg {
-            Some(s) if s.route_index == state.route_index => Some(s),
-            _ => plan().and_then(|p| p.segment(&self.net, state.route_index)),
+            Some(s) if s.route_index == ri => Some(s),
+            _ => plan().and_then(|p| p.segment(&self.net, ri)),
         };
         car.seg = seg;
-        let c = seg.map_or(0.0, |s| s.front_dist(&state)) - half;
+        let c = seg.map_or(0.0, |s| s.front_dist(&o)) - half;
         if let (Some((_, t0)), true) = (car.last_centre_dist, o.speed < STOPPED) {
             car.span_stopped += time - t0;
         }
@@ -216,7 +209,6 @@ impl Fleet {
             }
         }
         car.last_centre_dist = Some((c, time));
-        let ri = o.route_index.max(0) as usize;
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
                 // A route index past the plan's end (SUMO's route and the fetched one out of

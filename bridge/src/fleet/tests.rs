@@ -12,7 +12,7 @@ fn fleet() -> Fleet {
 }
 
 /// A vehicle driving east along a b c at 10 m/s: its observation at front route distance `d`.
-fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> RawObs<'a> {
+fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> Row<'a> {
     let (on_internal, route_index, lane_pos) = if d < 300.0 {
         (false, 0, d)
     } else if d < 310.0 {
@@ -22,15 +22,17 @@ fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> RawObs<'a> {
     } else {
         (false, 2, d - 620.0)
     };
-    RawObs {
+    Row {
         id: id.as_bytes(),
         route_id: route_id.as_bytes(),
-        front: [d, 0.0],
-        angle: 90.0,
-        speed: 10.0,
-        on_internal,
-        lane_pos,
-        route_index,
+        obs: Obs {
+            front: [d, 0.0],
+            angle: 90.0,
+            speed: 10.0,
+            on_internal,
+            lane_pos,
+            route_index,
+        },
     }
 }
 
@@ -176,7 +178,14 @@ fn unknown_route_edges_are_an_error() {
     let mut f = fleet();
     f.observe_step(0.0, vec![obs("v", 5.0, "r0")], &StepEvents::default());
     let err = f.set_route("v", &["a", "zz"], 4.0, 0.0).unwrap_err();
-    assert!(err.contains("zz"));
+    assert_eq!(
+        err,
+        RouteError::UnknownEdge {
+            vehicle: "v".into(),
+            edge: "zz".into()
+        }
+    );
+    assert!(err.to_string().contains("zz"), "{err}");
     assert_eq!(f.edges_ahead(), Vec::<EdgeIdx>::new());
 }
 
@@ -229,11 +238,12 @@ fn cars_done_with_are_parked_and_one_back_from_a_teleport_keeps_its_ids_and_orde
 }
 
 /// A seeded script of departures, reroutes, arrivals, removals, teleports and reordered
-/// rows: before every step, `may_need_routes` names every vehicle `observe_step` then asks a
-/// route for (the SUMO shell fetches those before sending the next step), and on a step
-/// where nothing happened it names none.
+/// rows, fed to one fleet a step at a time and to another in two halves as the SUMO feed
+/// does (the rows matched and the routes named first, their observations read by key after,
+/// in another order of keys): the same routes are asked for, none on a step where nothing
+/// happened, and every epoch is the same.
 #[test]
-fn may_need_routes_covers_every_route_the_step_needs() {
+fn a_step_in_two_halves_is_the_step() {
     use rand::{Rng, SeedableRng};
     struct Veh {
         id: String,
@@ -242,7 +252,7 @@ fn may_need_routes_covers_every_route_the_step_needs() {
         away_until: u32,
     }
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
-    let mut f = fleet();
+    let (mut f, mut halves) = (fleet(), fleet());
     let mut vehs: Vec<Veh> = Vec::new();
     let mut quiet_steps = 0;
     let mut ahead_seen = false;
@@ -293,31 +303,39 @@ fn may_need_routes_covers_every_route_the_step_needs() {
             let j = rng.random_range(0..rows.len() - 1);
             rows.swap(j, j + 1);
         }
-        let obs: Vec<RawObs> = rows.iter().map(|(id, d, r)| obs(id, *d, r)).collect();
-        let may: Vec<String> = f.may_need_routes(obs.iter().copied(), &ev);
-        let needed = f.observe_step(f64::from(t), obs, &ev);
-        for n in &needed {
-            assert!(
-                may.contains(&n.id),
-                "step {t}: {} needed, not in {may:?}",
-                n.id
-            );
-            // Routes of one to three edges, so cars have different edges ahead.
-            let v = vehs.iter().find(|v| v.id == n.id).map_or(0, |v| v.route);
-            let edges = &route()[..3 - (v as usize + n.id.len()) % 3];
-            f.set_route(&n.id, edges, 4.0, f64::from(t)).unwrap();
+        let obs: Vec<Row> = rows.iter().map(|(id, d, r)| obs(id, *d, r)).collect();
+        let n = obs.len();
+        let keys = obs
+            .iter()
+            .enumerate()
+            .map(|(k, o)| (n - 1 - k, o.id, o.route_id));
+        let named = halves.resolve_step(f64::from(t), keys, &ev);
+        halves.advance_step(|key| Some(obs[n - 1 - key].obs));
+        let needed = f.observe_step(f64::from(t), obs.iter().copied(), &ev);
+        assert_eq!(named, needed, "step {t}");
+        for fleet in [&mut f, &mut halves] {
+            for n in &needed {
+                // Routes of one to three edges, so cars have different edges ahead.
+                let v = vehs.iter().find(|v| v.id == n.id).map_or(0, |v| v.route);
+                let edges = &route()[..3 - (v as usize + n.id.len()) % 3];
+                fleet.set_route(&n.id, edges, 4.0, f64::from(t)).unwrap();
+            }
         }
-        if !changed && needed.is_empty() {
-            quiet_steps += 1;
-            // Reordered rows are found by id; vehicles given a route last step are settled.
-            assert!(may.is_empty(), "step {t}: {may:?} on a quiet step");
-        }
+        // Reordered rows are found by id; vehicles given a route last step are settled: most
+        // steps need no route (a car back from a teleport is the one unscripted change).
+        quiet_steps += usize::from(!changed && needed.is_empty());
+        assert_eq!(halves.take_events(), f.take_events(), "step {t}");
         if t % 5 == 4 {
             // The counted edges ahead are the ones a walk of every car's route finds.
             let walked = f.edges_ahead_walked();
             assert_eq!(f.edges_ahead(), walked, "step {t}");
+            assert_eq!(halves.edges_ahead(), walked, "step {t}");
             ahead_seen |= !walked.is_empty();
-            f.epoch(f64::from(t));
+            assert_eq!(
+                halves.epoch(f64::from(t)),
+                f.epoch(f64::from(t)),
+                "step {t}"
+            );
         }
     }
     assert!(ahead_seen);
@@ -343,7 +361,9 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     drive_two(&mut split);
     drive_two(&mut whole);
     let a = whole.net().edge_idx("a").unwrap();
-    let draft = split.epoch_begin(25.0, |e| e == a, || false);
+    let mut draft = split.epoch_begin(25.0);
+    // Two cars, one chunk of at most 32: nothing left after it.
+    assert!(!split.epoch_prefetch(&mut draft, |e| e == a, 32));
     assert_eq!(
         draft.computed(),
         1,
@@ -361,7 +381,8 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     let (mut split, mut whole) = (fleet(), fleet());
     drive_two(&mut split);
     drive_two(&mut whole);
-    let draft = split.epoch_begin(25.0, |e| e == a, || true);
+    let mut draft = split.epoch_begin(25.0);
+    assert!(split.epoch_prefetch(&mut draft, |e| e == a, 0));
     assert_eq!(draft.computed(), 0);
     assert_eq!(split.epoch_finish(draft), whole.epoch(25.0));
 }

@@ -85,16 +85,17 @@ fn positions_are_vehicle_centres() {
     let net = line_net();
     let cfg = WaypointConfig::default();
     let p = RoutePlan::new(&net, route(&net), 10.0, 20.0, 1, &cfg);
-    let state = VehicleState {
-        route_index: 0,
-        lane_pos: 20.0,
-        on_internal: false,
+    let state = Obs {
+        front: [0.0, 0.0],
+        angle: 0.0,
         speed: 10.0,
-        span_elapsed: None,
+        on_internal: false,
+        lane_pos: 20.0,
+        route_index: 0,
     };
     assert_eq!(p.front_dist(&net, &state), 20.0);
     let first = p.waypoints[0];
-    let eta = p.etas(&net, &state, &TravelTimes::free_flow(&net), 0.0)[0].1;
+    let eta = p.etas(&net, &state, None, &TravelTimes::free_flow(&net), 0.0)[0].1;
     // The centre travels (first.centre_dist - 15) m at 10 m/s on edge a.
     assert!((eta - (first.centre_dist - 15.0) / 10.0).abs() < 1e-9);
 }
@@ -113,15 +114,16 @@ fn passing_times_are_interpolated() {
     );
 }
 
-fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> VehicleState {
+fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> Obs {
     let f: Vec<&str> = s.split(':').collect();
     let e = net.edge_idx(f[0]).unwrap();
-    VehicleState {
-        route_index: p.edges.iter().position(|&x| x == e).unwrap(),
-        lane_pos: f[1].parse().unwrap(),
-        on_internal: f[2] == "1",
+    Obs {
+        front: [0.0, 0.0],
+        angle: 0.0,
         speed,
-        span_elapsed: None,
+        on_internal: f[2] == "1",
+        lane_pos: f[1].parse().unwrap(),
+        route_index: (p.edges.iter().position(|&x| x == e).unwrap()) as i32,
     }
 }
 
@@ -146,7 +148,7 @@ fn render_cases() -> String {
         let f: Vec<&str> = line.split('|').map(str::trim).collect();
         let state = parse_state(&net, &p, f[1], f[2].parse().unwrap());
         let times = parse_times(&net, f[3]);
-        let etas = p.etas(&net, &state, &times, f[4].parse().unwrap());
+        let etas = p.etas(&net, &state, None, &times, f[4].parse().unwrap());
         write!(out, "{} | {:.1} |", f[0], p.front_dist(&net, &state)).unwrap();
         for (w, eta) in etas {
             write!(out, " {}:{:.1}:{:.2}", w.id, w.centre_dist, eta).unwrap();
@@ -176,14 +178,15 @@ fn etas_are_non_decreasing_and_in_the_future() {
     let p = plan(&net);
     for speed in [0.0, 3.0, 15.0] {
         for pos in [0.0, 50.0, 299.0] {
-            let s = VehicleState {
-                route_index: 0,
-                lane_pos: pos,
-                on_internal: false,
+            let s = Obs {
+                front: [0.0, 0.0],
+                angle: 0.0,
                 speed,
-                span_elapsed: None,
+                on_internal: false,
+                lane_pos: pos,
+                route_index: 0,
             };
-            let etas = p.etas(&net, &s, &TravelTimes::free_flow(&net), 100.0);
+            let etas = p.etas(&net, &s, None, &TravelTimes::free_flow(&net), 100.0);
             assert!(etas.windows(2).all(|w| w[0].1 <= w[1].1));
             assert!(etas.iter().all(|(_, t)| *t >= 100.0));
         }
@@ -219,15 +222,16 @@ fn a_known_red_light_adds_its_exact_wait() {
     let mut t = TravelTimes::free_flow(&net);
     // Vehicles crossed b -> c in 40 s, 20 of them moving: 20 s moving plus the wait.
     t.observe(&net, b, c, 40.0, 20.0);
-    let state = VehicleState {
-        route_index: 1,
-        lane_pos: 0.0,
-        on_internal: false,
+    let state = Obs {
+        front: [0.0, 0.0],
+        angle: 0.0,
         speed: 20.0,
-        span_elapsed: Some(0.0),
+        on_internal: false,
+        lane_pos: 0.0,
+        route_index: 1,
     };
     let first_on_c = |t: &TravelTimes| {
-        let etas = p.etas(&net, &state, t, 0.0);
+        let etas = p.etas(&net, &state, Some(0.0), t, 0.0);
         etas.iter()
             .find(|(w, _)| p.edges[w.route_index] == c)
             .map(|(_, eta)| *eta)
