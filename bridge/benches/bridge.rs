@@ -13,8 +13,9 @@
 //!   (outside the timing), standing in for SUMO's step that evicts the fleet from the caches.
 //! - `... -- record <name.sumocfg> <name.net.xml> <out> [minutes] [warm-up s]` (default 10
 //!   minutes from 1500 s: 500 to 600 vehicles) and `... -- replay <name.net.xml> <recording>
-//!   [rounds] [flush MB]` (default 5 rounds, 64 MB): the feed core's work per epoch on
-//!   recorded SUMO traffic, without SUMO (see `support/replay.rs`).
+//!   [rounds] [flush MB] [warm-up s]` (default 5 rounds, 64 MB, the recording's 1500 s): the
+//!   feed core's work per epoch on recorded SUMO traffic, without SUMO (see
+//!   `support/replay.rs`).
 
 #[path = "support/replay.rs"]
 mod replay;
@@ -394,7 +395,14 @@ fn main() {
         Some("replay") if args.len() >= 3 => {
             let rounds = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(5);
             let flush = args.get(4).and_then(|m| m.parse().ok()).unwrap_or(64);
-            replay::replay(Path::new(&args[1]), Path::new(&args[2]), rounds, flush);
+            let warmup = args.get(5).and_then(|m| m.parse().ok()).unwrap_or(1500.0);
+            replay::replay(
+                Path::new(&args[1]),
+                Path::new(&args[2]),
+                rounds,
+                flush,
+                warmup,
+            );
         }
         Some("feed") if args.len() >= 3 => {
             let minutes = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(30.0);
@@ -414,7 +422,7 @@ fn main() {
             bench_fleet(Path::new(&args[1]), n, flush);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB] | record <cfg.sumocfg> <net.xml> <out> [minutes] [warm-up s] | replay <net.xml> <recording> [rounds] [flush MB]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB] | record <cfg.sumocfg> <net.xml> <out> [minutes] [warm-up s] | replay <net.xml> <recording> [rounds] [flush MB] [warm-up s]"
         ),
     }
 }

@@ -4,7 +4,6 @@
 //! Pure parts (no SUMO): [`net`] (the `.net.xml` model), [`frames`] (SUMO x/y, planner frame,
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
-pub mod cosim;
 pub mod eta_quality;
 pub mod fast_hash;
 pub mod feed_core;
@@ -14,6 +13,5 @@ pub mod net;
 pub mod session;
 pub mod sumo_feed;
 pub mod svg;
-pub mod trace;
 pub mod travel_times;
 pub mod waypoints;

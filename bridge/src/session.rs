@@ -4,17 +4,19 @@
 //! The CLI (`dreamr run`) finds SUMO, builds the network, loads the policies and makes the
 //! agent; everything after that is here, so tests drive the same code path.
 
-use crate::cosim::{CosimOutcome, CosimSetup, Ride, run_cosim};
 use crate::eta_quality::EtaReport;
 use crate::fleet::FleetEvent;
 use crate::frames::Frames;
 use crate::net::Network;
 use crate::sumo_feed::{BridgeError, FeedConfig, SumoFeed};
 use crate::svg::{MapContent, PathPoint, render};
-use crate::trace::TraceWriter;
 use dreamr_planner::dynamics::DroneModel;
-use dreamr_planner::feed::Vec2;
-use dreamr_planner::sim::{Agent, Metrics, SimRules};
+use dreamr_planner::feed::{Epoch, Vec2};
+use dreamr_planner::sim::{
+    Agent, Drone, EpisodeLog, EpisodeObserver, EpisodeSetup, LiveSetup, Metrics, Ride, SimRules,
+    run_loop,
+};
+use dreamr_planner::solver_log::TraceWriter;
 use rand::{Rng, SeedableRng};
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -59,7 +61,7 @@ pub struct SessionConfig {
     /// Write the trace gzip-compressed, as `trace.json.gz` (the same bytes inside, about 3.5x
     /// smaller).
     pub compress_trace: bool,
-    /// Set to end the run early, everything so far kept (see [`CosimSetup::interrupt`]).
+    /// Set to end the run early, everything so far kept (see [`LiveSetup::interrupt`]).
     pub interrupt: Option<&'static std::sync::atomic::AtomicBool>,
 }
 
@@ -202,28 +204,38 @@ pub fn run_session(
     let sink = TraceSink::new(BufWriter::new(file), cfg.compress_trace);
     let mut trace =
         TraceWriter::new(sink, start, goal, feed_cfg.epoch_duration).map_err(io(&trace_path))?;
-    let setup = CosimSetup {
+    let setup = EpisodeSetup {
         start,
-        goal,
         max_steps: (feed_cfg.horizon / feed_cfg.epoch_duration).round() as u32,
+        trace: false,
+    };
+    let live = LiveSetup {
         pickup: cfg.pickup,
         show_drone: feed_cfg.gui || feed_cfg.drone_poi,
         interrupt: cfg.interrupt,
+        peek: false,
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(cfg.seed);
-    let outcome = run_cosim(
+    let rules = rules.with_goal(goal);
+    let mut observer = Observer {
+        trace: &mut trace,
+        progress,
+    };
+    let outcome = run_loop(
         agent,
         &mut feed,
         &setup,
+        &live,
         model,
-        rules,
+        &rules,
         &mut rng,
-        Some(&mut trace),
-        progress,
+        &mut observer,
     )
     .map_err(io(&trace_path))?;
+    let error = outcome.ended_by.as_ref().map(|e| e.to_string());
+    let outcome = outcome.log;
     trace
-        .finish(outcome.metrics.success, outcome.error.as_deref())
+        .finish(outcome.metrics.success, error.as_deref())
         .and_then(TraceSink::close)
         .map_err(io(&trace_path))?;
     let timings = feed.timings();
@@ -231,7 +243,7 @@ pub fn run_session(
     let eta = feed.fleet().eta().report();
     let events = count_events(feed.events());
     let log = feed.log_path().to_path_buf();
-    if outcome.error.is_none() {
+    if error.is_none() {
         // Closing lets SUMO finish its own outputs; a failure here does not void the run.
         if let Err(e) = feed.close() {
             tracing::warn!("closing sumo: {e}");
@@ -259,13 +271,27 @@ pub fn run_session(
             queries: timings.queries.as_secs_f64(),
             epochs,
         },
-        error: outcome.error.clone(),
+        error,
         outputs: vec![trace_path, cfg.out_dir.join("metrics.json"), map_path, log],
     };
     let metrics_path = cfg.out_dir.join("metrics.json");
     let text = serde_json::to_string_pretty(&report).unwrap_or_default();
     std::fs::write(&metrics_path, text + "\n").map_err(io(&metrics_path))?;
     Ok(report)
+}
+
+/// The run's observer: each epoch into the trace, its time to the progress callback.
+struct Observer<'a, W: std::io::Write> {
+    trace: &'a mut TraceWriter<W>,
+    progress: &'a mut dyn FnMut(f64),
+}
+
+impl<W: std::io::Write> EpisodeObserver for Observer<'_, W> {
+    fn epoch(&mut self, e: &Epoch, drone: &Drone, elapsed: f64) -> std::io::Result<()> {
+        (self.progress)(elapsed);
+        self.trace
+            .epoch(e, drone.state.pos, drone.riding.as_deref())
+    }
 }
 
 /// Where the trace goes: the file, or a gzip stream into it. Every epoch's flush reaches the
@@ -332,7 +358,7 @@ fn write_map(
     net: &Network,
     frames: &Frames,
     cfg: &SessionConfig,
-    outcome: &CosimOutcome,
+    outcome: &EpisodeLog,
     start: Vec2,
     goal: Vec2,
     path: &Path,

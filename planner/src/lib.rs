@@ -15,4 +15,5 @@ pub mod params;
 pub mod policy;
 pub mod rhc;
 pub mod sim;
+pub mod solver_log;
 pub mod synthetic;

@@ -17,7 +17,8 @@
 //! the step limit or the feed ends first.
 //!
 //! The per-step update [`step`] is a pure function of the drone, the action, the epochs around the
-//! interval and an RNG, so a co-simulation loop (the SUMO bridge) can call it directly:
+//! interval and an RNG; [`run`] is the one episode loop around it, for every feed (the
+//! generator, episode files, the SUMO bridge):
 //!
 //! ```
 //! use dreamr_planner::dynamics::{DroneModel, DroneState};
@@ -45,6 +46,12 @@ use rand::Rng;
 use crate::dynamics::{DroneModel, DroneState, distance};
 use crate::feed::{Epoch, FeedError, TransitFeed, Vec2};
 use crate::params::{Fidelity, Params};
+
+pub mod run;
+pub use run::{
+    EpisodeEnd, EpisodeLog, EpisodeObserver, EpisodeOutcome, EpisodeSetup, INTERRUPTED, LiveSetup,
+    NoObserver, Ride, run_loop,
+};
 
 /// One epoch's action of the drone.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -358,17 +365,6 @@ pub struct TraceRow {
     pub event: StepEvent,
 }
 
-/// How to run an episode.
-#[derive(Debug, Clone, Copy)]
-pub struct EpisodeSetup {
-    /// Drone start (m).
-    pub start: Vec2,
-    /// Most steps before the episode fails (the reference runs 359 for a 360-epoch file).
-    pub max_steps: u32,
-    /// Keep a per-epoch trace.
-    pub trace: bool,
-}
-
 /// The outcome of an episode.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EpisodeResult {
@@ -378,7 +374,8 @@ pub struct EpisodeResult {
     pub trace: Vec<TraceRow>,
 }
 
-/// Run `agent` on `feed` until success, the step limit or the feed's end.
+/// Run `agent` on `feed` until success, the step limit or the feed's end (the episode loop
+/// of [`run`], with the reference's peek at the next epoch for a BOARD without track points).
 pub fn run_episode<A: Agent + ?Sized, F: TransitFeed + ?Sized>(
     agent: &mut A,
     feed: &mut F,
@@ -387,70 +384,37 @@ pub fn run_episode<A: Agent + ?Sized, F: TransitFeed + ?Sized>(
     rules: &SimRules,
     rng: &mut impl Rng,
 ) -> Result<EpisodeResult, FeedError> {
-    let mut metrics = Metrics {
-        straight_line: distance(setup.start, rules.goal),
-        ..Metrics::default()
+    let live = LiveSetup {
+        peek: true,
+        ..LiveSetup::default()
     };
-    let mut trace = Vec::new();
-    let Some(mut prev) = feed.next_epoch()? else {
-        return Ok(EpisodeResult { metrics, trace });
-    };
-    let t0 = prev.time;
-    agent.observe(&prev);
-    let mut drone = Drone::at_rest(setup.start);
-    let mut ahead: Option<Epoch> = None;
-    while metrics.steps < setup.max_steps {
-        let action = agent.act(&drone.state, drone.riding.as_deref());
-        let mode = agent.mode();
-        let Some(cur) = ahead
-            .take()
-            .map_or_else(|| feed.next_epoch(), |e| Ok(Some(e)))?
-        else {
-            break;
-        };
-        if let Action::Board(car) = &action
-            && cur.car(car).is_some_and(|c| c.track.is_empty())
-        {
-            ahead = feed.next_epoch()?;
-        }
-        let view = StepView {
-            prev: &prev,
-            cur: &cur,
-            next: ahead.as_ref(),
-        };
-        let out = step(&mut drone, &action, &view, model, rules, rng);
-        record(&mut metrics, &action, &out, cur.time - t0);
-        if setup.trace {
-            trace.push(trace_row(&cur, &drone, mode, action, out.event));
-        }
-        if out.at_goal {
-            metrics.success = true;
-            break;
-        }
-        agent.observe(&cur);
-        prev = cur;
-    }
-    let c = agent.counters();
-    (metrics.replans, metrics.aborts, metrics.fallbacks) = (c.replans, c.aborts, c.fallbacks);
-    Ok(EpisodeResult { metrics, trace })
-}
-
-fn record(m: &mut Metrics, action: &Action, out: &StepOutcome, elapsed: f64) {
-    m.steps += 1;
-    m.time = elapsed;
-    m.energy += out.energy;
-    m.time_cost += out.time_cost;
-    m.cost = m.energy + m.time_cost;
-    m.distance_flown += out.flown;
-    if matches!(action, Action::Board(_)) {
-        m.hops_attempted += 1;
-    }
-    if out.event == StepEvent::Boarded {
-        m.hops_successful += 1;
+    let out = run_loop(
+        agent,
+        feed,
+        setup,
+        &live,
+        model,
+        rules,
+        rng,
+        &mut NoObserver,
+    )
+    .map_err(|e| FeedError::Source(Box::new(e)))?;
+    match out.ended_by {
+        Some(EpisodeEnd::Feed(e)) => Err(e),
+        _ => Ok(EpisodeResult {
+            metrics: out.log.metrics,
+            trace: out.log.trace,
+        }),
     }
 }
 
-fn trace_row(cur: &Epoch, drone: &Drone, mode: &str, action: Action, event: StepEvent) -> TraceRow {
+pub(crate) fn trace_row(
+    cur: &Epoch,
+    drone: &Drone,
+    mode: &str,
+    action: Action,
+    event: StepEvent,
+) -> TraceRow {
     TraceRow {
         epoch: cur.index,
         time: cur.time,

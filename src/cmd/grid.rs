@@ -6,7 +6,7 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::Args;
-use dreamr_bridge::trace::TraceWriter;
+use dreamr_planner::solver_log::TraceWriter;
 use dreamr_planner::agent::{AgentConfig, AgentKind};
 use dreamr_planner::dynamics::DroneModel;
 use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};

@@ -88,6 +88,9 @@ fn attr_values(xml: &str, tag: &str, attr: &str) -> Vec<usize> {
 
 /// Builds a built-in network, simulates 600 s and checks it is busy: hundreds of cars at once.
 fn builds_and_simulates(name: &str) -> Option<(BuiltNetwork, Run)> {
+    if !crate::support::osm_data(name) {
+        return None;
+    }
     let sumo = crate::support::sumo()?;
     let recipe = Recipe::builtin(name).expect("built-in recipe");
     let cache = tempfile::tempdir().expect("tempdir");
@@ -166,6 +169,9 @@ fn files(net: &BuiltNetwork) -> Vec<(String, Vec<u8>)> {
 
 #[test]
 fn same_seed_same_bytes_and_unchanged_recipe_is_not_rebuilt() {
+    if !crate::support::osm_data("sf-fidi") {
+        return;
+    }
     let Some(sumo) = crate::support::sumo() else {
         return;
     };
@@ -329,6 +335,9 @@ fn netconvert_failure_shows_its_own_error_lines() {
 
 #[test]
 fn cli_build_shows_stages_then_up_to_date_then_force_rebuilds() {
+    if !crate::support::osm_data("sf-fidi") {
+        return;
+    }
     let Some(sumo) = crate::support::sumo() else {
         return;
     };
@@ -439,6 +448,10 @@ fn answer(mut stream: TcpStream, body: &[u8]) -> Option<String> {
 
 #[test]
 fn download_fetches_the_bbox_from_the_given_overpass_server() {
+    // The stand-in server answers with the real data of the bbox.
+    if !crate::support::osm_data("sf-fidi") {
+        return;
+    }
     let Some(sumo) = crate::support::sumo() else {
         return;
     };

@@ -21,6 +21,9 @@ fn json_file(path: &std::path::Path) -> serde_json::Value {
 }
 
 fn check_hhp_episode(network: &str) {
+    if !crate::support::osm_data(network) {
+        return;
+    }
     let Some(sumo) = crate::support::sumo() else {
         return;
     };

@@ -34,3 +34,31 @@ pub fn launch_options(
         .env("SUMO_HOME", &sumo.home)
         .config(cfg)
 }
+
+/// Whether the OpenStreetMap data that the built-in network `network` is built from is at
+/// hand (in [`dreamr_networks::paths::data_dir`]: `DREAMR_OSM_DIR`, else
+/// `../shared/data/osm`). When it is not, prints a visible skip naming the test's need and
+/// returns `false`; with `REQUIRE_OSM_DATA=1` (CI, which has the data) it panics instead.
+pub fn osm_data(network: &str) -> bool {
+    let recipe = dreamr_networks::Recipe::builtin(network)
+        .unwrap_or_else(|e| panic!("built-in network {network}: {e}"));
+    let file = match &recipe.source {
+        dreamr_networks::Source::SumoNet { file, .. }
+        | dreamr_networks::Source::Osm { file, .. } => file,
+        dreamr_networks::Source::Netgenerate { .. } => return true,
+    };
+    let dir = dreamr_networks::paths::data_dir(None);
+    let path = dreamr_networks::paths::data_file(&dir, file);
+    if path.is_file() {
+        return true;
+    }
+    let why = format!(
+        "the {network} network needs the OpenStreetMap data file {} (set DREAMR_OSM_DIR to the directory holding it)",
+        path.display()
+    );
+    if std::env::var("REQUIRE_OSM_DATA").is_ok_and(|v| v == "1") {
+        panic!("REQUIRE_OSM_DATA=1 but {why}");
+    }
+    eprintln!("SKIPPED: {why}");
+    false
+}

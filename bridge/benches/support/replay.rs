@@ -49,10 +49,14 @@ type EpochCost = (f64, f64, usize);
 
 /// Replays `rec` once into a fresh core; per epoch its cost. `flush` is written before each
 /// step's reply is handled.
-fn replay_once(net_path: &Path, rec: &Recording, flush: &mut [u64]) -> Vec<EpochCost> {
+fn replay_once(net_path: &Path, rec: &Recording, flush: &mut [u64], warmup: f64) -> Vec<EpochCost> {
     let net = Arc::new(read_net(net_path).expect("net parses"));
     let frames = Frames::new(&net.location).expect("frames");
-    let mut core = FeedCore::new(net, frames, FeedConfig::default().core());
+    let cfg = FeedConfig {
+        warmup,
+        ..FeedConfig::default()
+    };
+    let mut core = FeedCore::new(net, frames, cfg.core());
     let mut replay = Replay::new(rec);
     let (mut reply, mut out) = (Vec::new(), Vec::new());
     let (mut work, mut steps, mut round) = (0.0, 0.0, 0u64);
@@ -133,15 +137,16 @@ fn decode_only(rec: &Recording, epochs: usize) -> f64 {
     clock.elapsed().as_secs_f64() * 1e3 / epochs.max(1) as f64
 }
 
-/// Replays `file` `rounds` times; prints the core's work per epoch in the 450-550 band.
-pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize) {
+/// Replays `file` (recorded after a `warmup` s warm-up) `rounds` times; prints the core's
+/// work per epoch in the 450-550 band.
+pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize, warmup: f64) {
     let rec = Recording::read(file).expect("read recording");
     let mut flush = vec![0u64; flush_mb * (1 << 20) / 8];
     let (mut band, mut round_medians, mut cars_sum, mut n_band_round) =
         (Vec::new(), Vec::new(), 0usize, 0);
     let mut epochs = 0;
     for _ in 0..rounds {
-        let costs = replay_once(net_path, &rec, &mut flush);
+        let costs = replay_once(net_path, &rec, &mut flush, warmup);
         epochs = costs.len();
         let this: Vec<EpochCost> = costs
             .into_iter()

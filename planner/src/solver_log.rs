@@ -1,5 +1,8 @@
-//! The run trace in the DreamrHHP solver-output format, written epoch by epoch (flushed each
-//! time) so that a run that dies keeps everything up to its last epoch.
+//! The DreamrHHP solver log (the solver's `-output.json`, what the authors'
+//! `solution_plotter.jl` reads): every observed epoch beside the drone after the step that
+//! reached it, written epoch by epoch (flushed each time) so that a run that dies keeps
+//! everything up to its last epoch. `dreamr run` writes it as `trace.json`, `dreamr simulate
+//! --solver-log` per episode.
 //!
 //! Layout (hhp-reference.md section 9.5, the solver's `-output.json`):
 //! `{"start_pos": [x, y], "goal_pos": [x, y], "epoch_duration": 5, "epochs": {"1": {"time": t,
@@ -7,8 +10,9 @@
 //! "num_epochs": n, "success": bool}`; positions in DreamrHHP grid units (1 unit = 5 km, the
 //! planner frame scaled), ETAs in seconds. A trace cut short ends with `"error": "..."`.
 
-use dreamr_planner::episode::METRES_PER_UNIT;
-use dreamr_planner::feed::{CarInfo, Epoch, Vec2};
+use crate::episode::METRES_PER_UNIT;
+use crate::feed::{CarInfo, Epoch, Vec2};
+use crate::sim::{Drone, EpisodeObserver};
 use std::io::Write;
 
 fn units(p: Vec2) -> [f64; 2] {
@@ -87,6 +91,13 @@ impl<W: Write> TraceWriter<W> {
     }
 }
 
+/// Each epoch of an episode into the log.
+impl<W: Write> EpisodeObserver for TraceWriter<W> {
+    fn epoch(&mut self, e: &Epoch, drone: &Drone, _elapsed: f64) -> std::io::Result<()> {
+        TraceWriter::epoch(self, e, drone.state.pos, drone.riding.as_deref())
+    }
+}
+
 fn car_json(s: &mut String, car: &CarInfo) {
     s.push_str(&format!(
         "{}:{{\"pos\":{},\"route\":",
@@ -115,7 +126,7 @@ fn car_json(s: &mut String, car: &CarInfo) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use dreamr_planner::feed::Waypoint;
+    use crate::feed::Waypoint;
 
     fn epoch() -> Epoch {
         let wp = Waypoint {

@@ -1,10 +1,11 @@
-//! The co-simulation loop on scripted feeds: which car a cooperative pickup asks.
+//! The episode loop's live settings on scripted feeds: which car a cooperative pickup asks,
+//! an interrupt, a ridden car renamed.
 
 use super::*;
-use dreamr_planner::dynamics::DroneState;
-use dreamr_planner::feed::{CarInfo, FeedError, VecFeed, Waypoint};
-use dreamr_planner::params::Params;
-use dreamr_planner::sim::BoardingTarget;
+use crate::dynamics::DroneState;
+use crate::feed::{CarInfo, VecFeed, Waypoint};
+use crate::params::Params;
+use crate::sim::BoardingTarget;
 use rand::SeedableRng;
 
 /// A feed that keeps every request it is sent.
@@ -72,31 +73,34 @@ fn run(
     max_steps: u32,
     pickup: bool,
     interrupt: Option<&'static AtomicBool>,
-) -> (CosimOutcome, Vec<FeedRequest>) {
+) -> (EpisodeOutcome, Vec<FeedRequest>) {
     let p = Params::paper();
     let mut feed = Recording {
         inner: VecFeed::new(epochs, 5.0),
         requests: Vec::new(),
     };
-    let setup = CosimSetup {
+    let setup = EpisodeSetup {
         start: [0.0, 0.0],
-        goal: [2000.0, 0.0],
         max_steps,
+        trace: false,
+    };
+    let live = LiveSetup {
         pickup,
-        show_drone: false,
         interrupt,
+        ..LiveSetup::default()
     };
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
-    let out = run_cosim(
+    let rules = rules.with_goal([2000.0, 0.0]);
+    let out = run_loop(
         &mut Hovering(target),
         &mut feed,
         &setup,
+        &live,
         &model,
         &rules,
         &mut rng,
-        None::<&mut TraceWriter<std::io::Sink>>,
-        &mut |_| {},
+        &mut NoObserver,
     )
     .unwrap();
     (out, feed.requests)
@@ -142,7 +146,99 @@ fn an_interrupt_ends_the_run_with_its_error_and_what_was_done() {
     static STOP: AtomicBool = AtomicBool::new(true);
     let epochs = vec![two_cars(0.0), two_cars(5.0), two_cars(10.0)];
     let (out, _) = run(epochs, None, 2, false, Some(&STOP));
-    assert_eq!(out.error.as_deref(), Some(INTERRUPTED));
-    assert_eq!(out.metrics.steps, 0);
-    assert_eq!(out.path.len(), 1, "epoch 0 is kept");
+    assert!(matches!(out.ended_by, Some(EpisodeEnd::Interrupted)));
+    assert_eq!(
+        out.ended_by.map(|e| e.to_string()).as_deref(),
+        Some(INTERRUPTED)
+    );
+    assert_eq!(out.log.metrics.steps, 0);
+    assert_eq!(out.log.path.len(), 1, "epoch 0 is kept");
+}
+
+/// A feed whose car "a" continues as "a~1" after epoch 1 (a reroute), reporting the rename.
+struct Renaming {
+    inner: VecFeed,
+    served: u32,
+}
+
+impl TransitFeed for Renaming {
+    fn epoch_duration(&self) -> f64 {
+        5.0
+    }
+    fn next_epoch(&mut self) -> Result<Option<Epoch>, FeedError> {
+        self.served += 1;
+        self.inner.next_epoch()
+    }
+    fn take_renames(&mut self) -> Vec<(String, String)> {
+        if self.served == 3 {
+            vec![("a".into(), "a~1".into())]
+        } else {
+            Vec::new()
+        }
+    }
+}
+
+/// Boards "a" at once, then stays.
+#[derive(Debug)]
+struct Rider;
+
+impl Agent for Rider {
+    fn observe(&mut self, _epoch: &Epoch) {}
+    fn act(&mut self, _drone: &DroneState, riding: Option<&str>) -> Action {
+        match riding {
+            Some(_) => Action::Stay,
+            None => Action::Board("a".into()),
+        }
+    }
+}
+
+#[test]
+fn a_ridden_car_renamed_by_the_feed_keeps_its_drone() {
+    let at = |id: &str, x: f64, t: f64| Epoch {
+        index: (t / 5.0) as u32,
+        time: t,
+        cars: vec![CarInfo {
+            id: id.into(),
+            pos: [x, 0.0],
+            route: None,
+            track: vec![crate::feed::TrackPoint {
+                time: t,
+                pos: [x, 0.0],
+            }],
+        }],
+    };
+    let epochs = vec![
+        at("a", 0.0, 0.0),
+        at("a", 0.0, 5.0),
+        at("a~1", 50.0, 10.0),
+        at("a~1", 100.0, 15.0),
+    ];
+    let mut feed = Renaming {
+        inner: VecFeed::new(epochs, 5.0),
+        served: 0,
+    };
+    let p = Params::paper();
+    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
+    let setup = EpisodeSetup {
+        start: [0.0, 0.0],
+        max_steps: 3,
+        trace: true,
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let out = run_loop(
+        &mut Rider,
+        &mut feed,
+        &setup,
+        &LiveSetup::default(),
+        &model,
+        &rules.with_goal([5000.0, 0.0]),
+        &mut rng,
+        &mut NoObserver,
+    )
+    .unwrap();
+    let log = out.log;
+    assert_eq!(log.cars_lost, 0, "{:?}", log.trace);
+    assert_eq!(log.rides.len(), 1);
+    assert_eq!(log.rides[0].distance, 100.0);
+    assert_eq!(log.trace.last().and_then(|r| r.car.as_deref()), Some("a~1"));
 }
