@@ -14,9 +14,9 @@
 use crate::eta_quality::EtaTracker;
 use crate::fast_hash::FastMap;
 use crate::frames::Frames;
-use crate::net::{EdgeIdx, Network, XY};
+use crate::net::{EdgeIdx, Network};
 use crate::waypoints::{Obs, RoutePlan, TravelTimes, WaypointConfig};
-use car::Car;
+use car::{Car, Life};
 use dreamr_planner::feed::{CarInfo, TrackPoint, Vec2};
 pub use epoch::EpochDraft;
 use rows::StepRows;
@@ -156,8 +156,8 @@ const NO_POINT: TrackPoint = TrackPoint {
 /// Below this speed (m/s) a vehicle counts as standing (queued or at a red light).
 const STOPPED: f64 = 0.5;
 
-/// SUMO's angle (degrees clockwise from north) as a unit heading vector.
-fn heading(angle: f64) -> XY {
+/// SUMO's angle (degrees clockwise from north) as a unit heading vector (SUMO's axes).
+fn heading(angle: f64) -> [f64; 2] {
     let a = angle.to_radians();
     [a.sin(), a.cos()]
 }
@@ -248,7 +248,7 @@ impl Fleet {
 
     /// Number of vehicles on the network with a route.
     pub fn active_count(&self) -> usize {
-        self.cars.iter().filter(|c| c.active).count()
+        self.cars.iter().filter(|c| c.life == Life::Active).count()
     }
 
     /// Active vehicles absent from a step left without an arrival event (removed by SUMO or by
@@ -256,7 +256,7 @@ impl Fleet {
     fn vanish_unseen(&mut self, time: f64) {
         let step = self.step;
         let mut gone: Vec<usize> = (0..self.cars.len())
-            .filter(|&k| self.cars[k].active && self.cars[k].seen_step != step)
+            .filter(|&k| self.cars[k].life == Life::Active && self.cars[k].seen_step != step)
             .collect();
         // In creation order (a car back from the parked ones sits at the end of `cars`).
         gone.sort_unstable_by_key(|&k| self.cars[k].seq);
@@ -274,10 +274,10 @@ impl Fleet {
     /// Ends car `k` under its current feed id: reported once with a `None` route.
     fn finish(&mut self, k: usize, _time: f64, event: fn(String) -> FleetEvent) {
         let car = &mut self.cars[k];
-        if !car.active {
+        if car.life != Life::Active {
             return;
         }
-        car.active = false;
+        car.life = Life::Finished;
         self.n_active -= 1;
         self.eta.forget_car(&car.cold.feed_id);
         car.cold.eta_slot = None;
@@ -340,19 +340,17 @@ impl Fleet {
         );
         car.cold.next_wp_id += plan.waypoints.len() as u32;
         car.cold.plan = Some(plan);
-        car.has_plan = true;
         car.cold.route_id = std::mem::take(&mut car.cold.pending_route_id);
         car.route_same = None;
         // Both were of the old plan.
         car.wp_bounds = None;
         car.seg = None;
         car.length = length;
-        self.n_active += usize::from(!car.active);
-        car.active = true;
-        if !car.live {
-            car.live = true;
+        self.n_active += usize::from(car.life != Life::Active);
+        if !car.life.is_live() {
             self.live.push(k);
         }
+        car.life = Life::Active;
         car.last_centre_dist = None;
         car.entered = None;
         car.span_stopped = 0.0;
@@ -368,7 +366,7 @@ impl Fleet {
     /// A vehicle that already had a plan gets new waypoints under a new feed id; the old id
     /// finishes (reroute) or has already finished (teleport, then back on the network).
     fn renew_id(&mut self, k: usize, time: f64) {
-        let was_active = self.cars[k].active;
+        let was_active = self.cars[k].life == Life::Active;
         if was_active {
             // The Rerouted event below says what happened; drop finish's own event.
             self.finish(k, time, FleetEvent::Vanished);
@@ -416,7 +414,7 @@ impl Fleet {
         let mut new = vec![rows::PARKED; self.cars.len()];
         let mut kept = Vec::with_capacity(live + live / 4);
         for (k, car) in std::mem::take(&mut self.cars).into_iter().enumerate() {
-            if car.live {
+            if car.life.is_live() {
                 new[k] = kept.len();
                 // Tracks are taken at every epoch; should one remain, it moves with its car
                 // (down the arena: no car moves up).
@@ -449,7 +447,7 @@ impl Fleet {
         let car = self
             .cars
             .iter()
-            .find(|c| c.active && c.cold.feed_id == feed_id)?;
+            .find(|c| c.life == Life::Active && c.cold.feed_id == feed_id)?;
         let plan = car.cold.plan.as_ref()?;
         let w = plan.waypoints.iter().find(|w| w.id == wp)?;
         let edge = self.net.edge(plan.edges[w.route_index]);
@@ -464,7 +462,7 @@ impl Fleet {
         let car = self
             .cars
             .iter()
-            .find(|c| c.active && c.cold.feed_id == feed_id)?;
+            .find(|c| c.life == Life::Active && c.cold.feed_id == feed_id)?;
         Some(self.frames.sumo_to_planner(car.centre))
     }
 }

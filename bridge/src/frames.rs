@@ -64,12 +64,13 @@ impl Frames {
     /// Frames for a network's `<location>`; fails only on a projection proj4rs cannot read.
     ///
     /// ```
-    /// use dreamr_bridge::{frames::Frames, net::Location};
-    /// let loc = Location { net_offset: [0.0, 0.0], conv_boundary: [0.0, 0.0, 200.0, 100.0],
+    /// use dreamr_bridge::{frames::Frames, net::{Location, XY}};
+    /// let loc = Location { net_offset: XY([0.0, 0.0]), conv_boundary: [0.0, 0.0, 200.0, 100.0],
     ///     orig_boundary: [0.0, 0.0, 200.0, 100.0], proj_parameter: None };
     /// let f = Frames::new(&loc).unwrap();
-    /// assert_eq!(f.sumo_to_planner([100.0, 50.0]), [0.0, 0.0]);
-    /// assert!(f.sumo_to_lonlat([0.0, 0.0]).is_err());
+    /// assert_eq!(f.sumo_to_planner(XY([100.0, 50.0])), [0.0, 0.0]);
+    /// assert_eq!(f.planner_to_sumo([0.0, 0.0]), XY([100.0, 50.0]));
+    /// assert!(f.sumo_to_lonlat(XY([0.0, 0.0])).is_err());
     /// ```
     pub fn new(location: &Location) -> Result<Self, FrameError> {
         let b = location.conv_boundary;
@@ -81,7 +82,7 @@ impl Frames {
             }),
         };
         Ok(Frames {
-            origin: [(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0],
+            origin: XY([(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0]),
             net_offset: location.net_offset,
             projection,
         })
@@ -99,7 +100,7 @@ impl Frames {
 
     /// Planner frame to SUMO x/y.
     pub fn planner_to_sumo(&self, p: Vec2) -> XY {
-        [p[0] + self.origin[0], p[1] + self.origin[1]]
+        XY([p[0] + self.origin[0], p[1] + self.origin[1]])
     }
 
     /// SUMO x/y to lon/lat (degrees).
@@ -127,7 +128,7 @@ impl Frames {
                 message: e.to_string(),
             }
         })?;
-        Ok([pt.0 + self.net_offset[0], pt.1 + self.net_offset[1]])
+        Ok(XY([pt.0 + self.net_offset[0], pt.1 + self.net_offset[1]]))
     }
 }
 
@@ -144,7 +145,7 @@ mod tests {
 
     fn sf() -> Location {
         Location {
-            net_offset: [-549867.32, -4179840.29],
+            net_offset: XY([-549867.32, -4179840.29]),
             conv_boundary: [885.18, 111.64, 5855.25, 4941.11],
             orig_boundary: [-122.435008, 37.747669, -122.316016, 37.811375],
             proj_parameter: Some(
@@ -163,7 +164,7 @@ mod tests {
             ([5855.25, 4941.11], [-122.36697119348737, 37.80872215447134]),
         ];
         for (xy, ll) in golden {
-            let got = f.sumo_to_lonlat(xy).unwrap();
+            let got = f.sumo_to_lonlat(XY(xy)).unwrap();
             assert!(
                 (got[0] - ll[0]).abs() < 1e-7 && (got[1] - ll[1]).abs() < 1e-7,
                 "{got:?}"
@@ -175,7 +176,7 @@ mod tests {
     fn lonlat_round_trip_is_centimetre_exact() {
         let f = Frames::new(&sf()).unwrap();
         for p in [[885.18, 111.64], [3000.0, 2500.0], [5855.25, 4941.11]] {
-            let back = f.lonlat_to_sumo(f.sumo_to_lonlat(p).unwrap()).unwrap();
+            let back = f.lonlat_to_sumo(f.sumo_to_lonlat(XY(p)).unwrap()).unwrap();
             assert!((back[0] - p[0]).abs() < 0.01 && (back[1] - p[1]).abs() < 0.01);
         }
     }
@@ -183,9 +184,9 @@ mod tests {
     #[test]
     fn planner_frame_is_centred_and_invertible() {
         let f = Frames::new(&sf()).unwrap();
-        let c = [(885.18 + 5855.25) / 2.0, (111.64 + 4941.11) / 2.0];
+        let c = XY([(885.18 + 5855.25) / 2.0, (111.64 + 4941.11) / 2.0]);
         assert_eq!(f.sumo_to_planner(c), [0.0, 0.0]);
-        let p = [1234.5, 678.9];
+        let p = XY([1234.5, 678.9]);
         let back = f.planner_to_sumo(f.sumo_to_planner(p));
         assert!((back[0] - p[0]).abs() < 1e-9 && (back[1] - p[1]).abs() < 1e-9);
     }
@@ -196,7 +197,7 @@ mod tests {
         loc.proj_parameter = None;
         let f = Frames::new(&loc).unwrap();
         assert!(matches!(
-            f.sumo_to_lonlat([1.0, 2.0]),
+            f.sumo_to_lonlat(XY([1.0, 2.0])),
             Err(FrameError::NoProjection)
         ));
         assert!(matches!(

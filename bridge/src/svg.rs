@@ -48,7 +48,7 @@ impl Canvas {
         let pad = 0.03 * w.max(h);
         let scale = WIDTH / (w + 2.0 * pad);
         Canvas {
-            min: [b[0] - pad, b[1] - pad],
+            min: XY([b[0] - pad, b[1] - pad]),
             scale,
             height: (h + 2.0 * pad) * scale,
         }
@@ -78,12 +78,12 @@ impl Canvas {
 /// Renders the map as an SVG document (deterministic: same input, same bytes).
 ///
 /// ```
-/// use dreamr_bridge::{net::parse_net_bytes, svg::*};
+/// use dreamr_bridge::{net::{parse_net_bytes, XY}, svg::*};
 /// let xml = br#"<net><location netOffset="0,0" convBoundary="0,0,100,50"
 ///   origBoundary="0,0,100,50" projParameter="!"/><edge id="a" from="A" to="B">
 ///   <lane id="a_0" index="0" speed="10" length="100" shape="0,0 100,50"/></edge></net>"#;
 /// let net = parse_net_bytes(xml, "toy".as_ref()).unwrap();
-/// let path = [PathPoint { pos: [0.0, 0.0], riding: false }, PathPoint { pos: [50.0, 25.0], riding: true }];
+/// let path = [PathPoint { pos: XY([0.0, 0.0]), riding: false }, PathPoint { pos: XY([50.0, 25.0]), riding: true }];
 /// let svg = render(&net, &MapContent { path: &path, ..Default::default() });
 /// assert!(svg.starts_with("<svg") && svg.contains("class=\"ride\""));
 /// ```
@@ -192,7 +192,7 @@ mod tests {
     #[test]
     fn draws_roads_rides_and_attribution() {
         let p = |x: f64, riding| PathPoint {
-            pos: [x, 0.0],
+            pos: XY([x, 0.0]),
             riding,
         };
         let path = [
@@ -204,8 +204,8 @@ mod tests {
         ];
         let content = MapContent {
             path: &path,
-            start: Some([0.0, 0.0]),
-            goal: Some([400.0, 0.0]),
+            start: Some(XY([0.0, 0.0])),
+            goal: Some(XY([400.0, 0.0])),
             title: "a <test>".into(),
             attribution: Some(OSM_ATTRIBUTION),
         };

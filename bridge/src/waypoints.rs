@@ -103,7 +103,7 @@ impl RoutePlan {
     /// let plan = RoutePlan::new(&net, vec![net.edge_idx("a").unwrap()], 4.0, 4.0, 1, &cfg);
     /// // 1000 m minus the margin and the vehicle: four waypoints about 245 m apart.
     /// assert_eq!(plan.waypoints.len(), 4);
-    /// let obs = Obs { front: [4.0, 0.0], angle: 90.0, speed: 10.0, on_internal: false, lane_pos: 4.0, route_index: 0 };
+    /// let obs = Obs { front: dreamr_bridge::net::XY([4.0, 0.0]), angle: 90.0, speed: 10.0, on_internal: false, lane_pos: 4.0, route_index: 0 };
     /// let etas = plan.etas(&net, &obs, None, &TravelTimes::free_flow(&net), 0.0);
     /// assert!((etas[0].1 - 24.65).abs() < 0.01);
     /// ```

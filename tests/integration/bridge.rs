@@ -2,7 +2,7 @@
 //! whole co-simulated episodes.
 
 use dreamr_bridge::fleet::FleetEvent;
-use dreamr_bridge::net::{Network, read_net};
+use dreamr_bridge::net::{Network, XY, read_net};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
 use dreamr_networks::sumo::Sumo;
 use dreamr_planner::feed::{Epoch, TransitFeed};
@@ -402,8 +402,8 @@ fn session(
     let (dir, cfg, net) = highway(sumo, tag);
     let frames = dreamr_bridge::frames::Frames::new(&net.location).unwrap();
     // Start beside the road 150 m north of A0; goal 100 m east of the road near A7.
-    let start = frames.sumo_to_planner([0.0, 150.0]);
-    let goal = frames.sumo_to_planner([100.0, 2700.0]);
+    let start = frames.sumo_to_planner(XY([0.0, 150.0]));
+    let goal = frames.sumo_to_planner(XY([100.0, 2700.0]));
     let p = Params::paper();
     let mut agent = Hitchhiker::new("v", ride, goal, &p);
     agent.kill_at = kill_at;
@@ -581,7 +581,7 @@ fn the_drone_is_a_poi_that_follows_its_position() {
     feed.next_epoch().unwrap();
     for (k, p) in [[0.0, 100.0], [30.0, 250.0]].into_iter().enumerate() {
         feed.request(dreamr_planner::feed::FeedRequest::DronePosition(
-            frames.sumo_to_planner(p),
+            frames.sumo_to_planner(XY(p)),
         ));
         feed.next_epoch().unwrap();
         let at = feed

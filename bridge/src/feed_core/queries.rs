@@ -206,7 +206,7 @@ impl<'r> StepTable<'r> {
     pub fn obs(&self, k: usize) -> Option<Obs> {
         let p = self.pos.get(k)?;
         Some(Obs {
-            front: [p.x, p.y],
+            front: XY([p.x, p.y]),
             angle: *self.angle.get(k)?,
             speed: *self.speed.get(k)?,
             // Internal (junction) edges are the ids starting with ':'.

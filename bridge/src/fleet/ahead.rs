@@ -9,7 +9,7 @@
 //! for the cars whose route index changed since the last epoch, and the list is one scan of
 //! a small array.
 
-use super::Fleet;
+use super::{Fleet, Life};
 use crate::net::EdgeIdx;
 use crate::waypoints::TravelTimes;
 
@@ -31,7 +31,7 @@ impl Fleet {
         for n in 0..self.live.len() {
             let k = self.live[n];
             let car = &self.cars[k];
-            let want = match (&car.last, car.active && car.has_plan) {
+            let want = match (&car.last, car.life == Life::Active) {
                 (Some(o), true) => Some(o.route_index.max(0) as u32),
                 _ => None,
             };
@@ -81,7 +81,7 @@ impl Fleet {
             .live
             .iter()
             .map(|&k| &self.cars[k])
-            .filter(|c| c.active)
+            .filter(|c| c.life == Life::Active)
         {
             let (Some(o), Some(plan)) = (&car.last, &car.cold.plan) else {
                 continue;

@@ -11,6 +11,27 @@ use crate::net::XY;
 use crate::waypoints::{Bounds, Obs, RoutePlan, Segment};
 use dreamr_planner::feed::{CarInfo, TrackPoint};
 
+/// Where a vehicle is in its life in the fleet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Life {
+    /// Seen, its route not set yet (no plan).
+    New,
+    /// On the network with a route (`cold.plan` set), in `Fleet::live`.
+    Active,
+    /// Finished (arrived, teleported, vanished, or replaced by a reroute), still in
+    /// `Fleet::live` until the next epoch reports it once.
+    Finished,
+    /// Finished and reported: parked by `Fleet::compact`, or waiting for a teleport's end.
+    Done,
+}
+
+impl Life {
+    /// Whether the car is in `Fleet::live` (an epoch looks at it).
+    pub(super) fn is_live(self) -> bool {
+        matches!(self, Life::Active | Life::Finished)
+    }
+}
+
 /// A vehicle: the per-step state inline, the rest in [`Cold`].
 #[derive(Debug, Clone)]
 pub(super) struct Car {
@@ -19,13 +40,13 @@ pub(super) struct Car {
     pub(super) seq: u64,
     /// Vehicle length (m).
     pub(super) length: f64,
-    /// Whether `cold.plan` is set (read every step; the plan itself only when needed).
-    pub(super) has_plan: bool,
+    /// Its life cycle (read every step; the plan itself only when needed).
+    pub(super) life: Life,
     pub(super) last: Option<Obs>,
     /// Centre position (SUMO x/y) at the last observation.
     pub(super) centre: XY,
     /// The last heading computed: the angle's bits and its unit vector.
-    pub(super) heading: Option<(u64, XY)>,
+    pub(super) heading: Option<(u64, [f64; 2])>,
     /// Centre route distance and time of the last observation (for pass detection).
     pub(super) last_centre_dist: Option<(f64, f64)>,
     /// Route index of the edge the vehicle is on, when it entered it, and whether the entry was
@@ -37,8 +58,6 @@ pub(super) struct Car {
     pub(super) seen_step: u64,
     /// Its row in that step's observations (to find it in the next step without hashing).
     pub(super) row: usize,
-    /// In `Fleet::live`.
-    pub(super) live: bool,
     /// Whether `cold.route_id` equals the route id of the last observation (`None`: not
     /// known, the route was set since).
     pub(super) route_same: Option<bool>,
@@ -52,8 +71,6 @@ pub(super) struct Car {
     /// track arena (`Fleet::tracks`), any further ones here.
     pub(super) track_n: u8,
     pub(super) track: Vec<TrackPoint>,
-    /// On the network with a route (else: finished, waiting for a teleport to end, or gone).
-    pub(super) active: bool,
     /// The route index after which the plan's edges are counted in `Fleet::ahead_count`
     /// (`None`: none are).
     pub(super) ahead_from: Option<u32>,
@@ -83,23 +100,21 @@ impl Car {
         Car {
             seq,
             length: 0.0,
-            has_plan: false,
+            life: Life::New,
             last: None,
-            centre: [0.0, 0.0],
+            centre: XY([0.0, 0.0]),
             heading: None,
             last_centre_dist: None,
             entered: None,
             span_stopped: 0.0,
             seen_step: 0,
             row: usize::MAX,
-            live: false,
             route_same: None,
             wp_ahead: 0,
             wp_bounds: None,
             seg: None,
             track_n: 0,
             track: Vec::new(),
-            active: false,
             ahead_from: None,
             cold: Box::new(Cold {
                 sumo_id: id.to_owned(),

@@ -8,7 +8,7 @@
 //! same inputs either way, and everything with an order (the tracker's predictions, the list of
 //! cars) happens in the second half in the cars' order, so the epoch is the same.
 
-use super::{Car, Fleet, take_track};
+use super::{Car, Fleet, Life, take_track};
 use crate::net::EdgeIdx;
 use dreamr_planner::feed::{CarInfo, Epoch, Waypoint};
 
@@ -71,7 +71,7 @@ impl Fleet {
         let end = draft.next.saturating_add(cars).min(draft.live.len());
         for n in draft.next..end {
             let car = &self.cars[draft.live[n]];
-            let Some(plan) = car.cold.plan.as_ref().filter(|_| car.active) else {
+            let Some(plan) = car.cold.plan.as_ref().filter(|_| car.life == Life::Active) else {
                 continue;
             };
             let Some(o) = car.last.as_ref() else {
@@ -98,8 +98,8 @@ impl Fleet {
         for (&k, route) in live.iter().zip(routes) {
             let car = &mut self.cars[k];
             cars.append(&mut car.cold.finished);
-            if !car.active {
-                car.live = false;
+            if car.life != Life::Active {
+                car.life = Life::Done;
                 continue;
             }
             keep.push(k);

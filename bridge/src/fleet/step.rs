@@ -7,8 +7,9 @@
 //! instead of a hash table, the car's inline state instead of its route.
 
 use super::rows::StepRows;
-use super::{Fleet, RouteNeeded, Row, STOPPED, StepEvents, heading};
+use super::{Fleet, Life, RouteNeeded, Row, STOPPED, StepEvents, heading};
 use crate::fleet::FleetEvent;
+use crate::net::XY;
 use crate::waypoints::Obs;
 use dreamr_planner::feed::TrackPoint;
 
@@ -71,7 +72,8 @@ impl Fleet {
                 (Some(j), Some(same)) if prev.route(j) == route_id => same,
                 _ => car.cold.route_id.as_bytes() == route_id,
             };
-            let settled = car.active && same_route;
+            let active = car.life == Life::Active;
+            let settled = active && same_route;
             if !settled {
                 let Ok(route_id) = std::str::from_utf8(route_id) else {
                     tracing::warn!("vehicle {}: route id is not utf-8", car.cold.sumo_id);
@@ -86,7 +88,7 @@ impl Fleet {
             car.seen_step = self.step;
             car.row = next.push(k, id, route_id, settled, key);
             // Counted once per car: SUMO reports each vehicle once per step.
-            seen_active += usize::from(car.active);
+            seen_active += usize::from(active);
         }
         self.rows = next;
         self.spare_rows = prev;
@@ -159,7 +161,7 @@ impl Fleet {
     /// Updates car `k`'s centre, track and waypoint passes from its last observation.
     pub(super) fn advance(&mut self, k: usize, time: f64) {
         let car = &mut self.cars[k];
-        let (Some(o), true) = (car.last, car.has_plan) else {
+        let (Some(o), true) = (car.last, car.life != Life::New) else {
             return;
         };
         // Stopped cars and cars on straight lanes keep their angle from step to step; its sine
@@ -170,7 +172,7 @@ impl Fleet {
         };
         car.heading = Some((o.angle.to_bits(), h));
         let half = car.length / 2.0;
-        car.centre = [o.front[0] - h[0] * half, o.front[1] - h[1] * half];
+        car.centre = XY([o.front[0] - h[0] * half, o.front[1] - h[1] * half]);
         let point = TrackPoint {
             time,
             pos: self.frames.sumo_to_planner(car.centre),

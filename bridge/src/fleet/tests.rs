@@ -1,6 +1,7 @@
 //! Scripted fleet scenarios on the line fixture: each event in, the epochs out.
 
 use super::*;
+use crate::net::XY;
 use crate::net::read_net;
 use std::sync::Arc;
 
@@ -26,7 +27,7 @@ fn obs<'a>(id: &'a str, d: f64, route_id: &'a str) -> Row<'a> {
         id: id.as_bytes(),
         route_id: route_id.as_bytes(),
         obs: Obs {
-            front: [d, 0.0],
+            front: XY([d, 0.0]),
             angle: 90.0,
             speed: 10.0,
             on_internal,

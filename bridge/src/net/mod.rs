@@ -12,8 +12,18 @@ use crate::fast_hash::FastMap;
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-/// A 2-D point in SUMO network coordinates (metres).
-pub type XY = [f64; 2];
+/// A point in SUMO's network coordinates (metres): a type of its own, so that it cannot be
+/// mixed up with a planner-frame point ([`dreamr_planner::feed::Vec2`]);
+/// [`crate::frames::Frames`] is the one place converting. Indexed like an array: `p[0]` is x.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct XY(pub [f64; 2]);
+
+impl std::ops::Index<usize> for XY {
+    type Output = f64;
+    fn index(&self, i: usize) -> &f64 {
+        &self.0[i]
+    }
+}
 
 /// Index of an edge in [`Network::edges`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -79,24 +89,24 @@ impl Polyline {
     /// The point at arc length `s` from the start, clamped to the ends.
     ///
     /// ```
-    /// use dreamr_bridge::net::Polyline;
-    /// let p = Polyline(vec![[0.0, 0.0], [10.0, 0.0], [10.0, 10.0]]);
-    /// assert_eq!(p.point_at(15.0), [10.0, 5.0]);
-    /// assert_eq!(p.point_at(-1.0), [0.0, 0.0]);
+    /// use dreamr_bridge::net::{Polyline, XY};
+    /// let p = Polyline(vec![XY([0.0, 0.0]), XY([10.0, 0.0]), XY([10.0, 10.0])]);
+    /// assert_eq!(p.point_at(15.0), XY([10.0, 5.0]));
+    /// assert_eq!(p.point_at(-1.0), XY([0.0, 0.0]));
     /// ```
     pub fn point_at(&self, s: f64) -> XY {
         let Some(&first) = self.0.first() else {
-            return [0.0, 0.0];
+            return XY([0.0, 0.0]);
         };
         let mut left = s.max(0.0);
         for w in self.0.windows(2) {
             let d = dist(w[0], w[1]);
             if left <= d && d > 0.0 {
                 let f = left / d;
-                return [
+                return XY([
                     w[0][0] + f * (w[1][0] - w[0][0]),
                     w[0][1] + f * (w[1][1] - w[0][1]),
-                ];
+                ]);
             }
             left -= d;
         }
@@ -441,7 +451,7 @@ impl Network {
     /// Centre of the network's `convBoundary`.
     pub fn centre(&self) -> XY {
         let b = self.location.conv_boundary;
-        [(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0]
+        XY([(b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0])
     }
 }
 

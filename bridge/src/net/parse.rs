@@ -294,7 +294,7 @@ impl<'e> Attrs<'e> {
         for p in v.split_ascii_whitespace() {
             let mut xy = p.split(',').map(str::parse::<f64>);
             match (xy.next(), xy.next()) {
-                (Some(Ok(x)), Some(Ok(y))) => points.push([x, y]),
+                (Some(Ok(x)), Some(Ok(y))) => points.push(XY([x, y])),
                 _ => return Err(self.err(format!("{key}: bad point \"{p}\""))),
             }
         }
@@ -308,7 +308,7 @@ fn location(a: &Attrs) -> Result<Location, NetError> {
         .map(str::trim)
         .filter(|p| !p.is_empty() && *p != "!");
     Ok(Location {
-        net_offset: a.floats::<2>("netOffset")?,
+        net_offset: XY(a.floats::<2>("netOffset")?),
         conv_boundary: a.floats::<4>("convBoundary")?,
         orig_boundary: a.floats::<4>("origBoundary")?,
         proj_parameter: proj.map(str::to_owned),
@@ -358,7 +358,7 @@ fn lane(a: &Attrs) -> Result<Lane, NetError> {
 }
 
 fn junction(a: &Attrs) -> Result<Junction, NetError> {
-    let pos: XY = [a.num("x")?, a.num("y")?];
+    let pos = XY([a.num("x")?, a.num("y")?]);
     Ok(Junction {
         id: a.req("id")?.to_owned(),
         kind: a.opt("type").unwrap_or_default().to_owned(),

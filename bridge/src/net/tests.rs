@@ -49,7 +49,7 @@ fn parses_edges_lanes_junctions_connections() {
         EdgeFunction::Internal
     );
     assert_eq!(net.junctions.len(), 2);
-    assert_eq!(net.junctions[1].pos, [102.0, 0.0]);
+    assert_eq!(net.junctions[1].pos, XY([102.0, 0.0]));
     // The internal-lane connection is skipped: it repeats the normal one.
     assert_eq!(net.connections.len(), 1);
     let (a, b) = (net.edge_idx("a").unwrap(), net.edge_idx("b").unwrap());
@@ -60,10 +60,10 @@ fn parses_edges_lanes_junctions_connections() {
 #[test]
 fn parses_location() {
     let net = toy();
-    assert_eq!(net.location.net_offset, [10.0, 20.0]);
+    assert_eq!(net.location.net_offset, XY([10.0, 20.0]));
     assert_eq!(net.location.conv_boundary, [0.0, 0.0, 200.0, 0.0]);
     assert_eq!(net.location.proj_parameter, None);
-    assert_eq!(net.centre(), [100.0, 0.0]);
+    assert_eq!(net.centre(), XY([100.0, 0.0]));
 }
 
 #[test]
@@ -71,8 +71,8 @@ fn lane_positions_are_scaled_onto_the_shape() {
     // SUMO's lane length (200) differs from the shape's (100): positions scale.
     let net = toy();
     let b = &net.edge(net.edge_idx("b").unwrap()).lanes[0];
-    assert_eq!(b.point_at(100.0), [155.0, 0.0]);
-    assert_eq!(net.lane("a_1").unwrap().point_at(50.0), [50.0, 3.2]);
+    assert_eq!(b.point_at(100.0), XY([155.0, 0.0]));
+    assert_eq!(net.lane("a_1").unwrap().point_at(50.0), XY([50.0, 3.2]));
     assert!(net.lane("nope_0").is_none());
 }
 

@@ -86,7 +86,7 @@ fn positions_are_vehicle_centres() {
     let cfg = WaypointConfig::default();
     let p = RoutePlan::new(&net, route(&net), 10.0, 20.0, 1, &cfg);
     let state = Obs {
-        front: [0.0, 0.0],
+        front: XY([0.0, 0.0]),
         angle: 0.0,
         speed: 10.0,
         on_internal: false,
@@ -118,7 +118,7 @@ fn parse_state(net: &Network, p: &RoutePlan, s: &str, speed: f64) -> Obs {
     let f: Vec<&str> = s.split(':').collect();
     let e = net.edge_idx(f[0]).unwrap();
     Obs {
-        front: [0.0, 0.0],
+        front: XY([0.0, 0.0]),
         angle: 0.0,
         speed,
         on_internal: f[2] == "1",
@@ -179,7 +179,7 @@ fn etas_are_non_decreasing_and_in_the_future() {
     for speed in [0.0, 3.0, 15.0] {
         for pos in [0.0, 50.0, 299.0] {
             let s = Obs {
-                front: [0.0, 0.0],
+                front: XY([0.0, 0.0]),
                 angle: 0.0,
                 speed,
                 on_internal: false,
@@ -223,7 +223,7 @@ fn a_known_red_light_adds_its_exact_wait() {
     // Vehicles crossed b -> c in 40 s, 20 of them moving: 20 s moving plus the wait.
     t.observe(&net, b, c, 40.0, 20.0);
     let state = Obs {
-        front: [0.0, 0.0],
+        front: XY([0.0, 0.0]),
         angle: 0.0,
         speed: 20.0,
         on_internal: false,
