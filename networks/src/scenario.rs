@@ -1,5 +1,7 @@
-//! Small seeded grid scenarios generated with SUMO's own tools (`netgenerate`, `randomTrips.py`),
-//! for the live tests and the benchmark. Same seed and sizes, same files.
+//! Small scenarios generated with SUMO's own tools for the tests and the benchmarks, the one
+//! place that builds them: seeded random-trip grids ([`GridScenario`]: `netgenerate`,
+//! `randomTrips.py`; same seed and sizes, same files) and hand-written demand on a generated
+//! network ([`Scripted`]).
 
 use crate::sumo::Sumo;
 use std::path::{Path, PathBuf};
@@ -87,6 +89,54 @@ fn run(tool: &str, mut cmd: Command) -> Result<(), ScenarioError> {
         });
     }
     Ok(())
+}
+
+/// A `netgenerate` network with hand-written routes (vehicles, types, stops).
+#[derive(Debug, Clone)]
+pub struct Scripted {
+    /// `netgenerate` options (`-o` is added).
+    pub netgenerate: Vec<String>,
+    /// The `<routes>` element's content.
+    pub routes: String,
+    /// Content of the configuration's `<processing>` element (e.g. `<time-to-teleport .../>`).
+    pub processing: String,
+}
+
+impl Scripted {
+    /// Writes `<name>.net.xml`, `<name>.rou.xml` and `<name>.sumocfg` into `dir`.
+    pub fn generate(
+        &self,
+        sumo: &Sumo,
+        dir: &Path,
+        name: &str,
+    ) -> Result<ScenarioFiles, ScenarioError> {
+        let net = dir.join(format!("{name}.net.xml"));
+        let routes = dir.join(format!("{name}.rou.xml"));
+        let config = dir.join(format!("{name}.sumocfg"));
+        let mut ng = sumo.command("netgenerate");
+        ng.args(&self.netgenerate).arg("-o").arg(&net);
+        run("netgenerate", ng)?;
+        let write = |path: &Path, text: String| {
+            std::fs::write(path, text).map_err(|source| ScenarioError::Write {
+                path: path.to_path_buf(),
+                source,
+            })
+        };
+        write(&routes, format!("<routes>\n{}\n</routes>\n", self.routes))?;
+        write(
+            &config,
+            format!(
+                "<configuration><input><net-file value=\"{name}.net.xml\"/><route-files value=\"{name}.rou.xml\"/></input>\
+                 <processing>{}</processing></configuration>",
+                self.processing
+            ),
+        )?;
+        Ok(ScenarioFiles {
+            config,
+            net,
+            routes,
+        })
+    }
 }
 
 impl GridScenario {

@@ -18,39 +18,21 @@ struct Scripted {
 
 fn scripted(sumo: &Sumo, routes: &str, extra_cfg: &str) -> Scripted {
     let dir = tempfile::tempdir().expect("tempdir");
-    let net = dir.path().join("s.net.xml");
-    let out = sumo
-        .command("netgenerate")
-        .args([
-            "--grid",
-            "--grid.number=3",
-            "--grid.length=200",
-            "--default.lanenumber=1",
-            "-o",
-        ])
-        .arg(&net)
-        .output()
-        .expect("run netgenerate");
-    assert!(
-        out.status.success(),
-        "netgenerate: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    std::fs::write(
-        dir.path().join("s.rou.xml"),
-        format!("<routes>\n{routes}\n</routes>\n"),
-    )
-    .unwrap();
-    let cfg = dir.path().join("s.sumocfg");
-    let text = format!(
-        "<configuration><input><net-file value=\"s.net.xml\"/><route-files value=\"s.rou.xml\"/></input>\
-         <processing>{extra_cfg}</processing></configuration>"
-    );
-    std::fs::write(&cfg, text).unwrap();
-    let net = Arc::new(read_net(&net).expect("net parses"));
+    let files = dreamr_networks::scenario::Scripted {
+        netgenerate: ["--grid", "--grid.number=3", "--grid.length=200"]
+            .into_iter()
+            .chain(["--default.lanenumber=1"])
+            .map(String::from)
+            .collect(),
+        routes: routes.to_owned(),
+        processing: extra_cfg.to_owned(),
+    }
+    .generate(sumo, dir.path(), "s")
+    .expect("scenario");
+    let net = Arc::new(read_net(&files.net).expect("net parses"));
     Scripted {
         _dir: dir,
-        cfg,
+        cfg: files.config,
         net,
     }
 }
@@ -84,6 +66,7 @@ fn departure_and_arrival_on_a_scripted_route() {
     );
     let s = scripted(&sumo, &routes, "");
     let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     let eps = epochs(&mut feed, 40);
     let first = eps.iter().find_map(|e| e.car("v")).expect("v appears");
     let route = first.route.as_ref().expect("v has waypoints");
@@ -122,6 +105,7 @@ fn reroute_replaces_the_waypoints_under_a_new_id() {
     );
     let s = scripted(&sumo, &routes, "");
     let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     let before = epochs(&mut feed, 2).pop().unwrap();
     let old: Vec<u32> = before
         .car("v")
@@ -182,6 +166,7 @@ fn teleport_finishes_the_car_and_its_return_is_a_new_id() {
     );
     let s = scripted(&sumo, &routes, "<time-to-teleport value=\"10\"/>");
     let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     epochs(&mut feed, 12);
     assert!(
         has_event(&feed, &FleetEvent::Teleported("b".into())),
@@ -208,6 +193,7 @@ fn a_removed_vehicle_vanishes() {
     );
     let s = scripted(&sumo, &routes, "");
     let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     epochs(&mut feed, 2);
     let mut b = traci_client::Batch::new();
     let h = b.vehicle_remove("v", traci_client::proto::constants::REMOVE_VAPORIZED);
@@ -236,6 +222,7 @@ fn a_killed_sumo_is_a_clear_error_with_its_log() {
     );
     let s = scripted(&sumo, &routes, "");
     let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     epochs(&mut feed, 1);
     let pid = feed.sumo_pid();
     let killed = std::process::Command::new("kill")
@@ -357,40 +344,25 @@ fn highway(sumo: &Sumo, tag: &str) -> (tempfile::TempDir, PathBuf, Arc<Network>)
         .prefix(tag)
         .tempdir()
         .expect("tempdir");
-    let net = dir.path().join("h.net.xml");
-    let out = sumo
-        .command("netgenerate")
-        .args([
-            "--grid",
-            "--grid.x-number=2",
-            "--grid.y-number=8",
-            "--grid.length=400",
-        ])
-        .args(["--default.lanenumber=1", "-o"])
-        .arg(&net)
-        .output()
-        .expect("run netgenerate");
-    assert!(
-        out.status.success(),
-        "netgenerate: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let edges = (0..7)
         .map(|i| format!("A{i}A{}", i + 1))
         .collect::<Vec<_>>()
         .join(" ");
-    let routes = format!(
-        "<routes>{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"10\"><route edges=\"{edges}\"/></vehicle></routes>"
-    );
-    std::fs::write(dir.path().join("h.rou.xml"), routes).unwrap();
-    let cfg = dir.path().join("h.sumocfg");
-    std::fs::write(
-        &cfg,
-        "<configuration><input><net-file value=\"h.net.xml\"/><route-files value=\"h.rou.xml\"/></input></configuration>",
-    )
-    .unwrap();
-    let net = Arc::new(read_net(&net).expect("net parses"));
-    (dir, cfg, net)
+    let files = dreamr_networks::scenario::Scripted {
+        netgenerate: ["--grid", "--grid.x-number=2", "--grid.y-number=8"]
+            .into_iter()
+            .chain(["--grid.length=400", "--default.lanenumber=1"])
+            .map(String::from)
+            .collect(),
+        routes: format!(
+            "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"10\"><route edges=\"{edges}\"/></vehicle>"
+        ),
+        processing: String::new(),
+    }
+    .generate(sumo, dir.path(), "h")
+    .expect("scenario");
+    let net = Arc::new(read_net(&files.net).expect("net parses"));
+    (dir, files.config, net)
 }
 
 fn session(
@@ -524,6 +496,7 @@ fn a_pickup_request_stops_the_car_at_the_waypoint() {
     };
     feed_cfg.waypoints.min_spacing = 100.0;
     let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     let first = feed.next_epoch().unwrap().unwrap();
     // The warm-up is before epoch 0: what it saw is at episode time 0, not at 12 s.
     assert_eq!(first.time, 0.0);
@@ -578,6 +551,7 @@ fn the_drone_is_a_poi_that_follows_its_position() {
         ..FeedConfig::default()
     };
     let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     feed.next_epoch().unwrap();
     for (k, p) in [[0.0, 100.0], [30.0, 250.0]].into_iter().enumerate() {
         feed.request(dreamr_planner::feed::FeedRequest::DronePosition(
@@ -626,6 +600,7 @@ fn the_overlap_gives_the_same_outputs_on_the_same_recorded_replies() {
             ..FeedConfig::default()
         };
         let mut feed = SumoFeed::start(&sumo, &files.config, net.clone(), cfg).expect("starts");
+        let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
         let epochs = epochs(&mut feed, 100);
         let out = (epochs, feed.events().to_vec(), feed.fleet().eta().report());
         feed.close().expect("closes");

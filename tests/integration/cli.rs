@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::Command;
 
 fn dreamr() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_dreamr"))
+    crate::support::dreamr(None)
 }
 
 /// A fake `sumo` that reports another version, in a directory put first on PATH.

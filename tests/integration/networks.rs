@@ -217,7 +217,7 @@ fn same_seed_same_bytes_and_unchanged_recipe_is_not_rebuilt() {
 }
 
 fn dreamr(cache: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    let mut c = crate::support::dreamr(None);
     c.env("DREAMR_CACHE_DIR", cache)
         .env_remove("DREAMR_OSM_DIR");
     c

@@ -2,10 +2,9 @@
 //! an agent run on it, and the DreamrHHP solver log checked against both.
 
 use std::path::Path;
-use std::process::Command;
 
 fn dreamr(args: &[&str]) -> std::process::Output {
-    let out = Command::new(env!("CARGO_BIN_EXE_dreamr"))
+    let out = crate::support::dreamr(None)
         .args(args)
         .output()
         .expect("run dreamr");

@@ -6,7 +6,7 @@ use dreamr_networks::sumo::Sumo;
 use dreamr_planner::feed::TransitFeed;
 
 fn dreamr_run(sumo: &Sumo, out: &std::path::Path, args: &[&str]) -> std::process::Command {
-    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    let mut cmd = crate::support::dreamr(None);
     cmd.arg("run")
         .arg("--out")
         .arg(out)
@@ -228,7 +228,7 @@ fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace()
 }
 
 fn export(sumo: &Sumo, file: &std::path::Path) {
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"))
+    let out = crate::support::dreamr(None)
         .args([
             "export-episode",
             "--network",
@@ -252,6 +252,9 @@ fn export(sumo: &Sumo, file: &std::path::Path) {
 /// gzip-compressed (the seed fixes the traffic).
 #[test]
 fn export_episode_writes_sumo_traffic_the_planner_reads() {
+    if !crate::support::osm_data("sf-north") {
+        return;
+    }
     let Some(sumo) = crate::support::sumo() else {
         return;
     };
@@ -293,7 +296,7 @@ fn ctrl_c_ends_export_episode_with_a_valid_shorter_episode() {
     };
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("ep.json");
-    let mut export = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    let mut export = crate::support::dreamr(None);
     export
         .args(["export-episode", "--minutes", "60", "--out"])
         .arg(&file)

@@ -62,3 +62,42 @@ pub fn osm_data(network: &str) -> bool {
     eprintln!("SKIPPED: {why}");
     false
 }
+
+/// The `dreamr` binary as the tests run it, the one builder: with `sumo`'s `SUMO_HOME` when
+/// given, so it uses the SUMO under test.
+pub fn dreamr(sumo: Option<&dreamr_networks::sumo::Sumo>) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    if let Some(s) = sumo {
+        c.env("SUMO_HOME", &s.home);
+    }
+    c
+}
+
+/// Prints SUMO's log (its last lines) when the test holding it fails, so a failure against a
+/// real SUMO shows what SUMO said; silent when the test passes.
+#[derive(Debug)]
+pub struct SumoLogOnFailure(std::path::PathBuf);
+
+impl SumoLogOnFailure {
+    /// Watches the log file `path`.
+    pub fn new(path: &std::path::Path) -> Self {
+        SumoLogOnFailure(path.to_path_buf())
+    }
+}
+
+impl Drop for SumoLogOnFailure {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            return;
+        }
+        let text = std::fs::read_to_string(&self.0).unwrap_or_default();
+        let lines: Vec<&str> = text.lines().collect();
+        let tail = &lines[lines.len().saturating_sub(40)..];
+        eprintln!(
+            "--- SUMO's log {} (last {} lines):\n{}\n---",
+            self.0.display(),
+            tail.len(),
+            tail.join("\n")
+        );
+    }
+}

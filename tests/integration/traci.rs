@@ -70,6 +70,7 @@ fn traci_values_equal_sumo_fcd_output() {
         .arg("--precision")
         .arg("6");
     let mut sim = launch(&opts).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     let vars = [
         c::VAR_POSITION,
@@ -227,6 +228,7 @@ fn an_error_inside_a_batch_leaves_the_others_intact() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 13);
     let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     cl.simulation_step(10.0).expect("step");
     let ids = cl.get(vehicle::ID_LIST, "").expect("ids");
@@ -269,6 +271,7 @@ fn sumo_killed_mid_run_gives_a_clear_error() {
     let mut opts = crate::support::launch_options(&sumo, &files.config);
     opts.client.timeout = Duration::from_secs(10);
     let mut sim = launch(&opts).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     sim.client().simulation_step(5.0).expect("step");
     sim.process.kill().expect("kill sumo");
     match sim.client().simulation_step(0.0) {
@@ -311,6 +314,7 @@ fn several_simulations_run_at_once_in_one_process() {
     let a = scenario(&sumo, &dir.path().join("a").tap_mkdir(), 16);
     let b = scenario(&sumo, &dir.path().join("b").tap_mkdir(), 17);
     let mut sa = launch(&crate::support::launch_options(&sumo, &a.config)).expect("launch a");
+    let _log_sa = crate::support::SumoLogOnFailure::new(sa.process.log_path());
     let mut sb = launch(&crate::support::launch_options(&sumo, &b.config)).expect("launch b");
     assert_ne!(sa.process.port(), sb.process.port());
     for _ in 0..20 {
@@ -343,6 +347,7 @@ fn departed_and_arrived_lists_track_the_running_vehicles() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 18);
     let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     let vars = [
         c::VAR_DEPARTED_VEHICLES_IDS,
@@ -391,6 +396,7 @@ fn setters_take_effect() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 19);
     let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     cl.simulation_step(1.0).expect("step");
     let red = Color {
@@ -459,6 +465,7 @@ fn step_with_subscribes_departures_in_the_same_round_trip() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 20);
     let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     let sim_vars = [c::VAR_DEPARTED_VEHICLES_IDS];
     cl.subscribe(Domain::SIMULATION, "", &sim_vars)
@@ -516,6 +523,7 @@ fn load_restarts_and_move_to_xy_places_a_vehicle() {
     let dir = tempfile::tempdir().expect("tempdir");
     let files = scenario(&sumo, dir.path(), 21);
     let mut sim = launch(&crate::support::launch_options(&sumo, &files.config)).expect("launch");
+    let _log_sim = crate::support::SumoLogOnFailure::new(sim.process.log_path());
     let cl = sim.client();
     cl.simulation_step(20.0).expect("step");
     let id = cl
