@@ -103,10 +103,10 @@ pub struct CarSlot(u32);
 /// Collects predictions and passes during a run, and matches them when asked for a report.
 ///
 /// Both are appended to a log each, in the order they happen, and nothing else: an epoch's
-/// predictions of every car land side by side, and a pass is one entry, where a tracker that
-/// matched them as they came kept each car's pending predictions in vectors of its own, read
-/// and compacted at every pass (a quarter of the bridge's work per epoch on dense traffic,
-/// most of it cache misses after SUMO's step). The report replays the semantics exactly: a
+/// predictions of every car land side by side and a pass is one entry, so recording them
+/// touches no per-car state (which, after SUMO's step, is out of the CPU caches: matching as
+/// they come would read each car's pending predictions at every pass). The report applies the
+/// rules exactly: a
 /// pass resolves the car's predictions of that waypoint made before it and not resolved yet,
 /// errors in the order of the passes and, within one, of the predictions; a prediction's
 /// change is against the waypoint's previous prediction if no pass came between.

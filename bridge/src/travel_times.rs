@@ -9,8 +9,8 @@ use std::num::NonZeroU32;
 /// once when a route is planned instead of hashed for every span of every route at every epoch.
 ///
 /// 32 bytes: an epoch reads the links of every span ahead of every car, a stream from memory
-/// after SUMO's step (ids as `index + 1` in non-zero integers, so the options cost nothing;
-/// it was 48 bytes with `Option<EdgeIdx>` and `Option<(usize, u32)>`).
+/// after SUMO's step, so ids are kept as `index + 1` in non-zero integers (an absent one costs
+/// no extra bytes).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SpanLink {
     /// The edge.

@@ -176,9 +176,9 @@ mod tests {
     fn a_cut_run_is_still_valid_json_with_its_error() {
         let mut t = TraceWriter::new(Vec::new(), [0.0, 0.0], [1.0, 1.0], 5.0).unwrap();
         t.epoch(&epoch(), [0.0, 0.0], None).unwrap();
-        let out = t.finish(false, Some("sumo died")).unwrap();
+        let out = t.finish(false, Some("the simulator died")).unwrap();
         let v: serde_json::Value = serde_json::from_slice(&out).unwrap();
-        assert_eq!(v["error"], "sumo died");
+        assert_eq!(v["error"], "the simulator died");
         assert_eq!(v["epochs"]["1"]["drone-info"]["on_car"], "");
     }
 }

@@ -151,7 +151,7 @@ fn install_in_empty_cache(extra_env: &[(&str, &str)]) -> std::process::Output {
 #[test]
 fn unreachable_registry_is_a_one_line_error() {
     let Some(py) = python3() else {
-        eprintln!("SKIPPED: no python3 on PATH");
+        crate::support::skipped("no python3 on PATH");
         return;
     };
     let out = install_in_empty_cache(&[("DREAMR_PYTHON", py.to_str().expect("utf-8 path"))]);

@@ -19,7 +19,7 @@ pub fn sumo() -> Option<dreamr_networks::sumo::Sumo> {
             panic!("REQUIRE_SUMO=1 but SUMO is not available: {e}")
         }
         Err(e) => {
-            eprintln!("SKIPPED: SUMO not available ({e})");
+            skipped(&format!("SUMO not available ({e})"));
             None
         }
     }
@@ -59,8 +59,19 @@ pub fn osm_data(network: &str) -> bool {
     if std::env::var("REQUIRE_OSM_DATA").is_ok_and(|v| v == "1") {
         panic!("REQUIRE_OSM_DATA=1 but {why}");
     }
-    eprintln!("SKIPPED: {why}");
+    skipped(&why);
     false
+}
+
+/// Says a test skipped, and why, where the test output shows it: straight to stderr, past the
+/// test harness's capture of passing tests' output.
+pub fn skipped(why: &str) {
+    use std::io::Write as _;
+    let line = format!(
+        "SKIPPED {}: {why}\n",
+        std::thread::current().name().unwrap_or("test")
+    );
+    let _ = std::io::stderr().write_all(line.as_bytes());
 }
 
 /// The `dreamr` binary as the tests run it, the one builder: with `sumo`'s `SUMO_HOME` when

@@ -110,11 +110,11 @@ fn no_osm_data_is_tracked() {
         .current_dir(root())
         .output();
     let Ok(out) = out else {
-        eprintln!("SKIPPED: git not available");
+        crate::support::skipped("git not available");
         return;
     };
     if !out.status.success() {
-        eprintln!("SKIPPED: not a git checkout");
+        crate::support::skipped("not a git checkout");
         return;
     }
     let listing = String::from_utf8_lossy(&out.stdout);
