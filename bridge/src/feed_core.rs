@@ -19,10 +19,10 @@
 //! are the fleet's calls, so the epochs are the same (`tests/integration/bridge.rs` replays one
 //! recording through both modes).
 //!
-//! What is subscribed and asked lives in [`queries`]: changing the variables read per step or
-//! the queries per epoch is a change there.
+//! What is subscribed and asked lives in the `queries` module: changing the variables read
+//! per step or the queries per epoch is a change there.
 
-pub mod queries;
+mod queries;
 pub mod recording;
 
 use crate::fleet::{Fleet, FleetEvent, RouteNeeded};

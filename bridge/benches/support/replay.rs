@@ -19,7 +19,6 @@ use dreamr_planner::feed::TransitFeed;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
-use traci_client::proto::SubscriptionResults;
 
 /// Records `minutes` of epochs after `warmup` s of SUMO on `cfg` into `out`.
 pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path) {
@@ -44,8 +43,19 @@ pub fn record(cfg: &Path, net_path: &Path, minutes: f64, warmup: f64, out: &Path
     );
 }
 
-/// One epoch's cost: (core work ms, of which handling step replies, cars).
-type EpochCost = (f64, f64, usize);
+/// One epoch's cost (ms): the core's whole work, of which the step replies (decoding them,
+/// matching their rows), the fleet's step work (advancing the cars, new routes), the batches
+/// (building the lights' and travel times' queries, decoding their replies), the epoch (ETAs,
+/// the tracker); and the cars.
+#[derive(Debug, Clone, Copy, Default)]
+struct EpochCost {
+    total: f64,
+    steps: f64,
+    work: f64,
+    batches: f64,
+    epoch: f64,
+    cars: usize,
+}
 
 /// Replays `rec` once into a fresh core; per epoch its cost. `flush` is written before each
 /// step's reply is handled.
@@ -59,17 +69,21 @@ fn replay_once(net_path: &Path, rec: &Recording, flush: &mut [u64], warmup: f64)
     let mut core = FeedCore::new(net, frames, cfg.core());
     let mut replay = Replay::new(rec);
     let (mut reply, mut out) = (Vec::new(), Vec::new());
-    let (mut work, mut steps, mut round) = (0.0, 0.0, 0u64);
+    let (mut c, mut round) = (EpochCost::default(), 0u64);
+    let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
     loop {
         let clock = Instant::now();
         let next = core.poll();
-        let polled = clock.elapsed().as_secs_f64() * 1e3;
+        let polled = ms(clock);
         match next {
-            Next::Send(_, bytes) => {
+            Next::Send(q, bytes) => {
                 replay
                     .send(bytes)
                     .expect("the core sends what was recorded");
-                work += polled;
+                // Building a batch (the travel times' also lists the edges ahead).
+                if q != Query::Step {
+                    c.batches += polled;
+                }
             }
             Next::Recv(q) => {
                 replay.recv(&mut reply).expect("a recorded reply");
@@ -79,26 +93,27 @@ fn replay_once(net_path: &Path, rec: &Recording, flush: &mut [u64], warmup: f64)
                 }
                 let clock = Instant::now();
                 core.handle(&mut reply).expect("the core takes the reply");
-                let took = clock.elapsed().as_secs_f64() * 1e3;
-                work += polled + took;
-                if q == Query::Step {
-                    steps += took;
+                match q {
+                    Query::Step => c.steps += ms(clock),
+                    _ => c.batches += ms(clock),
                 }
             }
             Next::Work => {
                 let clock = Instant::now();
                 core.work();
-                work += polled + clock.elapsed().as_secs_f64() * 1e3;
+                c.work += ms(clock);
             }
             Next::Prefetch => {
                 let clock = Instant::now();
                 while core.prefetch() {}
-                work += polled + clock.elapsed().as_secs_f64() * 1e3;
+                c.epoch += ms(clock);
             }
             Next::Epoch(e) => {
-                work += polled;
-                out.push((work, steps, e.cars.len()));
-                (work, steps) = (0.0, 0.0);
+                c.epoch += polled;
+                c.cars = e.cars.len();
+                c.total = c.steps + c.work + c.batches + c.epoch;
+                out.push(c);
+                c = EpochCost::default();
             }
             Next::Idle => {
                 if replay.done() || !core.begin_epoch() {
@@ -106,35 +121,13 @@ fn replay_once(net_path: &Path, rec: &Recording, flush: &mut [u64], warmup: f64)
                 }
                 // The warm-up is not an epoch's work.
                 if out.is_empty() {
-                    (work, steps) = (0.0, 0.0);
+                    c = EpochCost::default();
                 }
             }
         }
     }
     std::hint::black_box(core.fleet().eta().report());
     out
-}
-
-/// The time to decode every step reply of `rec` alone (ms per epoch of `epochs`), for the
-/// share of the core's work that is the codec's.
-fn decode_only(rec: &Recording, epochs: usize) -> f64 {
-    let mut results = SubscriptionResults::new();
-    let columns = dreamr_bridge::feed_core::queries::obs_columns();
-    let sim = traci_client::Domain::SIMULATION;
-    results.register_table(sim.context_response, "", &columns);
-    results.register(sim.subscribe_response, "");
-    let mut buf = Vec::new();
-    let clock = Instant::now();
-    for (sent, reply) in &rec.exchanges {
-        // A step message: 4 bytes length, then the command's length, id and target.
-        if sent.get(5) != Some(&traci_client::proto::constants::CMD_SIMSTEP) {
-            continue;
-        }
-        buf.clear();
-        buf.extend_from_slice(reply);
-        let _ = dreamr_bridge::feed_core::queries::decode_step(&mut buf, &mut results);
-    }
-    clock.elapsed().as_secs_f64() * 1e3 / epochs.max(1) as f64
 }
 
 /// Replays `file` (recorded after a `warmup` s warm-up) `rounds` times; prints the core's
@@ -144,17 +137,15 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize, warm
     let mut flush = vec![0u64; flush_mb * (1 << 20) / 8];
     let (mut band, mut round_medians, mut cars_sum, mut n_band_round) =
         (Vec::new(), Vec::new(), 0usize, 0);
-    let mut epochs = 0;
     for _ in 0..rounds {
         let costs = replay_once(net_path, &rec, &mut flush, warmup);
-        epochs = costs.len();
         let this: Vec<EpochCost> = costs
             .into_iter()
-            .filter(|c| (450..=550).contains(&c.2))
+            .filter(|c| (450..=550).contains(&c.cars))
             .collect();
         n_band_round = this.len();
-        cars_sum += this.iter().map(|c| c.2).sum::<usize>();
-        round_medians.push(super::median(this.iter().map(|c| c.0).collect()));
+        cars_sum += this.iter().map(|c| c.cars).sum::<usize>();
+        round_medians.push(super::median(this.iter().map(|c| c.total).collect()));
         band.extend(this);
     }
     if band.is_empty() {
@@ -164,20 +155,23 @@ pub fn replay(net_path: &Path, file: &Path, rounds: usize, flush_mb: usize, warm
         );
         return;
     }
-    let decode = decode_only(&rec, epochs);
     println!(
-        "| recording | caches flushed per step | rounds | epochs in 450-550 per round | mean cars | core work median ms/epoch | of which step replies (decode + match) | of which decoding alone | min / max of the rounds' medians |"
+        "| recording | caches flushed per step | rounds | epochs in 450-550 per round | mean cars | core work median ms/epoch | step replies (decoding, matching rows) | fleet's step work | batches (lights, travel times) | epoch | min / max of the rounds' medians |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let med = |f: fn(&EpochCost) -> f64| super::median(band.iter().map(f).collect());
     let lo = round_medians.iter().copied().fold(f64::INFINITY, f64::min);
     let hi = round_medians.iter().copied().fold(0.0, f64::max);
     println!(
-        "| {} | {flush_mb} MB | {rounds} | {n_band_round} | {:.0} | {:.3} | {:.3} | {decode:.3} | {lo:.3} / {hi:.3} |",
+        "| {} | {flush_mb} MB | {rounds} | {n_band_round} | {:.0} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {lo:.3} / {hi:.3} |",
         file.file_name()
             .map(|s| s.to_string_lossy().into_owned())
             .unwrap_or_default(),
         cars_sum as f64 / band.len() as f64,
-        super::median(band.iter().map(|c| c.0).collect()),
-        super::median(band.iter().map(|c| c.1).collect()),
+        med(|c| c.total),
+        med(|c| c.steps),
+        med(|c| c.work),
+        med(|c| c.batches),
+        med(|c| c.epoch),
     );
 }

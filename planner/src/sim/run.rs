@@ -5,9 +5,9 @@
 //!
 //! What only a live world needs is a setting: a ridden car that continues under a new feed id
 //! (a reroute, [`TransitFeed::take_renames`]) keeps its drone; cooperative pickups ask the car
-//! the drone waits for to stop ([`EpisodeSetup::pickup`]); the drone's position goes to the
+//! the drone waits for to stop ([`LiveSetup::pickup`]); the drone's position goes to the
 //! feed for a GUI; a feed failure or an interrupt ends the run with everything so far kept.
-//! The reference boarding rule's peek at the next epoch ([`EpisodeSetup::peek`]) is the
+//! The reference boarding rule's peek at the next epoch ([`LiveSetup::peek`]) is the
 //! simulator's only: a live feed must not produce an epoch before the agent acted.
 
 use super::{Action, Agent, Drone, Metrics, SimRules, StepEvent, StepOutcome, StepView, TraceRow};
