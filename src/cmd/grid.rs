@@ -6,7 +6,6 @@ use std::sync::Arc;
 
 use anyhow::Context as _;
 use clap::Args;
-use dreamr_planner::solver_log::TraceWriter;
 use dreamr_planner::agent::{AgentConfig, AgentKind};
 use dreamr_planner::dynamics::DroneModel;
 use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};
@@ -17,6 +16,7 @@ use dreamr_planner::policy::{PolicyCache, PolicySet, Progress};
 use dreamr_planner::sim::{
     Agent, EpisodeResult, EpisodeSetup, Metrics, SimRules, TraceRow, run_episode,
 };
+use dreamr_planner::solver_log::TraceWriter;
 use dreamr_planner::synthetic::{FixedSize, SyntheticConfig, SyntheticFeed};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::SeedableRng;
