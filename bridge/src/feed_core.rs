@@ -67,6 +67,18 @@ pub enum Overlap {
     Off,
 }
 
+impl Overlap {
+    /// `On` with a core each for SUMO and the bridge, `Off` on one core, where the two take
+    /// turns anyway and interleaving them only costs cache misses.
+    pub fn for_this_machine() -> Self {
+        if std::thread::available_parallelism().map_or(1, |n| n.get()) > 1 {
+            Overlap::On
+        } else {
+            Overlap::Off
+        }
+    }
+}
+
 /// What the core needs to know of a run.
 #[derive(Debug, Clone)]
 pub struct CoreConfig {

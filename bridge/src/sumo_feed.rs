@@ -38,7 +38,8 @@ pub struct FeedConfig {
     pub log_path: Option<PathBuf>,
     /// Pin SUMO to CPU 1 and the thread driving the feed to CPU 0 (see [`pin_cpus`]).
     pub pin_cpus: bool,
-    /// Whether SUMO works while the bridge does (see [`Overlap`]; the outputs are the same).
+    /// Whether SUMO works while the bridge does (see [`Overlap`]; the outputs are the same;
+    /// default [`Overlap::for_this_machine`]).
     pub overlap: Overlap,
     /// Record the feed's TraCI traffic into this file (see [`crate::feed_core::recording`]).
     pub record: Option<PathBuf>,
@@ -57,7 +58,7 @@ impl Default for FeedConfig {
             sumo_args: Vec::new(),
             log_path: None,
             pin_cpus: false,
-            overlap: Overlap::On,
+            overlap: Overlap::for_this_machine(),
             record: None,
         }
     }
