@@ -33,6 +33,10 @@ pub struct Chart {
 const PALETTE: [&str; 7] = [
     "#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000",
 ];
+/// The palette index of black.
+pub const BLACK: usize = 6;
+/// The palette index of vermillion.
+pub const VERMILLION: usize = 1;
 const W: f64 = 720.0;
 const H: f64 = 480.0;
 /// Plot area: left, top, right, bottom.

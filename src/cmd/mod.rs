@@ -5,6 +5,7 @@ pub mod networks;
 pub mod policies;
 pub mod run;
 pub mod sumo;
+pub mod sweep;
 pub mod tradeoff;
 
 use anyhow::Context as _;
