@@ -38,7 +38,11 @@ enum Command {
     Run(cmd::run::RunArgs),
     /// Write a SUMO network's traffic as a DreamrHHP episode file.
     ExportEpisode(cmd::run::ExportArgs),
-    /// The paper's energy-time trade-off and hops-vs-beta figures on synthetic episodes.
+    /// Batches of episodes: methods x alphas x episodes, resumable and shardable; merge; report.
+    #[command(subcommand)]
+    Sweep(cmd::sweep::SweepCommand),
+    /// The paper's energy-time trade-off and hops-vs-beta figures on synthetic episodes (a
+    /// preset of `sweep run` and `sweep report`).
     Tradeoff(cmd::tradeoff::TradeoffArgs),
 }
 
@@ -53,6 +57,7 @@ fn main() -> std::process::ExitCode {
         Command::Simulate(a) => cmd::grid::run_simulate(a),
         Command::Run(a) => cmd::run::run(a),
         Command::ExportEpisode(a) => cmd::run::run_export(a),
+        Command::Sweep(c) => cmd::sweep::run(c),
         Command::Tradeoff(a) => cmd::tradeoff::run(a),
     };
     match result {

@@ -140,18 +140,23 @@ fn epoch_bar(total: u64, what: &str) -> ProgressBar {
 }
 
 /// SUMO, the network (built if needed) and its parsed model.
-struct World {
-    sumo: dreamr_networks::sumo::Sumo,
-    built: BuiltNetwork,
-    net: Arc<Network>,
+pub(crate) struct World {
+    pub(crate) sumo: dreamr_networks::sumo::Sumo,
+    pub(crate) built: BuiltNetwork,
+    pub(crate) net: Arc<Network>,
 }
 
 fn world(t: &TrafficArgs) -> anyhow::Result<World> {
+    world_of(&t.network, &t.version)
+}
+
+/// SUMO found (or installed) and `network` (a built-in name or a recipe .toml) built and read.
+pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<World> {
     let bar = spinner("locating SUMO (installing it into .dreamr/ if missing)".into());
-    let sumo = dreamr_networks::sumo::locate_or_install(&t.version.options());
+    let sumo = dreamr_networks::sumo::locate_or_install(&version.options());
     bar.finish_and_clear();
     let sumo = sumo.context("finding SUMO (try `dreamr sumo install`)")?;
-    let recipe = Recipe::load(&t.network).with_context(|| format!("network {}", t.network))?;
+    let recipe = Recipe::load(network).with_context(|| format!("network {network}"))?;
     let bar = spinner(format!("network {}", recipe.name));
     let built = dreamr_networks::build(&sumo, &recipe, &BuildOptions::default(), &mut |p| {
         if let Progress::Started {

@@ -1,5 +1,6 @@
-//! `dreamr grid` and `dreamr simulate` as a user runs them (no SUMO): an episode file written,
-//! an agent run on it, and the DreamrHHP solver log checked against both.
+//! `dreamr grid`, `dreamr simulate` and `dreamr tradeoff` as a user runs them (no SUMO): an
+//! episode file written, an agent run on it, and the DreamrHHP solver log checked against both;
+//! the trade-off preset's summary against its episodes.
 
 use std::path::Path;
 
@@ -108,46 +109,60 @@ fn simulate_writes_the_solver_log_of_the_episode_it_ran() {
     }
 }
 
-/// `dreamr tradeoff` writes a row per method (HHP per beta, RHC, direct) and alpha whose means
-/// are those of its episodes' lines, the two plots, and the same bytes when run again.
+/// `dreamr tradeoff`, a preset of `sweep run` and `sweep report`, writes a row per method (HHP
+/// per beta, RHC, direct) and alpha whose means are those of its results' lines, the two plots, and the same bytes when
+/// run again; rerun into the same directory with other options it is refused, as any sweep.
 #[test]
 fn tradeoff_summarises_its_episodes_and_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
+    let args = |out: &Path, count: &str| {
+        vec![
+            "tradeoff".to_owned(),
+            "--alphas".into(),
+            "0.5".into(),
+            "--betas".into(),
+            "0.75".into(),
+            "--count".into(),
+            count.into(),
+            "--min-cars".into(),
+            "100".into(),
+            "--max-cars".into(),
+            "200".into(),
+            "--out".into(),
+            out.to_str().unwrap().into(),
+        ]
+    };
     let run = |out: &str| {
         let out = dir.path().join(out);
-        dreamr(&[
-            "tradeoff",
-            "--alphas",
-            "0.5",
-            "--betas",
-            "0.75",
-            "--count",
-            "3",
-            "--min-cars",
-            "100",
-            "--max-cars",
-            "200",
-            "--out",
-            out.to_str().unwrap(),
-        ]);
+        let a = args(&out, "3");
+        dreamr(&a.iter().map(String::as_str).collect::<Vec<_>>());
         out
     };
     let (a, b) = (run("a"), run("b"));
-    for f in ["tradeoff.csv", "episodes.jsonl", "tradeoff.svg", "hops.svg"] {
+    for f in [
+        "summary.csv",
+        "summary.json",
+        "results.jsonl",
+        "sweep.json",
+        "tradeoff.svg",
+        "hops.svg",
+    ] {
         let (x, y) = (
             std::fs::read(a.join(f)).unwrap(),
             std::fs::read(b.join(f)).unwrap(),
         );
         assert!(x == y, "{f} differs between two runs");
     }
-    let csv = std::fs::read_to_string(a.join("tradeoff.csv")).unwrap();
+    let csv = std::fs::read_to_string(a.join("summary.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let rows: Vec<Vec<&str>> = csv
         .lines()
         .skip(1)
         .map(|l| l.split(',').collect())
         .collect();
     assert_eq!(rows.len(), 3, "{csv}");
-    let lines: Vec<serde_json::Value> = std::fs::read_to_string(a.join("episodes.jsonl"))
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(a.join("results.jsonl"))
         .unwrap()
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
@@ -156,15 +171,15 @@ fn tradeoff_summarises_its_episodes_and_is_deterministic() {
     for row in &rows {
         let mine: Vec<&serde_json::Value> = lines
             .iter()
-            .filter(|l| l["method"] == row[0] && l["success"] == true)
+            .filter(|l| l["method"] == row[col("method")] && l["success"] == true)
             .collect();
-        assert_eq!(mine.len().to_string(), row[4], "{row:?}");
+        assert_eq!(mine.len().to_string(), row[col("successes")], "{row:?}");
         let mean = mine
             .iter()
             .map(|l| l["energy"].as_f64().unwrap())
             .sum::<f64>()
             / mine.len() as f64;
-        let got: f64 = row[5].parse().unwrap();
+        let got: f64 = row[col("energy_mean")].parse().unwrap();
         assert!((got - mean).abs() < 1e-9 * mean, "{row:?}: mean {mean}");
     }
     let svg = std::fs::read_to_string(a.join("tradeoff.svg")).unwrap();
@@ -173,8 +188,16 @@ fn tradeoff_summarises_its_episodes_and_is_deterministic() {
         3,
         "HHP, RHC and direct flight"
     );
+    assert!(svg.contains("HHP, β = 0.75") && svg.contains("RHC") && svg.contains("direct flight"));
+    let again = Command::new(env!("CARGO_BIN_EXE_dreamr"))
+        .args(args(&a, "4"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(again.status.code(), Some(1), "{stderr}");
     assert!(
-        svg.contains("HHP, beta = 0.75") && svg.contains("RHC") && svg.contains("direct flight")
+        stderr.contains("episodes: 3 in the directory, 4 asked"),
+        "{stderr}"
     );
 }
 

@@ -36,8 +36,9 @@ pub struct SweepConfig {
     pub source: Source,
     /// The base the drone-noise and agent seeds are derived from (see `tasks::sim_seed`).
     pub sim_seed: u64,
-    /// The HHP agent's periodic replanning period (s; 0: event-only).
-    pub replan_period: f64,
+    /// The planning agents' periodic replanning period (s; 0: event-only; `null`: the
+    /// fidelity's default, 50 s or event-only in dreamrhhp-v0.2).
+    pub replan_period: Option<f64>,
     /// The planner parameters the policies are solved with.
     pub params: Params,
 }
@@ -266,7 +267,7 @@ mod tests {
                 generator: SyntheticConfig::default(),
             },
             sim_seed: 15,
-            replan_period: 50.0,
+            replan_period: None,
             params: Params::paper(),
         }
     }

@@ -150,7 +150,12 @@ mod tests {
     #[test]
     fn expand_gives_every_beta_of_hhp_in_canonical_order() {
         let m = Method::expand(
-            &[MethodName::Direct, MethodName::Hhp, MethodName::Rhc, MethodName::Hhp],
+            &[
+                MethodName::Direct,
+                MethodName::Hhp,
+                MethodName::Rhc,
+                MethodName::Hhp,
+            ],
             &[0.95, 0.35, 0.35],
         );
         let keys: Vec<String> = m.iter().map(Method::key).collect();

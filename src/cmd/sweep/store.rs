@@ -319,7 +319,7 @@ mod tests {
                 generator: SyntheticConfig::default(),
             },
             sim_seed: 15,
-            replan_period: 50.0,
+            replan_period: None,
             params: Params::paper(),
         }
     }
