@@ -9,5 +9,6 @@ mod networks;
 mod offline;
 mod runs;
 mod support;
+mod sweep;
 mod tidy;
 mod traci;

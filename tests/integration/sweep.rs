@@ -1,0 +1,443 @@
+//! `dreamr sweep` as users and clusters run it, each run a separate process: shards run at
+//! once into one directory and into their own, merged to the bytes of an unsharded run;
+//! a sweep killed (SIGKILL, SIGTERM) at random points and rerun until done, giving the report
+//! of an uninterrupted one; a resume with other options refused; episode files against the
+//! generator; and a co-simulation sweep on a SUMO network, sharded and merged.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// A `dreamr` command with no scheduler variables from the test's own environment.
+fn dreamr(args: &[&str]) -> Command {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_dreamr"));
+    cmd.args(args);
+    for var in [
+        "SLURM_ARRAY_TASK_ID",
+        "SLURM_ARRAY_TASK_COUNT",
+        "SLURM_ARRAY_TASK_MIN",
+        "SLURM_ARRAY_TASK_STEP",
+        "JOB_COMPLETION_INDEX",
+        "DREAMR_SHARD_COUNT",
+    ] {
+        cmd.env_remove(var);
+    }
+    cmd
+}
+
+fn ok(mut cmd: Command) -> Output {
+    let out = cmd.output().expect("run dreamr");
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn sweep_run(out: &Path, args: &[&str]) -> Command {
+    let mut cmd = dreamr(&["sweep", "run", "--out", out.to_str().unwrap()]);
+    cmd.args(args);
+    cmd
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn lines(path: &Path) -> Vec<serde_json::Value> {
+    String::from_utf8(read(path))
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect()
+}
+
+/// A small synthetic sweep: two HHP betas and the direct flight at one alpha, small episodes.
+const SMALL: &[&str] = &[
+    "--methods",
+    "hhp,direct",
+    "--betas",
+    "0.35,0.75",
+    "--alphas",
+    "0.5",
+    "--min-cars",
+    "100",
+    "--max-cars",
+    "200",
+];
+
+/// The report files of `dirs` written into `out`.
+fn report(dirs: &[&Path], out: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut cmd = dreamr(&["sweep", "report"]);
+    cmd.args(dirs).arg("--out").arg(out);
+    ok(cmd);
+    [
+        "summary.csv",
+        "summary.json",
+        "hops.csv",
+        "tradeoff.svg",
+        "hops.svg",
+    ]
+    .iter()
+    .map(|f| (f.to_string(), read(&out.join(f))))
+    .collect()
+}
+
+fn same_files(a: &Path, b: &Path, files: &[&str]) {
+    for f in files {
+        assert!(
+            read(&a.join(f)) == read(&b.join(f)),
+            "{f} differs between {} and {}",
+            a.display(),
+            b.display()
+        );
+    }
+}
+
+#[test]
+fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p);
+    let args = [SMALL, &["--episodes", "5"]].concat();
+    ok(sweep_run(&d("whole"), &[&args[..], &["-j", "2"]].concat()));
+    // Three shards at once into one directory, one worker each.
+    let children: Vec<Child> = (0..3)
+        .map(|i| {
+            let shard = format!("{i}/3");
+            sweep_run(
+                &d("shared"),
+                &[&args[..], &["--shard", &shard, "-j", "1"]].concat(),
+            )
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("spawn a shard")
+        })
+        .collect();
+    for c in children {
+        let out = c.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    // Two shards in their own directories, the shard read from Slurm's variables.
+    for i in 0..2 {
+        let mut cmd = sweep_run(
+            &d(&format!("own{i}")),
+            &[&args[..], &["--shard", "auto"]].concat(),
+        );
+        cmd.env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "2");
+        let out = ok(cmd);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(stderr.contains(&format!("shard {i}/2")), "{stderr}");
+        let log = lines(&d(&format!("own{i}/log/shard-{i}-of-2.jsonl")));
+        assert_eq!(log.len(), [8, 7][i], "every other of the 15 tasks");
+        assert!(
+            !d(&format!("own{i}/results.jsonl")).exists(),
+            "half a sweep"
+        );
+    }
+    let mut m = dreamr(&["sweep", "merge"]);
+    m.arg(d("shared")).arg("--out").arg(d("m1"));
+    ok(m);
+    let mut m = dreamr(&["sweep", "merge"]);
+    m.arg(d("own0")).arg(d("own1")).arg("--out").arg(d("m2"));
+    ok(m);
+    let files = ["results.jsonl", "sweep.json"];
+    same_files(&d("whole"), &d("m1"), &files);
+    same_files(&d("whole"), &d("m2"), &files);
+    // The last shard to finish in the shared directory wrote the results there too.
+    same_files(&d("whole"), &d("shared"), &files);
+    let rows = lines(&d("whole/results.jsonl"));
+    assert_eq!(rows.len(), 15);
+    let order: Vec<(String, u64)> = rows
+        .iter()
+        .map(|r| {
+            (
+                r["method"].to_string() + &r["beta"].to_string(),
+                r["episode"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let mut sorted = order.clone();
+    sorted.sort_by(|a, b| {
+        let rank = |s: &str| if s.starts_with("\"direct\"") { 1 } else { 0 };
+        (rank(&a.0), &a.0, a.1).cmp(&(rank(&b.0), &b.0, b.1))
+    });
+    assert_eq!(
+        order, sorted,
+        "canonical order: method, beta, alpha, episode"
+    );
+    assert_eq!(
+        report(&[&d("whole")], &d("r1")),
+        report(&[&d("m2")], &d("r2")),
+        "the reports differ"
+    );
+    // A merge of an incomplete set of shards is refused and says what is missing.
+    let mut m = dreamr(&["sweep", "merge"]);
+    m.arg(d("own1")).arg("--out").arg(d("m3"));
+    let out = m.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("holds 7 of the sweep's 15 results"),
+        "{stderr}"
+    );
+}
+
+/// A tiny deterministic generator for the kill times.
+fn lcg(state: &mut u64) -> u64 {
+    *state = state
+        .wrapping_mul(6364136223846793005)
+        .wrapping_add(1442695040888963407);
+    *state >> 33
+}
+
+fn send_signal(signal: &str, pid: u32) {
+    let sent = Command::new("kill")
+        .args([signal, &pid.to_string()])
+        .status()
+        .expect("kill");
+    assert!(sent.success(), "kill {signal} {pid}");
+}
+
+#[test]
+fn a_sweep_killed_at_random_points_and_rerun_reports_as_one_run_uninterrupted() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p);
+    let args = [SMALL, &["--episodes", "20", "-j", "2"]].concat();
+    let t0 = Instant::now();
+    ok(sweep_run(&d("whole"), &args));
+    let whole = t0.elapsed();
+    let log = d("killed/log/shard-0-of-1.jsonl");
+    let mut rng = 7u64;
+    let (mut kills, mut terms, mut cut) = (0, 0, false);
+    for round in 0..40 {
+        let before = std::fs::metadata(&log).map_or(0, |m| m.len());
+        let mut child = sweep_run(&d("killed"), &args)
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let term = round % 4 == 3;
+        if term {
+            // Once the sweep is under way (a result more in its log).
+            let deadline = Instant::now() + whole * 4;
+            while std::fs::metadata(&log).map_or(0, |m| m.len()) <= before
+                && child.try_wait().unwrap().is_none()
+                && Instant::now() < deadline
+            {
+                std::thread::sleep(Duration::from_millis(5));
+            }
+        } else {
+            // Anywhere from start-up to a third of an uninterrupted run.
+            let ms = lcg(&mut rng) % (whole.as_millis() as u64 / 3 + 1);
+            std::thread::sleep(Duration::from_millis(ms));
+        }
+        if child.try_wait().unwrap().is_some() {
+            let out = child.wait_with_output().unwrap();
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            if d("killed/results.jsonl").exists() {
+                break;
+            }
+            continue;
+        }
+        if term {
+            // SIGTERM, as Slurm and Kubernetes send: the episodes in flight finish, exit 1.
+            send_signal("-TERM", child.id());
+            let out = child.wait_with_output().unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            if out.status.code() != Some(0) {
+                assert_eq!(out.status.code(), Some(1), "{stderr}");
+                assert!(
+                    stderr.contains("run the same command again to resume"),
+                    "{stderr}"
+                );
+                terms += 1;
+            }
+        } else {
+            child.kill().unwrap();
+            child.wait().unwrap();
+            kills += 1;
+        }
+        // Once, a kill in the middle of a line: its last bytes never written.
+        let after = std::fs::metadata(&log).map_or(0, |m| m.len());
+        if !cut && after > before {
+            let mut f = std::fs::OpenOptions::new().append(true).open(&log).unwrap();
+            std::io::Write::write_all(&mut f, b"{\"method\":\"hhp\",\"beta\":0.3").unwrap();
+            cut = true;
+        }
+    }
+    let out = ok(sweep_run(&d("killed"), &args));
+    assert!(kills >= 3 && terms >= 1, "{kills} kills, {terms} terms");
+    assert!(cut, "no kill landed after a result was written");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("0 to run") || stderr.contains("sweep complete"),
+        "{stderr}"
+    );
+    eprintln!("{kills} SIGKILLs, {terms} SIGTERMs that interrupted");
+    same_files(&d("whole"), &d("killed"), &["results.jsonl", "sweep.json"]);
+    assert_eq!(
+        report(&[&d("whole")], &d("r1")),
+        report(&[&d("killed")], &d("r2")),
+        "the reports differ"
+    );
+}
+
+#[test]
+fn a_resume_with_other_options_is_refused_and_says_what_differs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let args = [SMALL, &["--episodes", "2"]].concat();
+    ok(sweep_run(&out, &[&args[..], &["--prepare-only"]].concat()));
+    assert!(out.join("sweep.json").is_file() && !out.join("log").exists());
+    ok(sweep_run(&out, &args));
+    let results = read(&out.join("results.jsonl"));
+    let changed: Vec<&str> = args
+        .iter()
+        .map(|a| if *a == "0.5" { "0.25" } else { a })
+        .chain(["--sim-seed", "16"])
+        .collect();
+    let run = sweep_run(&out, &changed).output().unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("alphas: [0.5] in the directory, [0.25] asked")
+            && stderr.contains("sim_seed: 15 in the directory, 16 asked"),
+        "{stderr}"
+    );
+    assert_eq!(read(&out.join("results.jsonl")), results, "nothing touched");
+    // A sweep directory's report of an unfinished sweep needs --allow-partial.
+    std::fs::remove_file(out.join("results.jsonl")).unwrap();
+    let log = out.join("log/shard-0-of-1.jsonl");
+    let text = String::from_utf8(read(&log)).unwrap();
+    std::fs::write(&log, text.lines().next().unwrap().to_owned() + "\n").unwrap();
+    let mut r = dreamr(&["sweep", "report"]);
+    r.arg(&out).arg("--out").arg(dir.path().join("r"));
+    let run = r.output().unwrap();
+    assert_eq!(run.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&run.stderr).contains("--allow-partial"));
+    r.arg("--allow-partial");
+    ok(r);
+}
+
+/// Episode files written by `dreamr grid` are the generator's episodes of the same seeds, so a
+/// sweep over them gives the generator sweep's results (up to the files' unit rounding).
+#[test]
+fn a_sweep_over_episode_files_matches_the_generator_sweep() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p);
+    let cars = ["--min-cars", "100", "--max-cars", "200"];
+    let mut g = dreamr(&["grid", "--count", "11", "--prefix", "ep", "--out"]);
+    g.arg(d("eps")).args(cars);
+    ok(g);
+    let common = ["--methods", "direct", "--alphas", "0.5"];
+    let mut files = sweep_run(&d("files"), &common);
+    files.arg("--episode-dir").arg(d("eps"));
+    ok(files);
+    ok(sweep_run(
+        &d("gen"),
+        &[&common[..], &cars, &["--episodes", "11"]].concat(),
+    ));
+    let (a, b) = (
+        lines(&d("files/results.jsonl")),
+        lines(&d("gen/results.jsonl")),
+    );
+    assert_eq!(a.len(), 11);
+    for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+        let name = format!("ep-{}.json", i + 1);
+        assert_eq!(
+            x["episode_file"],
+            name.as_str(),
+            "natural order: ep-2 before ep-10"
+        );
+        assert_eq!(x["sim_seed"], y["sim_seed"]);
+        assert_eq!(x["success"], y["success"], "{x} {y}");
+        let (e, f) = (x["energy"].as_f64().unwrap(), y["energy"].as_f64().unwrap());
+        assert!((e - f).abs() < 1e-6 * f, "episode {i}: {e} against {f}");
+    }
+}
+
+/// Co-simulations on the grid network: sharded across two processes (with their outputs
+/// kept) and merged, the bytes of one run on two workers; the report reads them.
+#[test]
+fn a_network_sweep_runs_co_simulations_and_shards_to_the_same_bytes() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p);
+    let args = [
+        "--network",
+        "grid",
+        "--minutes",
+        "8",
+        "--episodes",
+        "2",
+        "--methods",
+        "hhp,direct",
+        "--betas",
+        "0.75",
+        "--alphas",
+        "0.5",
+    ];
+    let with_sumo = |mut c: Command| {
+        c.env("SUMO_HOME", &sumo.home);
+        c
+    };
+    ok(with_sumo(sweep_run(
+        &d("whole"),
+        &[&args[..], &["-j", "2"]].concat(),
+    )));
+    let shards: Vec<Child> = (0..2)
+        .map(|i| {
+            let shard = format!("{i}/2");
+            let extra = ["--shard", &shard, "-j", "1", "--keep-runs"];
+            with_sumo(sweep_run(&d("shards"), &[&args[..], &extra].concat()))
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for c in shards {
+        let out = c.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    same_files(&d("whole"), &d("shards"), &["results.jsonl", "sweep.json"]);
+    let rows = lines(&d("whole/results.jsonl"));
+    assert_eq!(rows.len(), 4);
+    for r in &rows {
+        assert!(
+            r["cosim"]["start"].is_array() && r["steps"].as_u64().unwrap() > 0,
+            "{r}"
+        );
+    }
+    // The same episode (seed) for both methods: the same start and goal.
+    assert_eq!(rows[0]["cosim"]["goal"], rows[2]["cosim"]["goal"]);
+    assert_ne!(rows[0]["cosim"]["goal"], rows[1]["cosim"]["goal"]);
+    assert!(rows.iter().any(|r| r["success"] == true), "{rows:?}");
+    let kept: Vec<PathBuf> = std::fs::read_dir(d("shards/runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(kept.len(), 4, "{kept:?}");
+    assert!(
+        kept.iter()
+            .all(|k| k.join("metrics.json").is_file() && k.join("trace.json.gz").is_file())
+    );
+    let files = report(&[&d("whole")], &d("report"));
+    let summary: serde_json::Value = serde_json::from_slice(&files[1].1).unwrap();
+    assert_eq!(summary["rows"].as_array().unwrap().len(), 2);
+    assert_eq!(summary["sweeps"][0]["label"], "grid");
+}
