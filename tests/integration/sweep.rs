@@ -176,6 +176,19 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
         report(&[&d("m2")], &d("r2")),
         "the reports differ"
     );
+    // Two sweeps reported together: a panel each, on the same axes, rows for both labels.
+    let mut r = dreamr(&["sweep", "report"]);
+    r.arg(format!("one={}", d("whole").display()))
+        .arg(format!("two={}", d("m1").display()))
+        .arg("--out")
+        .arg(d("r3"));
+    ok(r);
+    let svg = String::from_utf8(read(&d("r3/tradeoff.svg"))).unwrap();
+    assert_eq!(svg.matches("class=\"panel\"").count(), 2);
+    assert!(svg.contains(">one</text>") && svg.contains(">two</text>"));
+    let csv = String::from_utf8(read(&d("r3/summary.csv"))).unwrap();
+    assert_eq!(csv.lines().filter(|l| l.starts_with("one,")).count(), 3);
+    assert_eq!(csv.lines().filter(|l| l.starts_with("two,")).count(), 3);
     // A merge of an incomplete set of shards is refused and says what is missing.
     let mut m = dreamr(&["sweep", "merge"]);
     m.arg(d("own1")).arg("--out").arg(d("m3"));
@@ -329,7 +342,8 @@ fn a_resume_with_other_options_is_refused_and_says_what_differs() {
 }
 
 /// Episode files written by `dreamr grid` are the generator's episodes of the same seeds, so a
-/// sweep over them gives the generator sweep's results (up to the files' unit rounding).
+/// sweep over them gives the generator sweep's results (up to the files' unit rounding); and a
+/// task of the generator sweep replays alone with `dreamr simulate` and its line's seeds.
 #[test]
 fn a_sweep_over_episode_files_matches_the_generator_sweep() {
     let dir = tempfile::tempdir().unwrap();
@@ -362,6 +376,27 @@ fn a_sweep_over_episode_files_matches_the_generator_sweep() {
         assert_eq!(x["success"], y["success"], "{x} {y}");
         let (e, f) = (x["energy"].as_f64().unwrap(), y["energy"].as_f64().unwrap());
         assert!((e - f).abs() < 1e-6 * f, "episode {i}: {e} against {f}");
+    }
+    // One task replays on its own with `dreamr simulate` and the seeds of its line, to the bit.
+    let task = &b[7];
+    let sim = ok(dreamr(&[
+        "simulate",
+        "--seed",
+        &task["episode_seed"].to_string(),
+        "--sim-seed",
+        &task["sim_seed"].to_string(),
+        "--agent",
+        "direct",
+        "--alpha",
+        "0.5",
+        "--min-cars",
+        "100",
+        "--max-cars",
+        "200",
+    ]));
+    let line: serde_json::Value = serde_json::from_slice(&sim.stdout).unwrap();
+    for k in ["energy", "time", "steps", "success", "distance_flown"] {
+        assert_eq!(line[k], task[k], "{k}");
     }
 }
 
