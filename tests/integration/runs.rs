@@ -182,7 +182,7 @@ fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
 }
 
 /// The pid of the `sumo` process among `pid`'s children.
-fn sumo_child(pid: u32) -> Option<String> {
+pub(crate) fn sumo_child(pid: u32) -> Option<String> {
     for t in std::fs::read_dir(format!("/proc/{pid}/task"))
         .ok()?
         .flatten()

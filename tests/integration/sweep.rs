@@ -476,3 +476,112 @@ fn a_network_sweep_runs_co_simulations_and_shards_to_the_same_bytes() {
     assert_eq!(summary["rows"].as_array().unwrap().len(), 2);
     assert_eq!(summary["sweeps"][0]["label"], "grid");
 }
+
+/// An episode file the planner cannot read fails its tasks with an error naming it; the
+/// other episodes' results are kept (all of them with --keep-going) and the exit status is 1.
+#[test]
+fn a_bad_episode_file_fails_its_tasks_and_keeps_the_others() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |p: &str| dir.path().join(p);
+    let mut g = dreamr(&[
+        "grid",
+        "--count",
+        "3",
+        "--prefix",
+        "ep",
+        "--min-cars",
+        "100",
+    ]);
+    g.args(["--max-cars", "200", "--out"]).arg(d("eps"));
+    ok(g);
+    std::fs::write(d("eps/ep-2.json"), "not an episode").unwrap();
+    let mut run = sweep_run(
+        &d("s"),
+        &["--methods", "direct", "--alphas", "0,0.5", "-j", "1"],
+    );
+    run.arg("--episode-dir").arg(d("eps")).arg("--keep-going");
+    let out = run.output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("ep-2.json") && stderr.contains("episode 1"),
+        "{stderr}"
+    );
+    let kept = lines(&d("s/log/shard-0-of-1.jsonl"));
+    assert_eq!(kept.len(), 4, "both alphas of episodes 0 and 2: {kept:?}");
+    assert!(kept.iter().all(|l| l["episode_file"] != "ep-2.json"));
+    assert!(!d("s/results.jsonl").exists());
+}
+
+/// SUMO killed under a network sweep's episode: the sweep fails naming the episode and how to
+/// retry; the rerun runs it again. A SIGTERM mid-episode ends the sweep after the episode's
+/// epoch, nothing of it recorded; the rerun completes the sweep.
+#[test]
+fn a_network_sweep_survives_sumo_killed_and_a_sigterm() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("s");
+    let args = [
+        "--network",
+        "grid",
+        "--episodes",
+        "1",
+        "--methods",
+        "hhp",
+        "--betas",
+        "0.75",
+        "--alphas",
+        "0.5",
+        "-j",
+        "1",
+        "--keep-runs",
+    ];
+    let trace = out.join("runs/hhp-0.75-alpha0.5-episode0/trace.json.gz");
+    let spawn_until_traced = || {
+        let _ = std::fs::remove_file(&trace);
+        let mut cmd = sweep_run(&out, &args);
+        cmd.env("SUMO_HOME", &sumo.home).stderr(Stdio::piped());
+        let child = cmd.spawn().unwrap();
+        let deadline = Instant::now() + Duration::from_secs(300);
+        while std::fs::metadata(&trace).map_or(0, |m| m.len()) < 20_000 {
+            assert!(Instant::now() < deadline, "no trace after 300 s");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        child
+    };
+    let child = spawn_until_traced();
+    let pid = crate::runs::sumo_child(child.id()).expect("the sweep runs sumo");
+    send_signal("-9", pid.parse().unwrap());
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("hhp beta 0.75, alpha 0.5, episode 0")
+            && stderr.contains("sumo died")
+            && stderr.contains("run the same command again"),
+        "{stderr}"
+    );
+    let log = out.join("log/shard-0-of-1.jsonl");
+    assert_eq!(
+        std::fs::metadata(&log).unwrap().len(),
+        0,
+        "no result of a broken run"
+    );
+    let child = spawn_until_traced();
+    send_signal("-TERM", child.id());
+    let done = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&done.stderr);
+    assert_eq!(done.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert_eq!(
+        std::fs::metadata(&log).unwrap().len(),
+        0,
+        "nothing of an interrupted episode"
+    );
+    let mut cmd = sweep_run(&out, &args);
+    cmd.env("SUMO_HOME", &sumo.home);
+    ok(cmd);
+    assert_eq!(lines(&out.join("results.jsonl")).len(), 1);
+}

@@ -188,9 +188,11 @@ pub fn run(spec: &RunSpec) -> anyhow::Result<Outcome> {
         None => {
             let path = found.write_results(&spec.out)?;
             eprintln!(
-                "sweep complete: {} results in {}",
+                "sweep complete: {} results in {} (`dreamr sweep report {} --out DIR` for the \
+                 tables and figures)",
                 all.len(),
-                path.display()
+                path.display(),
+                spec.out.display()
             );
             true
         }
