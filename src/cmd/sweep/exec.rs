@@ -2,7 +2,7 @@
 //! shard's pending tasks run on every worker (see `worker.rs`), each result appended to the
 //! shard's log as its episode ends.
 //!
-//! Workers pull tasks in canonical order from one counter (a rayon pool of `--jobs` threads);
+//! Workers pull tasks alpha by alpha from one counter (a rayon pool of `--jobs` threads);
 //! the policy sets of the alphas in flight are loaded once and shared.
 
 use std::collections::BTreeMap;
@@ -164,7 +164,10 @@ pub fn run(spec: &RunSpec) -> anyhow::Result<Outcome> {
         .filter(|(k, _)| shard.owns(*k))
         .map(|(_, t)| *t)
         .collect();
-    let pending: Vec<Task> = mine.iter().filter(|t| !found.has(t)).copied().collect();
+    let mut pending: Vec<Task> = mine.iter().filter(|t| !found.has(t)).copied().collect();
+    // Run alpha by alpha, so each alpha's policy sets are loaded once (results are sorted
+    // canonically whatever the order they end in).
+    pending.sort_by(|a, b| a.alpha.total_cmp(&b.alpha).then_with(|| a.cmp_canonical(b)));
     eprintln!(
         "sweep {}: {} tasks ({} methods x {} alphas x {} episodes); shard {shard}: {} tasks, {} done, {} to run on {jobs} worker(s)",
         spec.out.display(),
