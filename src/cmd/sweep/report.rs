@@ -520,6 +520,10 @@ pub fn table(rows: &[Row]) -> String {
             f(r.aborts_mean, 2),
         );
     }
+    s.push_str(
+        "\nenergy and time: mean (standard error) over the episodes that reached the goal \
+         (success); hops and aborts: mean over all episodes\n",
+    );
     s
 }
 
