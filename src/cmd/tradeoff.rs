@@ -64,11 +64,6 @@ pub fn run(args: TradeoffArgs) -> anyhow::Result<()> {
         anyhow::bail!("the sweep in {} is not complete", args.out.display());
     }
     let sweep = report::load(None, &args.out, false)?;
-    let files = report::write(&[sweep], &args.out)?;
-    let names: Vec<String> = files
-        .iter()
-        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
-    eprintln!("wrote {} to {}", names.join(", "), args.out.display());
+    report::write(&[sweep], &args.out)?;
     Ok(())
 }

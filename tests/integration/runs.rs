@@ -150,7 +150,7 @@ fn spawn_until_written(
 }
 
 /// `kill -<signal> <pid>`.
-fn send_signal(signal: &str, pid: &str) {
+pub(crate) fn send_signal(signal: &str, pid: &str) {
     let sent = std::process::Command::new("kill")
         .args([signal, pid])
         .status()

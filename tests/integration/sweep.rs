@@ -210,11 +210,7 @@ fn lcg(state: &mut u64) -> u64 {
 }
 
 fn send_signal(signal: &str, pid: u32) {
-    let sent = Command::new("kill")
-        .args([signal, &pid.to_string()])
-        .status()
-        .expect("kill");
-    assert!(sent.success(), "kill {signal} {pid}");
+    crate::runs::send_signal(signal, &pid.to_string());
 }
 
 #[test]

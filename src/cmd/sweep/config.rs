@@ -250,26 +250,33 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     written.with_context(|| format!("writing {}", path.display()))
 }
 
+/// A small synthetic sweep's config for tests: HHP at 0.75 and the direct flight, alphas 0
+/// and 0.5, 3 episodes.
+#[cfg(test)]
+pub(crate) fn sample() -> SweepConfig {
+    use super::method::MethodName;
+    SweepConfig {
+        format: FORMAT,
+        dreamr: "0".into(),
+        methods: Method::expand(&[MethodName::Hhp, MethodName::Direct], &[0.75]),
+        alphas: vec![0.0, 0.5],
+        episodes: 3,
+        source: Source::Synthetic {
+            seed: 5,
+            generator: SyntheticConfig::default(),
+        },
+        sim_seed: 15,
+        replan_period: None,
+        params: Params::paper(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::sweep::method::MethodName;
 
     fn config() -> SweepConfig {
-        SweepConfig {
-            format: FORMAT,
-            dreamr: "0".into(),
-            methods: Method::expand(&[MethodName::Hhp, MethodName::Direct], &[0.75]),
-            alphas: vec![0.0, 0.5],
-            episodes: 3,
-            source: Source::Synthetic {
-                seed: 5,
-                generator: SyntheticConfig::default(),
-            },
-            sim_seed: 15,
-            replan_period: None,
-            params: Params::paper(),
-        }
+        sample()
     }
 
     #[test]

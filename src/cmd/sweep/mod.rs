@@ -271,11 +271,6 @@ fn report(a: &ReportArgs) -> anyhow::Result<()> {
         }
         sweeps.push(s);
     }
-    let files = report::write(&sweeps, &a.out)?;
-    let names: Vec<String> = files
-        .iter()
-        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
-        .collect();
-    eprintln!("wrote {} to {}", names.join(", "), a.out.display());
+    report::write(&sweeps, &a.out)?;
     Ok(())
 }

@@ -527,8 +527,8 @@ pub fn table(rows: &[Row]) -> String {
     s
 }
 
-/// Writes the report of `sweeps` into `out`; returns the files written.
-pub fn write(sweeps: &[Sweep], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+/// Writes the report of `sweeps` into `out`, prints its table, and says what it wrote.
+pub fn write(sweeps: &[Sweep], out: &Path) -> anyhow::Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let summary = summarise(sweeps);
     let mut files = Vec::new();
@@ -548,7 +548,12 @@ pub fn write(sweeps: &[Sweep], out: &Path) -> anyhow::Result<Vec<PathBuf>> {
         put("hops.svg", fig.svg())?;
     }
     print!("{}", table(&summary.rows));
-    Ok(files)
+    let names: Vec<String> = files
+        .iter()
+        .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
+        .collect();
+    eprintln!("wrote {} to {}", names.join(", "), out.display());
+    Ok(())
 }
 
 #[cfg(test)]

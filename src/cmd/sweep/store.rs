@@ -303,24 +303,13 @@ pub fn incomplete(what: &str, found: &Collected, cfg: &SweepConfig) -> Option<St
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::cmd::sweep::config::{FORMAT, Source};
-    use dreamr_planner::params::Params;
-    use dreamr_planner::synthetic::SyntheticConfig;
 
+    /// One alpha, 2 episodes: 4 tasks.
     fn config() -> SweepConfig {
         SweepConfig {
-            format: FORMAT,
-            dreamr: "0".into(),
-            methods: Method::expand(&[MethodName::Hhp, MethodName::Direct], &[0.75]),
             alphas: vec![0.5],
             episodes: 2,
-            source: Source::Synthetic {
-                seed: 5,
-                generator: SyntheticConfig::default(),
-            },
-            sim_seed: 15,
-            replan_period: None,
-            params: Params::paper(),
+            ..crate::cmd::sweep::config::sample()
         }
     }
 
