@@ -123,8 +123,7 @@ pub struct PlannerArgs {
     /// [default: 50, or event-only in the dreamrhhp-v0.2 fidelity, as that code].
     #[arg(long)]
     pub(crate) replan_period: Option<f64>,
-    /// Seed of the simulator's and the agent's RNGs (simulate: episode i uses seed + i;
-    /// tradeoff: the base each episode's seed is derived from, as `sweep run --sim-seed`).
+    /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
     #[arg(long, default_value_t = 15)]
     pub(crate) sim_seed: u64,
 }

@@ -53,10 +53,11 @@ fn lines(path: &Path) -> Vec<serde_json::Value> {
         .collect()
 }
 
-/// A small synthetic sweep: two HHP betas and the direct flight at one alpha, small episodes.
+/// A small synthetic sweep: two HHP betas, RHC and the direct flight at one alpha, small
+/// episodes.
 const SMALL: &[&str] = &[
     "--methods",
-    "hhp,direct",
+    "hhp,rhc,direct",
     "--betas",
     "0.35,0.75",
     "--alphas",
@@ -134,7 +135,7 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(stderr.contains(&format!("shard {i}/2")), "{stderr}");
         let log = lines(&d(&format!("own{i}/log/shard-{i}-of-2.jsonl")));
-        assert_eq!(log.len(), [8, 7][i], "every other of the 15 tasks");
+        assert_eq!(log.len(), 10, "every other of the 20 tasks");
         assert!(
             !d(&format!("own{i}/results.jsonl")).exists(),
             "half a sweep"
@@ -152,7 +153,7 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
     // The last shard to finish in the shared directory wrote the results there too.
     same_files(&d("whole"), &d("shared"), &files);
     let rows = lines(&d("whole/results.jsonl"));
-    assert_eq!(rows.len(), 15);
+    assert_eq!(rows.len(), 20);
     let order: Vec<(String, u64)> = rows
         .iter()
         .map(|r| {
@@ -164,7 +165,10 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
         .collect();
     let mut sorted = order.clone();
     sorted.sort_by(|a, b| {
-        let rank = |s: &str| if s.starts_with("\"direct\"") { 1 } else { 0 };
+        let rank = |s: &str| {
+            let order = ["\"hhp\"", "\"rhc\"", "\"direct\""];
+            order.iter().position(|m| s.starts_with(m))
+        };
         (rank(&a.0), &a.0, a.1).cmp(&(rank(&b.0), &b.0, b.1))
     });
     assert_eq!(
@@ -187,8 +191,8 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
     assert_eq!(svg.matches("class=\"panel\"").count(), 2);
     assert!(svg.contains(">one</text>") && svg.contains(">two</text>"));
     let csv = String::from_utf8(read(&d("r3/summary.csv"))).unwrap();
-    assert_eq!(csv.lines().filter(|l| l.starts_with("one,")).count(), 3);
-    assert_eq!(csv.lines().filter(|l| l.starts_with("two,")).count(), 3);
+    assert_eq!(csv.lines().filter(|l| l.starts_with("one,")).count(), 4);
+    assert_eq!(csv.lines().filter(|l| l.starts_with("two,")).count(), 4);
     // A merge of an incomplete set of shards is refused and says what is missing.
     let mut m = dreamr(&["sweep", "merge"]);
     m.arg(d("own1")).arg("--out").arg(d("m3"));
@@ -196,7 +200,7 @@ fn shards_as_processes_merge_to_the_bytes_of_an_unsharded_run() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(
-        stderr.contains("holds 7 of the sweep's 15 results"),
+        stderr.contains("holds 10 of the sweep's 20 results"),
         "{stderr}"
     );
 }

@@ -34,7 +34,7 @@ pub struct SweepConfig {
     pub episodes: u32,
     /// Where the episodes come from.
     pub source: Source,
-    /// The base the drone-noise and agent seeds are derived from (see `tasks::sim_seed`).
+    /// The drone-noise and agent seed of episode 0 (see `tasks::sim_seed`).
     pub sim_seed: u64,
     /// The planning agents' periodic replanning period (s; 0: event-only; `null`: the
     /// fidelity's default, 50 s or event-only in dreamrhhp-v0.2).

@@ -44,7 +44,7 @@ pub struct RunSpec {
     pub cache_dir: Option<PathBuf>,
     /// The periodic replanning period (s; 0: event-only; `None`: the fidelity's default).
     pub replan_period: Option<f64>,
-    /// Base of the per-task drone-noise and agent seeds.
+    /// The drone-noise and agent seed of episode 0.
     pub sim_seed: u64,
     /// The shard to run [default: the whole sweep].
     pub shard: Option<ShardArg>,
@@ -222,7 +222,7 @@ fn pool(jobs: usize) -> anyhow::Result<rayon::ThreadPool> {
 /// for a network source; the files listed and hashed for an episode directory).
 fn resolve(spec: &RunSpec, params: Params) -> anyhow::Result<(SweepConfig, World)> {
     let methods = if spec.methods.is_empty() {
-        vec![MethodName::Hhp, MethodName::Direct]
+        vec![MethodName::Hhp, MethodName::Rhc, MethodName::Direct]
     } else {
         spec.methods.clone()
     };

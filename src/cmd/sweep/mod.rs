@@ -91,8 +91,8 @@ pub struct RunArgs {
     /// event-only [default: 50, or event-only in the dreamrhhp-v0.2 fidelity, as that code].
     #[arg(long)]
     replan_period: Option<f64>,
-    /// Base of the per-task seeds of the drone's noise and the agent (each task's is derived
-    /// from it and the task's method, alpha and episode).
+    /// Seed of the drone's noise and the agent's RNG: episode i uses seed + i, for every method
+    /// and alpha (common random numbers, as `dreamr simulate`).
     #[arg(long, default_value_t = 15)]
     sim_seed: u64,
     /// Run one shard: I/N (I from 0 to N-1) takes every N-th task; `auto` reads

@@ -1,9 +1,9 @@
 //! A sweep's tasks (one episode of one method at one alpha), their canonical order, their
 //! seeds and their split into shards.
 //!
-//! Every seed of a task is a function of the sweep's seeds and the task's own (method, alpha,
-//! episode), never of the order in which workers or shards ran it, so a task gives the same
-//! result in any run, shard or worker.
+//! Every seed of a task is a function of the sweep's seeds and the task's own indices, never of
+//! the order in which workers or shards ran it, so a task gives the same result in any run,
+//! shard or worker; each task makes its own RNGs from them.
 
 use std::cmp::Ordering;
 use std::str::FromStr;
@@ -94,31 +94,12 @@ pub fn episode_seed(source: &Source, episode: u32) -> Option<u64> {
     }
 }
 
-/// The seed of a task's drone noise and agent RNGs: SplitMix64 folded over the sweep's
-/// `base`, the method's key (FNV-1a of `hhp-0.35`), the alpha's IEEE bits and the episode.
+/// The seed of a task's own drone-noise and agent RNGs: `base + episode`, so every method and
+/// alpha of an episode flies it with the same random numbers (common random numbers: their
+/// differences are the methods', not the noise's), as `dreamr simulate` numbers its episodes;
+/// a task's result is still a function of its own indices alone.
 pub fn sim_seed(base: u64, task: &Task) -> u64 {
-    let mut h = splitmix64(base ^ 0x5377_6565_7020_7631); // "Sweep v1"
-    for word in [
-        fnv1a(task.method.key().as_bytes()),
-        task.alpha.to_bits(),
-        u64::from(task.episode),
-    ] {
-        h = splitmix64(h ^ word);
-    }
-    h
-}
-
-fn splitmix64(x: u64) -> u64 {
-    let mut z = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
-        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
-    })
+    base.wrapping_add(u64::from(task.episode))
 }
 
 /// One shard of a sweep: the tasks whose canonical index is `index` modulo `count`.
@@ -273,20 +254,18 @@ mod tests {
     }
 
     #[test]
-    fn sim_seeds_depend_on_every_index_and_are_stable() {
+    fn sim_seeds_are_the_episodes_and_shared_by_its_methods_and_alphas() {
         let t = task(Some(0.75), 0.5, 3);
-        // A fixed value: changing the derivation changes every sweep's results.
-        assert_eq!(sim_seed(15, &t), 0x2bfa_3240_ecf7_1281);
-        let others = [
+        assert_eq!(sim_seed(15, &t), 18, "as dreamr simulate: seed + i");
+        for o in [
             task(Some(0.95), 0.5, 3),
             task(None, 0.5, 3),
-            task(Some(0.75), 0.625, 3),
-            task(Some(0.75), 0.5, 4),
-        ];
-        for o in others {
-            assert_ne!(sim_seed(15, &t), sim_seed(15, &o), "{o:?}");
+            task(Some(0.75), 1.0, 3),
+        ] {
+            assert_eq!(sim_seed(15, &t), sim_seed(15, &o), "{o:?}");
         }
-        assert_ne!(sim_seed(15, &t), sim_seed(16, &t));
+        assert_ne!(sim_seed(15, &t), sim_seed(15, &task(Some(0.75), 0.5, 4)));
+        assert_eq!(sim_seed(u64::MAX, &t), 2, "wraps");
     }
 
     #[test]
