@@ -110,8 +110,9 @@ fn simulate_writes_the_solver_log_of_the_episode_it_ran() {
 }
 
 /// `dreamr tradeoff`, a preset of `sweep run` and `sweep report`, writes a row per method (HHP
-/// per beta, RHC, direct) and alpha whose means are those of its results' lines, the two plots, and the same bytes when
-/// run again; rerun into the same directory with other options it is refused, as any sweep.
+/// per beta, RHC, direct) and alpha whose means are those of its results' lines, the two plots,
+/// and the same bytes when run again; rerun into the same directory with other options it is
+/// refused, as any sweep.
 #[test]
 fn tradeoff_summarises_its_episodes_and_is_deterministic() {
     let dir = tempfile::tempdir().unwrap();
