@@ -190,7 +190,7 @@ fn tradeoff_summarises_its_episodes_and_is_deterministic() {
         "HHP, RHC and direct flight"
     );
     assert!(svg.contains("HHP, β = 0.75") && svg.contains("RHC") && svg.contains("direct flight"));
-    let again = Command::new(env!("CARGO_BIN_EXE_dreamr"))
+    let again = crate::support::dreamr(None)
         .args(args(&a, "4"))
         .output()
         .unwrap();
