@@ -4,7 +4,9 @@
 //! are never reopened, and the search stops when a goal node is popped. The heap uses lazy
 //! deletion (a node is pushed again when its g improves and stale entries are skipped), which pops
 //! nodes in the same order as decrease-key. Costs are `f64` wrapped in the totally ordered
-//! [`Cost`]. The scratch arrays are kept between searches, so replanning allocates nothing.
+//! [`Cost`]. The open list keeps only its lowest buckets of f in a binary heap (entries beyond
+//! wait unordered, most until the search ends) and pops exactly as one heap would. The scratch
+//! arrays are kept between searches, so replanning allocates little.
 //!
 //! Lazy edge evaluation: a successor may be given with only a lower bound on its cost
 //! ([`Successors::push_lazy`]); it enters the heap keyed by that bound and is priced
@@ -84,6 +86,12 @@ impl Successors {
         self.coarse.push((w, lower_bound));
     }
 
+    /// The coarse edges given so far (tests).
+    #[cfg(test)]
+    pub(crate) fn coarse(&self) -> &[(usize, f64)] {
+        &self.coarse
+    }
+
     fn clear(&mut self) {
         self.exact.clear();
         self.lazy.clear();
@@ -110,6 +118,11 @@ pub trait ImplicitGraph {
     fn heuristic(&self, v: usize) -> f64;
     /// Whether `v` is a goal (the search stops when one is popped).
     fn is_goal(&self, v: usize) -> bool;
+    /// About what a path to a goal costs (e.g. a known path's cost), to spread the open list's
+    /// buckets; any value, or none (the default), gives the same search, only slower or faster.
+    fn cost_scale(&self) -> Option<f64> {
+        None
+    }
 }
 
 /// What a successful search found.
@@ -142,10 +155,135 @@ pub struct AStar {
     g: Vec<f64>,
     parent: Vec<u32>,
     closed: Vec<bool>,
-    /// (f, node, the parent of a lazy edge or `NONE`).
-    heap: BinaryHeap<Reverse<(Cost, u32, u32)>>,
+    open: Open,
     succ: Successors,
     counts: Counts,
+}
+
+/// An open-list entry: (f, node, the parent of a lazy edge or `NONE`), totally ordered.
+type Entry = Reverse<(Cost, u32, u32)>;
+
+/// Buckets of the open list.
+const BINS: usize = 2048;
+const LAST_BIN: f64 = (BINS - 1) as f64;
+
+/// Entries per chunk of a bucket (a chunk is two cache lines).
+const CHUNK: usize = 7;
+
+/// A piece of a bucket's list of entries.
+#[derive(Debug, Clone, Copy)]
+struct Chunk {
+    entries: [Entry; CHUNK],
+    len: u32,
+    next: u32,
+}
+
+/// The open list: it pops entries in exactly the order one binary heap of them would (the
+/// keys are totally ordered, so the order is the keys' alone), but only the entries of the
+/// lowest buckets of f are in a heap. The others wait unordered in their bucket until the
+/// search gets there, which most never do: the goal is popped first. Buckets are a monotone
+/// function of f, so every entry waiting in a bucket comes after every entry in the heap.
+/// A bucket is a list of chunks in one arena, so buckets cost no allocation of their own.
+#[derive(Debug, Default, Clone)]
+struct Open {
+    /// Every entry of the buckets up to `cur` (and any pushed below `cur` since).
+    heap: BinaryHeap<Entry>,
+    /// First and last chunk of bucket `b > cur` (`NONE`: empty).
+    first: Vec<u32>,
+    last: Vec<u32>,
+    chunks: Vec<Chunk>,
+    cur: usize,
+    /// One past the highest bucket holding entries.
+    used: usize,
+    /// Buckets per unit of f (0: one bucket, a plain heap).
+    scale: f64,
+}
+
+impl Open {
+    /// Empty, with buckets spread over f from 0 to twice `scale`.
+    fn reset(&mut self, scale: Option<f64>) {
+        self.heap.clear();
+        self.chunks.clear();
+        self.first.clear();
+        self.first.resize(BINS, NONE);
+        self.last.clear();
+        self.last.resize(BINS, NONE);
+        (self.cur, self.used) = (0, 0);
+        let s = scale.map_or(0.0, |c| BINS as f64 / (2.0 * c));
+        self.scale = if s.is_finite() && s > 0.0 { s } else { 0.0 };
+    }
+
+    /// The bucket of `f`, non-decreasing in f's total order (which puts a NaN with the sign
+    /// bit set, as x86 arithmetic makes them, below everything, and one without above).
+    #[inline]
+    fn bucket(&self, f: f64) -> usize {
+        let x = f * self.scale;
+        if (0.0..LAST_BIN).contains(&x) {
+            // Truncation through i64, which is cheaper than a saturating cast to usize.
+            x as i64 as usize
+        } else if x >= LAST_BIN || (f.is_nan() && f.is_sign_positive()) {
+            BINS - 1
+        } else {
+            0
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, f: f64, node: u32, from: u32) {
+        let e = Reverse((Cost(f), node, from));
+        let b = self.bucket(f);
+        if b <= self.cur {
+            self.heap.push(e);
+            return;
+        }
+        // The bucket's last chunk, if it has room (a missing chunk is `NONE`, out of range).
+        if let Some(c) = self.chunks.get_mut(self.last[b] as usize)
+            && (c.len as usize) < CHUNK
+        {
+            c.entries[c.len as usize] = e;
+            c.len += 1;
+            return;
+        }
+        self.push_chunk(b, e);
+    }
+
+    /// Start a new chunk for bucket `b` with `e`.
+    #[inline(never)]
+    fn push_chunk(&mut self, b: usize, e: Entry) {
+        let new = self.chunks.len() as u32;
+        self.chunks.push(Chunk {
+            entries: [e; CHUNK],
+            len: 1,
+            next: NONE,
+        });
+        match self.last[b] {
+            NONE => self.first[b] = new,
+            last => self.chunks[last as usize].next = new,
+        }
+        self.last[b] = new;
+        self.used = self.used.max(b + 1);
+    }
+
+    #[inline]
+    fn pop(&mut self) -> Option<(f64, u32, u32)> {
+        loop {
+            if let Some(Reverse((Cost(f), node, from))) = self.heap.pop() {
+                return Some((f, node, from));
+            }
+            let next = (self.cur + 1..self.used).find(|&b| self.first[b] != NONE)?;
+            self.cur = next;
+            // The bucket's entries become the heap, heapified at once.
+            let mut all = std::mem::take(&mut self.heap).into_vec();
+            let mut c = self.first[next];
+            while c != NONE {
+                let chunk = &self.chunks[c as usize];
+                all.extend_from_slice(&chunk.entries[..chunk.len as usize]);
+                c = chunk.next;
+            }
+            (self.first[next], self.last[next]) = (NONE, NONE);
+            self.heap = BinaryHeap::from(all);
+        }
+    }
 }
 
 const NONE: u32 = u32::MAX;
@@ -162,16 +300,12 @@ impl AStar {
     ) -> Option<Found> {
         // Node ids must leave the top bit free for the coarse-entry mark.
         debug_assert!(n < COARSE as usize, "at most 2^31 - 1 nodes");
-        self.reset(n);
+        self.reset(n, graph.cost_scale());
         self.g[source] = 0.0;
         self.parent[source] = source as u32;
-        self.heap.push(Reverse((
-            Cost(graph.heuristic(source)),
-            source as u32,
-            NONE,
-        )));
+        self.open.push(graph.heuristic(source), source as u32, NONE);
         let mut expansions = 0;
-        while let Some(Reverse((Cost(f), v, from))) = self.heap.pop() {
+        while let Some((f, v, from)) = self.open.pop() {
             let v = v as usize;
             if self.closed[v] {
                 continue;
@@ -205,7 +339,7 @@ impl AStar {
                 for &(w, lb) in list {
                     if !self.closed[w] && gv + lb < self.g[w] {
                         let f = gv + lb + graph.heuristic(w);
-                        self.heap.push(Reverse((Cost(f), w as u32, v as u32 | tag)));
+                        self.open.push(f, w as u32, v as u32 | tag);
                         self.counts.pushes += 1;
                     }
                 }
@@ -218,8 +352,7 @@ impl AStar {
         if !self.closed[w] && cand < self.g[w] {
             self.g[w] = cand;
             self.parent[w] = v as u32;
-            self.heap
-                .push(Reverse((Cost(cand + graph.heuristic(w)), w as u32, NONE)));
+            self.open.push(cand + graph.heuristic(w), w as u32, NONE);
             self.counts.pushes += 1;
         }
     }
@@ -255,22 +388,19 @@ impl AStar {
             && gv + lb < self.g[w]
         {
             let f = gv + lb + graph.heuristic(w);
-            self.heap.push(Reverse((Cost(f), w as u32, v as u32)));
+            self.open.push(f, w as u32, v as u32);
             self.counts.pushes += 1;
         }
     }
 
-    fn reset(&mut self, n: usize) {
+    fn reset(&mut self, n: usize, scale: Option<f64>) {
         self.g.clear();
         self.g.resize(n, f64::INFINITY);
         self.parent.clear();
         self.parent.resize(n, u32::MAX);
         self.closed.clear();
         self.closed.resize(n, false);
-        self.heap.clear();
-        // A search pushes a few entries per node: one allocation up front, not a dozen
-        // doublings on a fresh planner.
-        self.heap.reserve(2 * n);
+        self.open.reset(scale);
         self.counts = Counts::default();
     }
 
@@ -335,6 +465,45 @@ mod tests {
     }
 
     proptest::proptest! {
+        /// The open list pops in the order of one binary heap over the same entries, for any
+        /// bucket scale and any keys (ties, negative, infinite, NaN of either sign).
+        #[test]
+        fn open_list_pops_as_one_heap(seed in 0u64..400) {
+            use rand::{Rng, SeedableRng};
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let scale = [None, Some(0.0), Some(f64::NAN), Some(1.0), Some(37.5), Some(1e6)][rng.random_range(0..6)];
+            let mut open = Open::default();
+            open.reset(scale);
+            let mut heap = BinaryHeap::new();
+            let keys = [-1.0, 0.0, -0.0, f64::INFINITY, f64::NAN, -f64::NAN, 1e300];
+            let mut last = 0.0;
+            for _ in 0..rng.random_range(0..600) {
+                if rng.random_bool(0.35) {
+                    let got = open.pop();
+                    let want = heap.pop().map(|Reverse((Cost(f), a, b))| (f, a, b));
+                    proptest::prop_assert_eq!(got.map(|e| (e.0.to_bits(), e.1, e.2)), want.map(|e: (f64, u32, u32)| (e.0.to_bits(), e.1, e.2)));
+                    if let Some(e) = got {
+                        last = e.0;
+                    }
+                    continue;
+                }
+                let f = match rng.random_range(0..10) {
+                    0 => keys[rng.random_range(0..keys.len())],
+                    1 => last,
+                    // Mostly near the last key popped, as A* pushes.
+                    _ => last + rng.random_range(-5.0..80.0),
+                };
+                let (a, b) = (rng.random_range(0..20u32), rng.random_range(0..3u32));
+                open.push(f, a, b);
+                heap.push(Reverse((Cost(f), a, b)));
+            }
+            while let Some(Reverse((Cost(f), a, b))) = heap.pop() {
+                let got = open.pop().map(|e| (e.0.to_bits(), e.1, e.2));
+                proptest::prop_assert_eq!(got, Some((f.to_bits(), a, b)));
+            }
+            proptest::prop_assert!(open.pop().is_none());
+        }
+
         #[test]
         fn matches_bellman_ford(seed in 0u64..500) {
             use rand::{Rng, SeedableRng};

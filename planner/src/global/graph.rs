@@ -5,9 +5,13 @@
 //! of vertices not yet passed. Drone vertices (the goal at t = infinity, and a source appended at
 //! each plan) live in the same arena. Edges are generated on the fly by the successor function
 //! (hhp-reference.md section 7.1-7.2).
+//!
+//! The remaining waypoints of the active cars are also filed by position in a
+//! [`WaypointCells`] index, kept up to date by the same updates, for the successor function.
 
 use std::collections::HashMap;
 
+use super::index::{DEFAULT_CELL_SIDE, WaypointCells};
 use crate::feed::{Epoch, Vec2};
 use crate::policy::EtaStats;
 
@@ -52,6 +56,8 @@ pub struct Graph {
     /// Running statistics of every ETA observed per vertex (the paper's sigma for D).
     pub(crate) eta_stats: Vec<EtaStats>,
     pub(crate) cars: Vec<CarRoute>,
+    /// The remaining waypoints of the active cars, by position.
+    pub(crate) cells: WaypointCells,
     car_index: HashMap<String, u32>,
     goal: VertexId,
     now: f64,
@@ -63,6 +69,12 @@ pub struct Graph {
 impl Graph {
     /// A graph holding only the goal vertex (at t = infinity).
     pub fn new(goal: Vec2) -> Self {
+        Self::with_cell_side(goal, DEFAULT_CELL_SIDE)
+    }
+
+    /// As [`Graph::new`], with the waypoint index's cells `side` metres wide (speed only: the
+    /// plans are the same for any side).
+    pub fn with_cell_side(goal: Vec2, side: f64) -> Self {
         let mut g = Self {
             pos: Vec::new(),
             time: Vec::new(),
@@ -72,6 +84,7 @@ impl Graph {
             eta_stats: Vec::new(),
             cars: Vec::new(),
             drift: (0.0, 0.0),
+            cells: WaypointCells::new(side),
             car_index: HashMap::new(),
             goal: VertexId(0),
             now: 0.0,
@@ -103,8 +116,10 @@ impl Graph {
         for info in &epoch.cars {
             let Some(route) = info.route.as_deref() else {
                 if let Some(&c) = self.car_index.get(&info.id) {
+                    let was = self.filed_from(c);
                     self.cars[c as usize].active = false;
                     self.cars[c as usize].pos = info.pos;
+                    self.refile(c, was);
                 }
                 continue;
             };
@@ -119,9 +134,29 @@ impl Graph {
         }
         // A car that left the feed without a final epoch can no longer be boarded.
         for (c, s) in seen.into_iter().enumerate() {
-            if !s {
+            if !s && self.cars[c].active {
+                let was = self.filed_from(c as u32);
                 self.cars[c].active = false;
+                self.refile(c as u32, was);
             }
+        }
+    }
+
+    /// The first vertex of car `c` that the index holds (`end` when none): its remaining
+    /// waypoints while it is active.
+    fn filed_from(&self, c: u32) -> u32 {
+        let r = &self.cars[c as usize];
+        if r.active { r.remaining } else { r.end }
+    }
+
+    /// Bring car `c`'s waypoints in the index from `was..end` to `filed_from(c)..end`.
+    fn refile(&mut self, c: u32, was: u32) {
+        let now = self.filed_from(c);
+        for v in was..now {
+            self.cells.remove(v);
+        }
+        for v in now..was {
+            self.cells.insert(v, &self.pos);
         }
     }
 
@@ -141,9 +176,11 @@ impl Graph {
             pos,
         });
         self.car_index.insert(id.to_string(), c);
+        self.refile(c, end);
     }
 
     fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint], elapsed: f64) {
+        let was = self.filed_from(c);
         let car = &mut self.cars[c as usize];
         car.pos = pos;
         car.active = !route.is_empty();
@@ -175,6 +212,7 @@ impl Graph {
         if car.remaining == car.end {
             car.active = false;
         }
+        self.refile(c, was);
     }
 
     /// Append a drone vertex (a search source) at `pos`, time `time`.

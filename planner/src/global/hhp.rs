@@ -549,6 +549,7 @@ impl EdgeWeights for HhpWeights<'_> {
         self.corrected_bound(fill, axis_dist, dt, eta_std)
     }
 
+    #[inline]
     fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
         let b = self.bounds;
         if axis_dist >= 0.0 && b.ring_scale > 0.0 {

@@ -30,11 +30,13 @@
 pub mod astar;
 pub mod graph;
 pub mod hhp;
+mod index;
 mod relaxed;
 pub mod search;
 pub mod weights;
 
 pub use graph::{CarIdx, CarRoute, Graph, VertexId};
 pub use hhp::{HhpBounds, HhpWeights};
+pub use index::DEFAULT_CELL_SIDE;
 pub use search::{MacroAction, MacroKind, Plan, Planner, decompose};
 pub use weights::{EdgeWeights, Feasibility, NominalWeights, SearchConfig};

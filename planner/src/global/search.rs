@@ -8,6 +8,9 @@
 //! * otherwise (a drone vertex, or a waypoint reached by riding): constrained-flight edges to every
 //!   remaining waypoint of every other active car that passes the temporal feasibility filter and
 //!   whose car was not already left on this path, and the unconstrained-flight edge to the goal.
+//!   The waypoints are found through the graph's spatial index (`index.rs`): rings of cells
+//!   around the vertex, latest ETA first in a cell, stopping where a bound shows that nothing
+//!   further can pass the test each visited waypoint gets.
 //!
 //! A ride source (see [`Graph::add_ride_source`]) has only its ride continuation, to the car's
 //! first remaining waypoint, which counts as reached by riding: the drone may alight there. This
@@ -16,8 +19,11 @@
 
 use super::astar::{AStar, Counts, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
+use super::index::CellView;
 use super::relaxed::Relaxed;
-use super::weights::{EdgeWeights, SearchConfig, greater, lesser};
+#[cfg(test)]
+use super::weights::lesser;
+use super::weights::{EdgeWeights, SearchConfig, greater};
 use crate::dynamics::{DroneState, distance};
 use crate::feed::Vec2;
 
@@ -74,26 +80,17 @@ pub struct Planner {
 struct Scratch {
     excl_head: Vec<u32>,
     excl_nodes: Vec<(u32, u32)>,
-    /// Active cars with remaining waypoints, with what the flight scan tests per car side by
-    /// side (one cache line each instead of one per array).
-    boxes: Vec<CarBox>,
+    /// The active cars with remaining waypoints.
+    active: Vec<u32>,
+    /// The waypoint index's cells packed for this search (see `index.rs`).
+    cells: CellView,
     excluded: Vec<u32>,
     /// Heuristic of every vertex.
     h: Vec<f64>,
     relaxed: Relaxed,
-}
-
-/// An active car as the flight scan sees it.
-#[derive(Debug, Clone, Copy)]
-struct CarBox {
-    /// The box of its remaining waypoints.
-    lo: Vec2,
-    hi: Vec2,
-    /// Its latest ETA.
-    last_eta: f64,
-    /// The least heuristic over its remaining waypoints.
-    hmin: f64,
-    car: u32,
+    /// Tests: enumerate flight candidates by the scan of every car instead of the index.
+    #[cfg(test)]
+    scan: bool,
 }
 
 impl Planner {
@@ -121,6 +118,7 @@ impl Planner {
             s: &mut self.scratch,
             source: source.0 as usize,
             source_state,
+            cap,
         };
         let found = self
             .astar
@@ -162,35 +160,24 @@ impl Scratch {
         self.excl_head.clear();
         self.excl_head.resize(n, u32::MAX);
         self.excl_nodes.clear();
-        self.boxes.clear();
-        for (c, r) in graph.cars.iter().enumerate() {
-            if !r.active || r.remaining >= r.end {
-                continue;
-            }
-            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-            for p in &graph.pos[r.remaining as usize..r.end as usize] {
-                lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
-                hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
-            }
-            self.boxes.push(CarBox {
-                lo,
-                hi,
-                last_eta: graph.time[r.end as usize - 1],
-                hmin: f64::INFINITY,
-                car: c as u32,
-            });
-        }
+        self.active.clear();
+        let cars = graph.cars.iter().enumerate();
+        self.active.extend(
+            cars.filter(|(_, r)| r.active && r.remaining < r.end)
+                .map(|(c, _)| c as u32),
+        );
         if cfg.relaxed_heuristic {
-            let active = self.boxes.iter().map(|b| b.car);
+            let active = self.active.iter().copied();
             self.relaxed
                 .raise(graph, active, weights, cfg, cap, &mut self.h);
         }
-        for b in &mut self.boxes {
-            let r = &graph.cars[b.car as usize];
-            b.hmin = self.h[r.remaining as usize..r.end as usize]
-                .iter()
-                .fold(f64::INFINITY, |m, &h| lesser(m, h));
-        }
+        self.cells.build(
+            &graph.cells,
+            &graph.time,
+            &graph.pos,
+            &graph.car_of,
+            &self.h,
+        );
     }
 }
 
@@ -201,6 +188,8 @@ struct Space<'a, W> {
     s: &'a mut Scratch,
     source: usize,
     source_state: DroneState,
+    /// The direct flight's cost (the goal's cost is at most this).
+    cap: f64,
 }
 
 impl<W: EdgeWeights> Space<'_, W> {
@@ -254,28 +243,91 @@ impl<W: EdgeWeights> Space<'_, W> {
         // Nothing reached through an edge whose f exceeds the goal's best g is ever popped
         // before the goal, so such edges need no pricing (the result is unchanged).
         let bound = g_cost[goal].min(gv + to_goal);
-        for b in &self.s.boxes {
-            let (c, ci) = (b.car, b.car as usize);
+        #[cfg(test)]
+        if self.s.scan {
+            return self.scan_flight_edges(v, g_cost, bound, out);
+        }
+        let cells = &self.s.cells;
+        let Some(centre) = cells.cell_of(pv) else {
+            return;
+        };
+        let any = |d: f64| self.weights.flight_lower_bound_any(d);
+        for r in 0..cells.rings(centre) {
+            // Every waypoint in this ring and beyond is at least ring_gap(r) away on an axis,
+            // and the bound never decreases with the distance.
+            if gv + any(cells.ring_gap(r)) + cells.hmin >= bound {
+                break;
+            }
+            cells.ring(centre, r, |k| {
+                let cell = &cells.cells[k];
+                if cell.start == cell.end {
+                    return;
+                }
+                let gap = SearchConfig::axis_gap(pv, cell.lo, cell.hi);
+                let cell_lb = gv + any(gap);
+                if cell_lb + cell.hmin >= bound {
+                    return;
+                }
+                // No waypoint of the cell can be reached in `reach` seconds or less (with a
+                // margin far above the rounding of the filter), and they come latest first.
+                let reach = self.cfg.min_flight_time(gap) * (1.0 - 1e-6);
+                for it in &cells.items[cell.start as usize..cell.end as usize] {
+                    let dt = it.t - tv;
+                    if dt <= reach {
+                        break;
+                    }
+                    // The cell's bound holds for each of its waypoints (it is monotone in the
+                    // distance and the cell's gap is the least), so it goes first: it is cheap.
+                    if cell_lb + it.h >= bound
+                        || it.car == own
+                        || self.s.excluded.contains(&it.car)
+                        || !self.cfg.feasible(pv, it.pos, dt)
+                    {
+                        continue;
+                    }
+                    let (pw, w) = (it.pos, it.v as usize);
+                    let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
+                    let lb = gv + any(axis);
+                    if lb + it.h >= bound || lb >= g_cost[w] {
+                        continue;
+                    }
+                    // Bounded tighter (`refine`), then priced, only if the search reaches it.
+                    out.push_coarse(w, lb - gv);
+                }
+            });
+        }
+    }
+
+    /// The flight candidates by a scan of every active car (tests: the index must give the
+    /// same): per car the box of its remaining waypoints and their least heuristic first.
+    #[cfg(test)]
+    fn scan_flight_edges(&mut self, v: usize, g_cost: &[f64], bound: f64, out: &mut Successors) {
+        let g = self.graph;
+        let (pv, tv, own) = (g.pos[v], g.time[v], g.car_of[v]);
+        let gv = g_cost[v];
+        for &c in &self.s.active {
+            let r = &g.cars[c as usize];
             if c == own || self.s.excluded.contains(&c) {
                 continue;
             }
-            let (lo, hi) = (b.lo, b.hi);
+            let span = r.remaining as usize..r.end as usize;
+            let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+            for p in &g.pos[span.clone()] {
+                lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
+                hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
+            }
+            let hmin = self.s.h[span.clone()]
+                .iter()
+                .fold(f64::INFINITY, |m, &h| lesser(m, h));
+            let last_eta = g.time[r.end as usize - 1];
             let gap = SearchConfig::axis_gap(pv, lo, hi);
             let car_lb = gv + self.weights.flight_lower_bound_any(gap);
-            if car_lb + b.hmin >= bound || !self.cfg.box_feasible(pv, lo, hi, b.last_eta - tv) {
+            if car_lb + hmin >= bound || !self.cfg.box_feasible(pv, lo, hi, last_eta - tv) {
                 continue;
             }
-            let r = &g.cars[ci];
-            // Several arrays are indexed by the vertex, so a range loop is the clear form.
-            #[allow(clippy::needless_range_loop)]
-            for w in r.remaining as usize..r.end as usize {
+            for w in span {
                 let (pw, dt) = (g.pos[w], g.time[w] - tv);
-                if dt <= 0.0 {
-                    continue;
-                }
-                // The car's bound holds for each of its waypoints (the bound is monotone in
-                // the distance and the box's gap is the least), so test it before the finer one.
-                if car_lb + self.s.h[w] >= bound {
+                if dt <= 0.0 || car_lb + self.s.h[w] >= bound {
                     continue;
                 }
                 let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
@@ -283,7 +335,6 @@ impl<W: EdgeWeights> Space<'_, W> {
                 if lb + self.s.h[w] >= bound || lb >= g_cost[w] || !self.cfg.feasible(pv, pw, dt) {
                     continue;
                 }
-                // Bounded tighter (`refine`), then priced, only if the search reaches it.
                 out.push_coarse(w, lb - gv);
             }
         }
@@ -345,6 +396,10 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
     fn is_goal(&self, v: usize) -> bool {
         v == self.graph.goal().0 as usize
     }
+
+    fn cost_scale(&self) -> Option<f64> {
+        Some(self.cap)
+    }
 }
 
 /// Cut a vertex path into macro-actions (section 7.7): a flight edge ends at every change
@@ -392,5 +447,7 @@ pub fn decompose(
     out
 }
 
+#[cfg(test)]
+mod index_tests;
 #[cfg(test)]
 mod tests;

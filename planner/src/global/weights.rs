@@ -211,7 +211,7 @@ impl SearchConfig {
 
     /// Whether any point of the box `lo..hi` might be reachable from `from` in `dt` seconds
     /// (the filter is monotone in the offsets, so the box's nearest point decides).
-    #[inline]
+    #[cfg(test)]
     pub(crate) fn box_feasible(&self, from: Vec2, lo: Vec2, hi: Vec2, dt: f64) -> bool {
         let gap = |i: usize| greater(greater(lo[i] - from[i], from[i] - hi[i]), 0.0);
         // Shrink the gaps a hair so rounding can never prune a feasible waypoint.

@@ -1,0 +1,476 @@
+//! A spatial index over the remaining waypoints of active cars, so that the successor function
+//! visits only the waypoints near enough and late enough to be flight candidates, instead of
+//! every car and waypoint at every expansion.
+//!
+//! Two halves:
+//! * [`WaypointCells`], kept by the [`Graph`](super::Graph): square cells of the plane, each
+//!   listing the waypoints in it that are still to be visited (a car's range `remaining..end`
+//!   while it is active). The lists change with the epoch's updates only where a car appears,
+//!   passes a waypoint, finishes or comes back; ETAs are read from the graph, not stored here.
+//! * [`CellView`], built by the planner at each search from those lists: each cell's waypoints
+//!   packed side by side with what the candidate test reads (ETA, position, heuristic, car),
+//!   latest ETA first, and per cell the box of its waypoints and their least heuristic. A query
+//!   walks rings of cells outwards from the expanded vertex and stops at the first ring that no
+//!   candidate can be in; in a cell it stops at the first waypoint too early to be reached.
+//!
+//! Nothing is approximated: a cell, a ring or the rest of a cell is skipped only when a bound
+//! shows that no waypoint in it passes the successor function's own test, which is applied to
+//! every waypoint that is visited (see `Space::flight_edges` in `search.rs`).
+
+use super::weights::{greater, lesser};
+use crate::feed::Vec2;
+
+const NONE: u32 = u32::MAX;
+
+/// Cell side (metres) of a new graph's index. Only speed depends on it, never a plan: a few
+/// cells across the distance a flight covers for the cost of a typical connection on the
+/// paper's grid. A search merges cells where waypoints are sparse (see [`CellView::build`]).
+pub const DEFAULT_CELL_SIDE: f64 = 250.0;
+
+/// Most cells the window of cell ids covers. Beyond it the window stays as it is and points
+/// outside are filed in its border cells (a wild coordinate is slow, never wrong).
+const MAX_WINDOW_CELLS: usize = 1 << 20;
+
+/// Positions are clamped to +-10^15 m before finding their cell. With cells of a metre or
+/// more, `x / side` is then below 2^50, so its rounding moves a point by less than an eighth
+/// of a cell (see [`CellView::ring_gap`]).
+const POS_LIMIT: f64 = 1e15;
+
+/// Smallest cell side (metres).
+const MIN_SIDE: f64 = 1.0;
+
+/// The cell coordinate of `x` with cells of `side` (NaN in cell 0).
+fn cell_coord(x: f64, side: f64) -> i64 {
+    // The comparisons are false for NaN, which stays NaN and casts to 0.
+    (greater(lesser(x, POS_LIMIT), -POS_LIMIT) / side).floor() as i64
+}
+
+/// The cells of the remaining waypoints (graph side, updated with every epoch).
+///
+/// A cell, once made, keeps its id; a dense window of ids over the cell coordinates seen so
+/// far finds it, and grows (ids only, no waypoint moves) when a point falls outside.
+#[derive(Debug, Clone)]
+pub struct WaypointCells {
+    side: f64,
+    /// Cell coordinates of the window's first cell, and its columns and rows.
+    origin: [i64; 2],
+    dims: [usize; 2],
+    /// The cell id at each window position (`NONE`: no cell yet).
+    ids: Vec<u32>,
+    /// Set once the window reached its largest size: points outside go to its border.
+    pinned: bool,
+    /// Per cell: its coordinates and its members, in no particular order.
+    coords: Vec<[i64; 2]>,
+    members: Vec<Vec<u32>>,
+    /// Per vertex: its cell (`NONE` when not filed) and its index in the cell's members.
+    cell_of: Vec<u32>,
+    slot: Vec<u32>,
+    len: usize,
+}
+
+impl WaypointCells {
+    /// An empty index with cells of `side` metres (at least a metre).
+    pub fn new(side: f64) -> Self {
+        Self {
+            side: if side.is_finite() && side > MIN_SIDE {
+                side
+            } else {
+                MIN_SIDE
+            },
+            origin: [0, 0],
+            dims: [0, 0],
+            ids: Vec::new(),
+            pinned: false,
+            coords: Vec::new(),
+            members: Vec::new(),
+            cell_of: Vec::new(),
+            slot: Vec::new(),
+            len: 0,
+        }
+    }
+
+    /// Number of waypoints filed.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether vertex `v` is filed.
+    pub fn contains(&self, v: u32) -> bool {
+        self.cell_of.get(v as usize).is_some_and(|&c| c != NONE)
+    }
+
+    /// The cell coordinates of a point, clamped to the window once it is pinned. Clamping
+    /// moves two points' cells closer, never apart, so cells `r` apart still hold points at
+    /// least `r - 1` cells apart (see [`CellView::ring_gap`]).
+    fn coords_of(&self, p: Vec2) -> [i64; 2] {
+        let c = [cell_coord(p[0], self.side), cell_coord(p[1], self.side)];
+        if !self.pinned {
+            return c;
+        }
+        let last = |i: usize| self.origin[i] + self.dims[i] as i64 - 1;
+        [
+            c[0].clamp(self.origin[0], last(0)),
+            c[1].clamp(self.origin[1], last(1)),
+        ]
+    }
+
+    fn window_index(&self, c: [i64; 2]) -> Option<usize> {
+        let (x, y) = (c[0] - self.origin[0], c[1] - self.origin[1]);
+        let (w, h) = (self.dims[0] as i64, self.dims[1] as i64);
+        ((0..w).contains(&x) && (0..h).contains(&y)).then(|| (y * w + x) as usize)
+    }
+
+    /// File waypoint vertex `v` at `pos[v]`.
+    pub(crate) fn insert(&mut self, v: u32, pos: &[Vec2]) {
+        debug_assert!(!self.contains(v));
+        if self.cell_of.len() < pos.len() {
+            self.cell_of.resize(pos.len(), NONE);
+            self.slot.resize(pos.len(), NONE);
+        }
+        let mut c = self.coords_of(pos[v as usize]);
+        if self.window_index(c).is_none() {
+            self.grow(c);
+            c = self.coords_of(pos[v as usize]);
+        }
+        let at = self.window_index(c).unwrap_or(0);
+        let mut cell = self.ids[at];
+        if cell == NONE {
+            cell = self.members.len() as u32;
+            self.ids[at] = cell;
+            self.coords.push(c);
+            self.members.push(Vec::new());
+        }
+        let list = &mut self.members[cell as usize];
+        self.cell_of[v as usize] = cell;
+        self.slot[v as usize] = list.len() as u32;
+        list.push(v);
+        self.len += 1;
+    }
+
+    /// Take vertex `v` out of the index (no effect if it is not filed).
+    pub(crate) fn remove(&mut self, v: u32) {
+        let Some(&cell) = self.cell_of.get(v as usize) else {
+            return;
+        };
+        if cell == NONE {
+            return;
+        }
+        let i = self.slot[v as usize] as usize;
+        let list = &mut self.members[cell as usize];
+        list.swap_remove(i);
+        if let Some(&moved) = list.get(i) {
+            self.slot[moved as usize] = i as u32;
+        }
+        self.cell_of[v as usize] = NONE;
+        self.slot[v as usize] = NONE;
+        self.len -= 1;
+    }
+
+    /// Widen the window of ids to cover cell coordinates `c`, with the span again to spare
+    /// on each side (so filing a network's cars one by one grows it a few times), or as far
+    /// as `MAX_WINDOW_CELLS` allows, after which it is pinned.
+    fn grow(&mut self, c: [i64; 2]) {
+        let (mut lo, mut hi) = (c, c);
+        if self.dims[0] > 0 {
+            for i in 0..2 {
+                lo[i] = lo[i].min(self.origin[i]);
+                hi[i] = hi[i].max(self.origin[i] + self.dims[i] as i64 - 1);
+            }
+        }
+        let span = |lo: [i64; 2], hi: [i64; 2]| [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
+        let area = |s: [i64; 2]| s[0].saturating_mul(s[1]);
+        let s = span(lo, hi);
+        let pad = [s[0].clamp(2, 1 << 12), s[1].clamp(2, 1 << 12)];
+        let (plo, phi) = (
+            [lo[0] - pad[0], lo[1] - pad[1]],
+            [hi[0] + pad[0], hi[1] + pad[1]],
+        );
+        let (new_lo, new_hi) = if area(span(plo, phi)) <= MAX_WINDOW_CELLS as i64 {
+            (plo, phi)
+        } else if self.dims[0] == 0 {
+            // A first point: a window around it (further points may be clamped).
+            self.pinned = true;
+            ([c[0] - 2, c[1] - 2], [c[0] + 2, c[1] + 2])
+        } else {
+            // Too wide to grow: keep the window, clamp from now on.
+            self.pinned = true;
+            return;
+        };
+        let dims = [
+            (new_hi[0] - new_lo[0] + 1) as usize,
+            (new_hi[1] - new_lo[1] + 1) as usize,
+        ];
+        let mut ids = vec![NONE; dims[0] * dims[1]];
+        for (cell, &cc) in self.coords.iter().enumerate() {
+            let (x, y) = ((cc[0] - new_lo[0]) as usize, (cc[1] - new_lo[1]) as usize);
+            ids[y * dims[0] + x] = cell as u32;
+        }
+        (self.origin, self.dims, self.ids) = (new_lo, dims, ids);
+    }
+
+    /// The filed vertices, cell by cell.
+    #[cfg(test)]
+    pub(crate) fn members(&self) -> impl Iterator<Item = u32> + '_ {
+        self.members.iter().flatten().copied()
+    }
+}
+
+/// One waypoint as a query reads it.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Item {
+    pub t: f64,
+    pub pos: Vec2,
+    pub h: f64,
+    pub v: u32,
+    pub car: u32,
+}
+
+/// One cell as a query reads it: the box of its waypoints, their least heuristic, and its
+/// range of `items`.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Cell {
+    pub lo: Vec2,
+    pub hi: Vec2,
+    pub hmin: f64,
+    pub start: u32,
+    pub end: u32,
+}
+
+/// The search's view of the index: every cell's waypoints packed, latest ETA first.
+#[derive(Debug, Default)]
+pub(crate) struct CellView {
+    pub items: Vec<Item>,
+    pub cells: Vec<Cell>,
+    /// Columns and rows of view cells, each `merge x merge` cells of the index.
+    pub dims: [usize; 2],
+    /// Index cell coordinates of the view's first cell, divided by `merge`.
+    origin: [i64; 2],
+    merge: i64,
+    side: f64,
+    pinned_window: Option<([i64; 2], [i64; 2])>,
+    /// The least heuristic over every cell.
+    pub hmin: f64,
+    /// Scratch: first item of each view cell.
+    next: Vec<u32>,
+}
+
+/// A view holds at most this many cells, or one per `VIEW_ITEMS` waypoints if that is more:
+/// where waypoints are sparse, index cells are merged `merge x merge` so a query does not walk
+/// rings of empty cells.
+const VIEW_CELLS: usize = 64;
+const VIEW_ITEMS: usize = 4;
+
+impl CellView {
+    /// Pack the index's cells with the graph's current ETAs and heuristic `h`.
+    pub(crate) fn build(
+        &mut self,
+        index: &WaypointCells,
+        time: &[f64],
+        pos: &[Vec2],
+        car_of: &[u32],
+        h: &[f64],
+    ) {
+        self.items.clear();
+        self.cells.clear();
+        self.side = index.side;
+        self.hmin = f64::INFINITY;
+        self.pinned_window = index.pinned.then(|| {
+            let last = |i: usize| index.origin[i] + index.dims[i] as i64 - 1;
+            (index.origin, [last(0), last(1)])
+        });
+        let filled = || (index.coords.iter().zip(&index.members)).filter(|(_, m)| !m.is_empty());
+        let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
+        for (c, _) in filled() {
+            lo = [lo[0].min(c[0]), lo[1].min(c[1])];
+            hi = [hi[0].max(c[0]), hi[1].max(c[1])];
+        }
+        if lo[0] > hi[0] {
+            self.dims = [0, 0];
+            return;
+        }
+        let most = VIEW_CELLS.max(index.len() / VIEW_ITEMS) as i64;
+        self.merge = 1;
+        let side_of = |m: i64, i: usize| hi[i].div_euclid(m) - lo[i].div_euclid(m) + 1;
+        while side_of(self.merge, 0).saturating_mul(side_of(self.merge, 1)) > most {
+            self.merge *= 2;
+        }
+        let m = self.merge;
+        self.origin = [lo[0].div_euclid(m), lo[1].div_euclid(m)];
+        self.dims = [side_of(m, 0) as usize, side_of(m, 1) as usize];
+        let n = self.dims[0] * self.dims[1];
+        let view_of = |c: &[i64; 2]| {
+            let (x, y) = (
+                c[0].div_euclid(m) - self.origin[0],
+                c[1].div_euclid(m) - self.origin[1],
+            );
+            y as usize * self.dims[0] + x as usize
+        };
+        // A counting sort of the members by view cell.
+        self.next.clear();
+        self.next.resize(n + 1, 0);
+        for (c, list) in filled() {
+            self.next[view_of(c) + 1] += list.len() as u32;
+        }
+        for k in 0..n {
+            self.next[k + 1] += self.next[k];
+        }
+        self.cells.extend((0..n).map(|k| Cell {
+            lo: [f64::INFINITY; 2],
+            hi: [f64::NEG_INFINITY; 2],
+            hmin: f64::INFINITY,
+            start: self.next[k],
+            end: self.next[k + 1],
+        }));
+        let blank = Item {
+            t: 0.0,
+            pos: [0.0; 2],
+            h: 0.0,
+            v: 0,
+            car: 0,
+        };
+        self.items.resize(index.len(), blank);
+        for (c, list) in filled() {
+            let k = view_of(c);
+            let cell = &mut self.cells[k];
+            for &v in list {
+                let (p, hv) = (pos[v as usize], h[v as usize]);
+                cell.lo = [lesser(cell.lo[0], p[0]), lesser(cell.lo[1], p[1])];
+                cell.hi = [greater(cell.hi[0], p[0]), greater(cell.hi[1], p[1])];
+                cell.hmin = lesser(cell.hmin, hv);
+                self.items[self.next[k] as usize] = Item {
+                    t: time[v as usize],
+                    pos: p,
+                    h: hv,
+                    v,
+                    car: car_of[v as usize],
+                };
+                self.next[k] += 1;
+            }
+        }
+        for cell in &self.cells {
+            self.hmin = lesser(self.hmin, cell.hmin);
+            sort_latest_first(&mut self.items[cell.start as usize..cell.end as usize]);
+        }
+    }
+
+    /// The view cell (column, row) of a point, clamped to the view (`None` when empty).
+    /// Clamping only moves a point's cell towards the others, never away.
+    pub(crate) fn cell_of(&self, p: Vec2) -> Option<[usize; 2]> {
+        if self.dims[0] == 0 {
+            return None;
+        }
+        let mut c = [cell_coord(p[0], self.side), cell_coord(p[1], self.side)];
+        if let Some((lo, hi)) = self.pinned_window {
+            c = [c[0].clamp(lo[0], hi[0]), c[1].clamp(lo[1], hi[1])];
+        }
+        let at = |i: usize| {
+            let q = c[i].div_euclid(self.merge) - self.origin[i];
+            q.clamp(0, self.dims[i] as i64 - 1) as usize
+        };
+        Some([at(0), at(1)])
+    }
+
+    /// A lower bound on the larger axis distance from a point to any waypoint in a view cell
+    /// `r` rings from the point's: their index cell coordinates differ by at least
+    /// `merge (r - 1) + 1` on some axis, so the points by `merge (r - 1)` cells less a quarter
+    /// of a cell for the rounding of `x / side` at both ends (each under an eighth of a cell).
+    pub(crate) fn ring_gap(&self, r: usize) -> f64 {
+        let cells = (self.merge as f64) * (r as f64 - 1.0) - 0.25;
+        greater(cells, 0.0) * self.side
+    }
+
+    /// Call `visit` on every view cell index exactly `r` rings from `c`.
+    #[inline]
+    pub(crate) fn ring(&self, c: [usize; 2], r: usize, mut visit: impl FnMut(usize)) {
+        let [w, h] = [self.dims[0] as i64, self.dims[1] as i64];
+        let (cx, cy, r) = (c[0] as i64, c[1] as i64, r as i64);
+        if r == 0 {
+            return visit((cy * w + cx) as usize);
+        }
+        let (x0, x1) = ((cx - r).max(0), (cx + r).min(w - 1));
+        for y in [cy - r, cy + r] {
+            if (0..h).contains(&y) {
+                for x in x0..=x1 {
+                    visit((y * w + x) as usize);
+                }
+            }
+        }
+        for y in (cy - r + 1).max(0)..=(cy + r - 1).min(h - 1) {
+            for x in [cx - r, cx + r] {
+                if (0..w).contains(&x) {
+                    visit((y * w + x) as usize);
+                }
+            }
+        }
+    }
+
+    /// The number of rings around `c` that still meet the view.
+    pub(crate) fn rings(&self, c: [usize; 2]) -> usize {
+        let [w, h] = self.dims;
+        c[0].max(w - 1 - c[0]).max(c[1]).max(h - 1 - c[1]) + 1
+    }
+}
+
+/// Sort by ETA, latest first (insertion sort: a cell holds a few dozen waypoints).
+fn sort_latest_first(items: &mut [Item]) {
+    if items.len() > 48 {
+        items.sort_unstable_by(|a, b| b.t.total_cmp(&a.t));
+        return;
+    }
+    for i in 1..items.len() {
+        let x = items[i];
+        let mut j = i;
+        while j > 0 && items[j - 1].t < x.t {
+            items[j] = items[j - 1];
+            j -= 1;
+        }
+        items[j] = x;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(cells: &WaypointCells) {
+        for v in cells.members() {
+            let cell = cells.cell_of[v as usize] as usize;
+            assert_eq!(cells.members[cell][cells.slot[v as usize] as usize], v);
+        }
+        for (cell, &c) in cells.coords.iter().enumerate() {
+            let at = cells.window_index(c).expect("a cell is in the window");
+            assert_eq!(cells.ids[at] as usize, cell);
+        }
+    }
+
+    #[test]
+    fn files_and_removes_with_growth_and_wild_points() {
+        let pos: Vec<Vec2> = vec![
+            [0.0, 0.0],
+            [10.0, 10.0],
+            [-5000.0, 300.0],
+            [1e7, -1e7],
+            [f64::NAN, 3.0],
+            [f64::INFINITY, 0.0],
+            [260.0, 260.0],
+            [-1e300, 1e300],
+        ];
+        let mut cells = WaypointCells::new(250.0);
+        for v in 0..pos.len() as u32 {
+            cells.insert(v, &pos);
+            check(&cells);
+        }
+        assert_eq!(cells.len(), pos.len());
+        assert!(cells.pinned, "the wild points pin the window");
+        assert!(cells.ids.len() <= MAX_WINDOW_CELLS);
+        let mut all: Vec<u32> = cells.members().collect();
+        all.sort_unstable();
+        assert_eq!(all, (0..pos.len() as u32).collect::<Vec<_>>());
+        cells.remove(3);
+        cells.remove(3);
+        cells.remove(0);
+        check(&cells);
+        assert_eq!(cells.len(), pos.len() - 2);
+        assert!(!cells.contains(3) && !cells.contains(0) && cells.contains(6));
+    }
+}
