@@ -237,8 +237,9 @@ fn main() {
                 results.iter().map(f).sum::<usize>() as f64 / results.len() as f64
             };
             println!(
-                "        first search work: {:.0} pushes, {:.0} refined, {:.0} priced",
+                "        first search work: {:.0} pushes, {:.0} groups enumerated, {:.0} refined, {:.0} priced",
                 avg(&|r| r.counts.pushes),
+                avg(&|r| r.counts.groups),
                 avg(&|r| r.counts.refined),
                 avg(&|r| r.counts.priced)
             );

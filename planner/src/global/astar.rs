@@ -62,7 +62,10 @@ impl Ord for Cost {
 pub struct Successors {
     exact: Vec<(usize, f64)>,
     lazy: Vec<(usize, f64)>,
-    coarse: Vec<(usize, f64)>,
+    /// (node, lower bound, its heuristic or NaN: ask the graph).
+    coarse: Vec<(usize, f64, f64)>,
+    /// (f lower bound, token) of groups not enumerated yet.
+    groups: Vec<(f64, u32)>,
 }
 
 impl Successors {
@@ -83,19 +86,43 @@ impl Successors {
     /// with, and only when that reaches the top is the edge priced (two-level lazy evaluation:
     /// most edges never need even the tighter bound).
     pub fn push_coarse(&mut self, w: usize, lower_bound: f64) {
-        self.coarse.push((w, lower_bound));
+        self.coarse.push((w, lower_bound, f64::NAN));
+    }
+
+    /// [`Successors::push_coarse`] with `heuristic`, which must be what
+    /// [`ImplicitGraph::heuristic`] gives for `w`, from a caller that has it at hand (one
+    /// memory read less per edge for the search).
+    pub fn push_coarse_with(&mut self, w: usize, lower_bound: f64, heuristic: f64) {
+        self.coarse.push((w, lower_bound, heuristic));
+    }
+
+    /// A group of successors not enumerated yet, every one of whose entries will have an f
+    /// of at least `f_lower_bound`: the search asks for them
+    /// ([`ImplicitGraph::expand_group`], with `token`) only if its frontier gets that far,
+    /// which it never does for most groups (the goal comes first). The graph must give then
+    /// what it would have given now, less edges that can no longer improve anything (their
+    /// head closed or already reached as cheaply, or their f no less than the goal's g).
+    pub fn push_group(&mut self, f_lower_bound: f64, token: u32) {
+        self.groups.push((f_lower_bound, token));
+    }
+
+    /// The groups given so far (tests).
+    #[cfg(test)]
+    pub(crate) fn groups(&self) -> &[(f64, u32)] {
+        &self.groups
     }
 
     /// The coarse edges given so far (tests).
     #[cfg(test)]
-    pub(crate) fn coarse(&self) -> &[(usize, f64)] {
-        &self.coarse
+    pub(crate) fn coarse(&self) -> impl Iterator<Item = (usize, f64)> + '_ {
+        self.coarse.iter().map(|&(w, lb, _)| (w, lb))
     }
 
     fn clear(&mut self) {
         self.exact.clear();
         self.lazy.clear();
         self.coarse.clear();
+        self.groups.clear();
     }
 }
 
@@ -109,6 +136,9 @@ pub trait ImplicitGraph {
     fn price(&mut self, _v: usize, _w: usize) -> Option<f64> {
         None
     }
+    /// The successors of `v` in group `token` ([`Successors::push_group`]), with the current
+    /// best costs `g`. The default has none.
+    fn expand_group(&mut self, _v: usize, _token: u32, _g: &[f64], _out: &mut Successors) {}
     /// A tighter lower bound on the cost of a coarse edge `v -> w` whose bound was `coarse`
     /// (`None`: the edge cannot help after all). The default keeps the coarse bound.
     fn refine(&mut self, _v: usize, _w: usize, coarse: f64) -> Option<f64> {
@@ -147,6 +177,9 @@ pub struct Counts {
     pub refined: usize,
     /// Lazy edges priced.
     pub priced: usize,
+    /// Successor groups enumerated.
+    #[serde(default)]
+    pub groups: usize,
 }
 
 /// Reusable A* scratch space.
@@ -264,20 +297,28 @@ impl Open {
         self.used = self.used.max(b + 1);
     }
 
+    /// The least entry that is not stale (see `stale`). Entries of closed nodes may also be
+    /// dropped unseen when their bucket comes up (a node never reopens, so the caller would
+    /// skip them anyway); most stale entries go that way, without a heap operation.
     #[inline]
-    fn pop(&mut self) -> Option<(f64, u32, u32)> {
+    fn pop(&mut self, closed: &[bool]) -> Option<(f64, u32, u32)> {
         loop {
-            if let Some(Reverse((Cost(f), node, from))) = self.heap.pop() {
+            if let Some(e) = self.heap.pop() {
+                if stale(&e, closed) {
+                    continue;
+                }
+                let Reverse((Cost(f), node, from)) = e;
                 return Some((f, node, from));
             }
             let next = (self.cur + 1..self.used).find(|&b| self.first[b] != NONE)?;
             self.cur = next;
-            // The bucket's entries become the heap, heapified at once.
+            // The bucket's open entries become the heap, heapified at once.
             let mut all = std::mem::take(&mut self.heap).into_vec();
             let mut c = self.first[next];
             while c != NONE {
                 let chunk = &self.chunks[c as usize];
-                all.extend_from_slice(&chunk.entries[..chunk.len as usize]);
+                let entries = &chunk.entries[..chunk.len as usize];
+                all.extend(entries.iter().filter(|e| !stale(e, closed)));
                 c = chunk.next;
             }
             (self.first[next], self.last[next]) = (NONE, NONE);
@@ -287,8 +328,18 @@ impl Open {
 }
 
 const NONE: u32 = u32::MAX;
-/// Marks the parent of a coarse heap entry (node ids are below 2^31).
+/// Marks the parent of a coarse heap entry (node ids are below 2^30).
 const COARSE: u32 = 1 << 31;
+/// Marks the parent of a group entry, whose node field is the group's token.
+const GROUP: u32 = 1 << 30;
+const TAGS: u32 = COARSE | GROUP;
+
+/// Whether an entry can be skipped: a node's entry once the node is closed (never a group's).
+#[inline]
+fn stale(e: &Entry, closed: &[bool]) -> bool {
+    let (node, from) = (e.0.1, e.0.2);
+    from & TAGS != GROUP && closed[node as usize]
+}
 
 impl AStar {
     /// Search from `source` over nodes `0..n`; `None` when no goal is reachable.
@@ -298,23 +349,26 @@ impl AStar {
         source: usize,
         graph: &mut G,
     ) -> Option<Found> {
-        // Node ids must leave the top bit free for the coarse-entry mark.
-        debug_assert!(n < COARSE as usize, "at most 2^31 - 1 nodes");
+        // Node ids must leave the top two bits free for the entry marks.
+        debug_assert!(n < GROUP as usize, "at most 2^30 - 1 nodes");
         self.reset(n, graph.cost_scale());
         self.g[source] = 0.0;
         self.parent[source] = source as u32;
         self.open.push(graph.heuristic(source), source as u32, NONE);
         let mut expansions = 0;
-        while let Some((f, v, from)) = self.open.pop() {
+        while let Some((f, v, from)) = self.open.pop(&self.closed) {
             let v = v as usize;
-            if self.closed[v] {
-                continue;
-            }
             if from != NONE {
-                if from & COARSE != 0 {
-                    self.refine_lazy((from & !COARSE) as usize, v, f, graph);
-                } else {
-                    self.relax_lazy(from as usize, v, f, graph);
+                match from & TAGS {
+                    COARSE => self.refine_lazy((from & !COARSE) as usize, v, f, graph),
+                    GROUP => {
+                        let p = (from & !GROUP) as usize;
+                        self.counts.groups += 1;
+                        self.succ.clear();
+                        graph.expand_group(p, v as u32, &self.g, &mut self.succ);
+                        self.take_successors(p, graph);
+                    }
+                    _ => self.relax_lazy(from as usize, v, f, graph),
                 }
                 continue;
             }
@@ -330,22 +384,46 @@ impl AStar {
             expansions += 1;
             self.succ.clear();
             graph.successors(v, self.parent[v] as usize, &self.g, &mut self.succ);
-            let gv = self.g[v];
-            for i in 0..self.succ.exact.len() {
-                let (w, c) = self.succ.exact[i];
-                self.relax(v, w, gv + c, graph);
-            }
-            for (list, tag) in [(&self.succ.lazy, 0), (&self.succ.coarse, COARSE)] {
-                for &(w, lb) in list {
-                    if !self.closed[w] && gv + lb < self.g[w] {
-                        let f = gv + lb + graph.heuristic(w);
-                        self.open.push(f, w as u32, v as u32 | tag);
-                        self.counts.pushes += 1;
-                    }
-                }
-            }
+            self.take_successors(v, graph);
         }
         None
+    }
+
+    /// Enter the successors of `v` in `self.succ` into the open list.
+    fn take_successors<G: ImplicitGraph + ?Sized>(&mut self, v: usize, graph: &G) {
+        let gv = self.g[v];
+        for i in 0..self.succ.exact.len() {
+            let (w, c) = self.succ.exact[i];
+            self.relax(v, w, gv + c, graph);
+        }
+        for &(w, lb) in &self.succ.lazy {
+            if !self.closed[w] && gv + lb < self.g[w] {
+                let f = gv + lb + graph.heuristic(w);
+                self.open.push(f, w as u32, v as u32);
+                self.counts.pushes += 1;
+            }
+        }
+        for &(w, lb, h) in &self.succ.coarse {
+            if !self.closed[w] && gv + lb < self.g[w] {
+                let h = if h.is_nan() { graph.heuristic(w) } else { h };
+                self.open.push(gv + lb + h, w as u32, v as u32 | COARSE);
+                self.counts.pushes += 1;
+            }
+        }
+        for &(f, token) in &self.succ.groups {
+            // Strictly below every entry the group will give, so it comes out first even
+            // against an entry of the same f and a lower node id.
+            // (An infinite bound never comes up; a NaN one is no bound at all.)
+            let key = match f {
+                f if f.is_finite() => f - (1e-9 * f.abs() + 1e-9),
+                f64::INFINITY => continue,
+                _ => f64::NEG_INFINITY,
+            };
+            if token < GROUP {
+                self.open.push(key, token, v as u32 | GROUP);
+                self.counts.pushes += 1;
+            }
+        }
     }
 
     fn relax<G: ImplicitGraph + ?Sized>(&mut self, v: usize, w: usize, cand: f64, graph: &G) {
@@ -465,8 +543,9 @@ mod tests {
     }
 
     proptest::proptest! {
-        /// The open list pops in the order of one binary heap over the same entries, for any
-        /// bucket scale and any keys (ties, negative, infinite, NaN of either sign).
+        /// The open list pops in the order of one binary heap over the same entries, less
+        /// those of closed nodes, for any bucket scale and any keys (ties, negative, infinite,
+        /// NaN of either sign), nodes closing as the pops go.
         #[test]
         fn open_list_pops_as_one_heap(seed in 0u64..400) {
             use rand::{Rng, SeedableRng};
@@ -475,15 +554,26 @@ mod tests {
             let mut open = Open::default();
             open.reset(scale);
             let mut heap = BinaryHeap::new();
+            let mut closed = [false; 20];
             let keys = [-1.0, 0.0, -0.0, f64::INFINITY, f64::NAN, -f64::NAN, 1e300];
             let mut last = 0.0;
+            let want_pop = |heap: &mut BinaryHeap<Entry>, closed: &[bool]| loop {
+                let e = heap.pop();
+                if let Some(Reverse((_, a, _))) = e && closed[a as usize] {
+                    continue;
+                }
+                break e.map(|Reverse((Cost(f), a, b))| (f.to_bits(), a, b));
+            };
             for _ in 0..rng.random_range(0..600) {
                 if rng.random_bool(0.35) {
-                    let got = open.pop();
-                    let want = heap.pop().map(|Reverse((Cost(f), a, b))| (f, a, b));
-                    proptest::prop_assert_eq!(got.map(|e| (e.0.to_bits(), e.1, e.2)), want.map(|e: (f64, u32, u32)| (e.0.to_bits(), e.1, e.2)));
+                    let got = open.pop(&closed);
+                    let want = want_pop(&mut heap, &closed);
+                    proptest::prop_assert_eq!(got.map(|e| (e.0.to_bits(), e.1, e.2)), want);
                     if let Some(e) = got {
                         last = e.0;
+                        if rng.random_bool(0.2) {
+                            closed[e.1 as usize] = true;
+                        }
                     }
                     continue;
                 }
@@ -497,11 +587,14 @@ mod tests {
                 open.push(f, a, b);
                 heap.push(Reverse((Cost(f), a, b)));
             }
-            while let Some(Reverse((Cost(f), a, b))) = heap.pop() {
-                let got = open.pop().map(|e| (e.0.to_bits(), e.1, e.2));
-                proptest::prop_assert_eq!(got, Some((f.to_bits(), a, b)));
+            loop {
+                let want = want_pop(&mut heap, &closed);
+                let got = open.pop(&closed).map(|e| (e.0.to_bits(), e.1, e.2));
+                proptest::prop_assert_eq!(got, want);
+                if want.is_none() {
+                    break;
+                }
             }
-            proptest::prop_assert!(open.pop().is_none());
         }
 
         #[test]

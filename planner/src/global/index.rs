@@ -234,7 +234,14 @@ pub(crate) struct Cell {
     pub hmin: f64,
     pub start: u32,
     pub end: u32,
+    /// The first of its blocks in `CellView::block_hmin`.
+    pub block: u32,
 }
+
+/// Waypoints per block of a cell: consecutive in ETA order, with their least heuristic, so
+/// a query skips a block whose heuristic is too high as a whole (a cell's least heuristic
+/// is often far below most of its waypoints').
+pub(crate) const BLOCK: usize = 8;
 
 /// The search's view of the index: every cell's waypoints packed, latest ETA first.
 #[derive(Debug, Default)]
@@ -250,8 +257,22 @@ pub(crate) struct CellView {
     pinned_window: Option<([i64; 2], [i64; 2])>,
     /// The least heuristic over every cell.
     pub hmin: f64,
-    /// Scratch: first item of each view cell.
+    /// The least heuristic of each block of `BLOCK` waypoints of each cell.
+    pub block_hmin: Vec<f64>,
+    /// Per item: the least heuristic of its cell's items up to it (latest ETA first).
+    prefix_hmin: Vec<f64>,
+    /// Scratch: the next free item of each view cell.
     next: Vec<u32>,
+    /// Scratch: the view cell of each index cell.
+    view_of_cell: Vec<u32>,
+}
+
+/// The graph's per-vertex arrays a view reads.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Arena<'a> {
+    pub time: &'a [f64],
+    pub pos: &'a [Vec2],
+    pub car_of: &'a [u32],
 }
 
 /// A view holds at most this many cells, or one per `VIEW_ITEMS` waypoints if that is more:
@@ -261,14 +282,15 @@ const VIEW_CELLS: usize = 64;
 const VIEW_ITEMS: usize = 4;
 
 impl CellView {
-    /// Pack the index's cells with the graph's current ETAs and heuristic `h`.
+    /// Pack the index's cells with the graph's current ETAs and heuristic `h`. `by_eta`, if
+    /// given, lists the filed waypoints latest ETA first (the heuristic's pass has sorted
+    /// them already), so each cell comes out in that order without a sort of its own.
     pub(crate) fn build(
         &mut self,
         index: &WaypointCells,
-        time: &[f64],
-        pos: &[Vec2],
-        car_of: &[u32],
+        arena: Arena<'_>,
         h: &[f64],
+        by_eta: Option<impl Iterator<Item = u32>>,
     ) {
         self.items.clear();
         self.cells.clear();
@@ -278,6 +300,67 @@ impl CellView {
             let last = |i: usize| index.origin[i] + index.dims[i] as i64 - 1;
             (index.origin, [last(0), last(1)])
         });
+        if !self.lay_out(index) {
+            return;
+        }
+        let blank = Item {
+            t: 0.0,
+            pos: [0.0; 2],
+            h: 0.0,
+            v: 0,
+            car: 0,
+        };
+        self.items.resize(index.len(), blank);
+        let mut placed = 0;
+        if let Some(order) = by_eta {
+            for v in order {
+                let c = index.cell_of.get(v as usize).copied().unwrap_or(NONE);
+                if c != NONE {
+                    self.place(self.view_of_cell[c as usize] as usize, v, arena, h);
+                    placed += 1;
+                }
+            }
+        }
+        if placed != index.len() {
+            // No order given (or not the index's waypoints): cell by cell, then sorted.
+            for (k, cell) in self.cells.iter_mut().enumerate() {
+                self.next[k] = cell.start;
+                (cell.lo, cell.hi, cell.hmin) =
+                    ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2], f64::INFINITY);
+            }
+            for (c, list) in index.members.iter().enumerate() {
+                for &v in list {
+                    // Not empty, so in the view.
+                    self.place(self.view_of_cell[c] as usize, v, arena, h);
+                }
+            }
+            for cell in &self.cells {
+                sort_latest_first(&mut self.items[cell.start as usize..cell.end as usize]);
+            }
+        }
+        self.block_hmin.clear();
+        self.prefix_hmin.clear();
+        for cell in &mut self.cells {
+            self.hmin = lesser(self.hmin, cell.hmin);
+            cell.block = self.block_hmin.len() as u32;
+            let items = &self.items[cell.start as usize..cell.end as usize];
+            self.block_hmin.extend(
+                items
+                    .chunks(BLOCK)
+                    .map(|b| b.iter().fold(f64::INFINITY, |m, it| lesser(m, it.h))),
+            );
+            let mut m = f64::INFINITY;
+            self.prefix_hmin.extend(items.iter().map(|it| {
+                m = lesser(m, it.h);
+                m
+            }));
+        }
+    }
+
+    /// Lay out the view's cells: merge index cells while there would be too many for the
+    /// waypoints, find each index cell's view cell, and give each view cell its range of
+    /// items (a counting sort by view cell). False when no waypoint is filed.
+    fn lay_out(&mut self, index: &WaypointCells) -> bool {
         let filled = || (index.coords.iter().zip(&index.members)).filter(|(_, m)| !m.is_empty());
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
         for (c, _) in filled() {
@@ -286,7 +369,7 @@ impl CellView {
         }
         if lo[0] > hi[0] {
             self.dims = [0, 0];
-            return;
+            return false;
         }
         let most = VIEW_CELLS.max(index.len() / VIEW_ITEMS) as i64;
         self.merge = 1;
@@ -298,59 +381,70 @@ impl CellView {
         self.origin = [lo[0].div_euclid(m), lo[1].div_euclid(m)];
         self.dims = [side_of(m, 0) as usize, side_of(m, 1) as usize];
         let n = self.dims[0] * self.dims[1];
-        let view_of = |c: &[i64; 2]| {
+        let (origin, width) = (self.origin, self.dims[0]);
+        self.view_of_cell.clear();
+        self.view_of_cell.extend(index.coords.iter().map(|c| {
             let (x, y) = (
-                c[0].div_euclid(m) - self.origin[0],
-                c[1].div_euclid(m) - self.origin[1],
+                c[0].div_euclid(m) - origin[0],
+                c[1].div_euclid(m) - origin[1],
             );
-            y as usize * self.dims[0] + x as usize
-        };
-        // A counting sort of the members by view cell.
+            // Every cell with waypoints is in the view; an empty one may not be.
+            let inside =
+                (0..width as i64).contains(&x) && (0..n as i64 / width as i64).contains(&y);
+            if inside {
+                (y as usize * width + x as usize) as u32
+            } else {
+                NONE
+            }
+        }));
         self.next.clear();
         self.next.resize(n + 1, 0);
-        for (c, list) in filled() {
-            self.next[view_of(c) + 1] += list.len() as u32;
+        for (list, &k) in index.members.iter().zip(&self.view_of_cell) {
+            if !list.is_empty() {
+                self.next[k as usize + 1] += list.len() as u32;
+            }
         }
         for k in 0..n {
             self.next[k + 1] += self.next[k];
         }
+        let next = &self.next;
         self.cells.extend((0..n).map(|k| Cell {
             lo: [f64::INFINITY; 2],
             hi: [f64::NEG_INFINITY; 2],
             hmin: f64::INFINITY,
-            start: self.next[k],
-            end: self.next[k + 1],
+            start: next[k],
+            end: next[k + 1],
+            block: 0,
         }));
-        let blank = Item {
-            t: 0.0,
-            pos: [0.0; 2],
-            h: 0.0,
-            v: 0,
-            car: 0,
+        true
+    }
+
+    /// Put waypoint `v` at the next free item of view cell `k`.
+    #[inline]
+    fn place(&mut self, k: usize, v: u32, arena: Arena<'_>, h: &[f64]) {
+        let (p, hv) = (arena.pos[v as usize], h[v as usize]);
+        let cell = &mut self.cells[k];
+        cell.lo = [lesser(cell.lo[0], p[0]), lesser(cell.lo[1], p[1])];
+        cell.hi = [greater(cell.hi[0], p[0]), greater(cell.hi[1], p[1])];
+        cell.hmin = lesser(cell.hmin, hv);
+        self.items[self.next[k] as usize] = Item {
+            t: arena.time[v as usize],
+            pos: p,
+            h: hv,
+            v,
+            car: arena.car_of[v as usize],
         };
-        self.items.resize(index.len(), blank);
-        for (c, list) in filled() {
-            let k = view_of(c);
-            let cell = &mut self.cells[k];
-            for &v in list {
-                let (p, hv) = (pos[v as usize], h[v as usize]);
-                cell.lo = [lesser(cell.lo[0], p[0]), lesser(cell.lo[1], p[1])];
-                cell.hi = [greater(cell.hi[0], p[0]), greater(cell.hi[1], p[1])];
-                cell.hmin = lesser(cell.hmin, hv);
-                self.items[self.next[k] as usize] = Item {
-                    t: time[v as usize],
-                    pos: p,
-                    h: hv,
-                    v,
-                    car: car_of[v as usize],
-                };
-                self.next[k] += 1;
-            }
-        }
-        for cell in &self.cells {
-            self.hmin = lesser(self.hmin, cell.hmin);
-            sort_latest_first(&mut self.items[cell.start as usize..cell.end as usize]);
-        }
+        self.next[k] += 1;
+    }
+
+    /// The least heuristic of the waypoints of view cell `k` due more than `reach` after
+    /// `now` (`None`: none), by the very test a query stops at.
+    #[inline]
+    pub(crate) fn least_h_after(&self, k: usize, now: f64, reach: f64) -> Option<f64> {
+        let cell = &self.cells[k];
+        let items = &self.items[cell.start as usize..cell.end as usize];
+        let j = items.partition_point(|it| it.t - now > reach);
+        (j > 0).then(|| self.prefix_hmin[cell.start as usize + j - 1])
     }
 
     /// The view cell (column, row) of a point, clamped to the view (`None` when empty).

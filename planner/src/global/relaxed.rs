@@ -243,6 +243,11 @@ fn sort_descending(keys: &mut Vec<(u64, u32)>, spare: &mut Vec<(u64, u32)>) {
 }
 
 impl Relaxed {
+    /// The waypoints of the last `raise`, latest ETA first.
+    pub(crate) fn by_eta(&self) -> impl Iterator<Item = u32> + '_ {
+        self.keys.iter().map(|&(_, v)| v & !RIDES)
+    }
+
     /// Raise `h[v]` to the relaxed cost-to-go (capped at `cap`) for every remaining waypoint
     /// of the cars in `active`; other entries are left as they are.
     pub(crate) fn raise<W: EdgeWeights>(

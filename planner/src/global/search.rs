@@ -19,7 +19,7 @@
 
 use super::astar::{AStar, Counts, ImplicitGraph, Successors};
 use super::graph::{CarIdx, Graph, NO_CAR, VertexId};
-use super::index::CellView;
+use super::index::{Arena, BLOCK, CellView};
 use super::relaxed::Relaxed;
 #[cfg(test)]
 use super::weights::lesser;
@@ -87,6 +87,8 @@ struct Scratch {
     excluded: Vec<u32>,
     /// Heuristic of every vertex.
     h: Vec<f64>,
+    /// The goal edge's cost from every vertex expanded with flight edges.
+    to_goal: Vec<f64>,
     relaxed: Relaxed,
     /// Tests: enumerate flight candidates by the scan of every car instead of the index.
     #[cfg(test)]
@@ -96,6 +98,9 @@ struct Scratch {
 impl Planner {
     /// Plan from `source`, where the drone flies with velocity `source_vel`, to the graph's goal;
     /// `None` when the goal is unreachable.
+    // Never inlined: it runs once per search, and profiles (callgrind's
+    // `--toggle-collect='*Planner*plan*'`) find the search by its name.
+    #[inline(never)]
     pub fn plan<W: EdgeWeights>(
         &mut self,
         graph: &Graph,
@@ -159,6 +164,8 @@ impl Scratch {
         );
         self.excl_head.clear();
         self.excl_head.resize(n, u32::MAX);
+        self.to_goal.clear();
+        self.to_goal.resize(n, f64::INFINITY);
         self.excl_nodes.clear();
         self.active.clear();
         let cars = graph.cars.iter().enumerate();
@@ -171,13 +178,13 @@ impl Scratch {
             self.relaxed
                 .raise(graph, active, weights, cfg, cap, &mut self.h);
         }
-        self.cells.build(
-            &graph.cells,
-            &graph.time,
-            &graph.pos,
-            &graph.car_of,
-            &self.h,
-        );
+        let arena = Arena {
+            time: &graph.time,
+            pos: &graph.pos,
+            car_of: &graph.car_of,
+        };
+        let by_eta = cfg.relaxed_heuristic.then(|| self.relaxed.by_eta());
+        self.cells.build(&graph.cells, arena, &self.h, by_eta);
     }
 }
 
@@ -207,6 +214,12 @@ impl<W: EdgeWeights> Space<'_, W> {
             head = (self.s.excl_nodes.len() - 1) as u32;
         }
         self.s.excl_head[v] = head;
+        self.collect_exclusions(v);
+    }
+
+    /// Collect `v`'s excluded-car list (set when `v` was expanded) into `s.excluded`.
+    fn collect_exclusions(&mut self, v: usize) {
+        let mut head = self.s.excl_head[v];
         self.s.excluded.clear();
         while head != u32::MAX {
             let (car, next) = self.s.excl_nodes[head as usize];
@@ -228,9 +241,11 @@ impl<W: EdgeWeights> Space<'_, W> {
         (next < route.end as usize && route.active).then_some(next)
     }
 
+    /// The flight edges of `v`: the goal edge, and a group per cell of the index that may
+    /// hold a candidate, enumerated (`cell_edges`) only if the search gets to its bound.
     fn flight_edges(&mut self, v: usize, g_cost: &[f64], out: &mut Successors) {
         let g = self.graph;
-        let (pv, tv, own) = (g.pos[v], g.time[v], g.car_of[v]);
+        let (pv, tv) = (g.pos[v], g.time[v]);
         let from = if v == self.source {
             self.source_state
         } else {
@@ -240,6 +255,7 @@ impl<W: EdgeWeights> Space<'_, W> {
         let goal = g.goal().0 as usize;
         let to_goal = self.weights.to_goal(&from, g.pos[goal]);
         out.push(goal, to_goal);
+        self.s.to_goal[v] = to_goal;
         // Nothing reached through an edge whose f exceeds the goal's best g is ever popped
         // before the goal, so such edges need no pricing (the result is unchanged).
         let bound = g_cost[goal].min(gv + to_goal);
@@ -268,33 +284,65 @@ impl<W: EdgeWeights> Space<'_, W> {
                 if cell_lb + cell.hmin >= bound {
                     return;
                 }
-                // No waypoint of the cell can be reached in `reach` seconds or less (with a
-                // margin far above the rounding of the filter), and they come latest first.
+                // The waypoints late enough to be reached, and the least heuristic of them.
                 let reach = self.cfg.min_flight_time(gap) * (1.0 - 1e-6);
-                for it in &cells.items[cell.start as usize..cell.end as usize] {
-                    let dt = it.t - tv;
-                    if dt <= reach {
-                        break;
-                    }
-                    // The cell's bound holds for each of its waypoints (it is monotone in the
-                    // distance and the cell's gap is the least), so it goes first: it is cheap.
-                    if cell_lb + it.h >= bound
-                        || it.car == own
-                        || self.s.excluded.contains(&it.car)
-                        || !self.cfg.feasible(pv, it.pos, dt)
-                    {
-                        continue;
-                    }
-                    let (pw, w) = (it.pos, it.v as usize);
-                    let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
-                    let lb = gv + any(axis);
-                    if lb + it.h >= bound || lb >= g_cost[w] {
-                        continue;
-                    }
-                    // Bounded tighter (`refine`), then priced, only if the search reaches it.
-                    out.push_coarse(w, lb - gv);
+                let Some(hmin) = cells.least_h_after(k, tv, reach) else {
+                    return;
+                };
+                if cell_lb + hmin >= bound {
+                    return;
                 }
+                // Every edge the cell gives has f = gv + (lb - gv) + h with lb >= cell_lb and
+                // h >= hmin, so at least this (each step rounds monotonically).
+                out.push_group(gv + (cell_lb - gv) + hmin, k as u32);
             });
+        }
+    }
+
+    /// The flight edges from `v` (expanded with cost `gv`, goal bound `bound`) to the
+    /// waypoints of view cell `k`. Each waypoint gets the successor function's own test; the
+    /// cell's bound, its ETA order and its blocks only skip waypoints that would fail it.
+    fn cell_edges(&self, v: usize, k: usize, bound: f64, g_cost: &[f64], out: &mut Successors) {
+        let g = self.graph;
+        let (pv, tv, own, gv) = (g.pos[v], g.time[v], g.car_of[v], g_cost[v]);
+        let cells = &self.s.cells;
+        let any = |d: f64| self.weights.flight_lower_bound_any(d);
+        let cell = &cells.cells[k];
+        let gap = SearchConfig::axis_gap(pv, cell.lo, cell.hi);
+        let cell_lb = gv + any(gap);
+        // No waypoint of the cell can be reached in `reach` seconds or less (with a margin far
+        // above the rounding of the filter), and they come latest first.
+        let reach = self.cfg.min_flight_time(gap) * (1.0 - 1e-6);
+        let items = &cells.items[cell.start as usize..cell.end as usize];
+        let blocks = items
+            .chunks(BLOCK)
+            .zip(&cells.block_hmin[cell.block as usize..]);
+        for (block, &block_hmin) in blocks {
+            // The cell's bound holds for each of its waypoints (it is monotone in the distance
+            // and the cell's gap is the least), so it goes first: it is cheap.
+            if cell_lb + block_hmin >= bound {
+                if block[0].t - tv <= reach {
+                    return;
+                }
+                continue;
+            }
+            for it in block {
+                let dt = it.t - tv;
+                if dt <= reach {
+                    return;
+                }
+                if cell_lb + it.h >= bound || it.car == own || self.s.excluded.contains(&it.car) {
+                    continue;
+                }
+                let (pw, w) = (it.pos, it.v as usize);
+                let axis = greater((pw[0] - pv[0]).abs(), (pw[1] - pv[1]).abs());
+                let lb = gv + any(axis);
+                if lb + it.h >= bound || lb >= g_cost[w] || !self.cfg.feasible(pv, pw, dt) {
+                    continue;
+                }
+                // Bounded tighter (`refine`), then priced, only if the search reaches it.
+                out.push_coarse_with(w, lb - gv, it.h);
+            }
         }
     }
 
@@ -377,6 +425,16 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
             return None;
         }
         Some(self.weights.flight(&from, pw, dt, g.eta_stats[w].std()))
+    }
+
+    /// A cell's flight edges, when the search's frontier reaches the cell's bound: with the
+    /// bound and best costs of now, which only drops edges that can no longer improve
+    /// anything (the goal's g, like `w`'s, has only come down since `v` was expanded).
+    fn expand_group(&mut self, v: usize, k: u32, g_cost: &[f64], out: &mut Successors) {
+        self.collect_exclusions(v);
+        let goal = self.graph.goal().0 as usize;
+        let bound = g_cost[goal].min(g_cost[v] + self.s.to_goal[v]);
+        self.cell_edges(v, k as usize, bound, g_cost, out);
     }
 
     fn refine(&mut self, v: usize, w: usize, _coarse: f64) -> Option<f64> {

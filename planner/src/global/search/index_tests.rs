@@ -183,7 +183,13 @@ fn flight_edges<W: EdgeWeights>(
     let s = &mut planner.scratch;
     if let Some(h) = h {
         s.h.copy_from_slice(h);
-        s.cells.build(&g.cells, &g.time, &g.pos, &g.car_of, &s.h);
+        let arena = Arena {
+            time: &g.time,
+            pos: &g.pos,
+            car_of: &g.car_of,
+        };
+        let by_eta = cfg.relaxed_heuristic.then(|| s.relaxed.by_eta());
+        s.cells.build(&g.cells, arena, &s.h, by_eta);
     }
     s.excluded = st.excluded.clone();
     let mut space = Space {
@@ -195,23 +201,31 @@ fn flight_edges<W: EdgeWeights>(
         source_state: DroneState::at_rest([0.0, 0.0]),
         cap,
     };
-    let mut run = |scan: bool| {
-        space.s.scan = scan;
-        let mut out = Successors::default();
-        space.flight_edges(st.v, &st.g_cost, &mut out);
-        let mut e: Vec<(usize, u64)> = out
-            .coarse()
-            .iter()
-            .map(|&(w, lb)| (w, lb.to_bits()))
-            .collect();
-        e.sort_unstable();
-        e
-    };
-    let (indexed, scanned) = (run(false), run(true));
     let (pv, tv, own, gv) = (g.pos[st.v], g.time[st.v], g.car_of[st.v], st.g_cost[st.v]);
     let from = DroneState::at_rest(pv);
     let goal = g.goal().0 as usize;
     let bound = st.g_cost[goal].min(gv + w.to_goal(&from, g.pos[goal]));
+    let mut run = |scan: bool| {
+        space.s.scan = scan;
+        let mut out = Successors::default();
+        space.flight_edges(st.v, &st.g_cost, &mut out);
+        let mut e: Vec<(usize, u64)> = out.coarse().map(|(w, lb)| (w, lb.to_bits())).collect();
+        // Every group, enumerated in the same state: none of its edges below its bound.
+        for &(f, k) in out.groups() {
+            let mut cell = Successors::default();
+            space.cell_edges(st.v, k as usize, bound, &st.g_cost, &mut cell);
+            for (w, lb) in cell.coarse() {
+                assert!(
+                    gv + lb + space.s.h[w] >= f,
+                    "an edge below its group's bound"
+                );
+                e.push((w, lb.to_bits()));
+            }
+        }
+        e.sort_unstable();
+        e
+    };
+    let (indexed, scanned) = (run(false), run(true));
     let h = &space.s.h;
     let mut defined = Vec::new();
     for (c, r) in g.cars.iter().enumerate() {
@@ -243,6 +257,11 @@ fn check_all<W: EdgeWeights>(
     let mut found = 0;
     for _ in 0..rounds {
         let side = [1.0, 40.0, 250.0, 2000.0, 1e6][rng.random_range(0..5)];
+        // With the relaxed heuristic the view takes its ETA order, without it sorts cells.
+        let cfg = &SearchConfig {
+            relaxed_heuristic: rng.random_bool(0.7),
+            ..*cfg
+        };
         let monotone = rng.random_bool(0.7);
         let mut g = random_graph(rng, side, monotone);
         for _ in 0..8 {
@@ -302,7 +321,9 @@ fn the_index_gives_every_flight_candidate_with_hhp_weights() {
     );
 }
 
-/// Whole searches with the index and with the scan: the same path, cost, expansions and work.
+/// Whole searches with the index (edges in groups enumerated when the search gets to them)
+/// and with the scan (every edge at once): the same path, cost, expansions, refined and
+/// priced edges.
 #[test]
 fn searches_with_and_without_the_index_are_the_same() {
     let (mut expanded, mut pushed) = (0, 0);
@@ -330,11 +351,22 @@ fn searches_with_and_without_the_index_are_the_same() {
                     continue;
                 }
                 let s = g.add_drone_vertex([100.0 * k as f64, 0.0], g.now());
-                let a = indexed.plan(&g, s, [1.0, -2.0], &w, &cfg);
-                let b = scanned.plan(&g, s, [1.0, -2.0], &w, &cfg);
-                assert_eq!(a, b, "seed {seed}, epoch {k}");
-                let p = a.expect("the goal flight always exists");
-                (expanded, pushed) = (expanded + p.expansions, pushed + p.counts.pushes);
+                let a = indexed.plan(&g, s, [1.0, -2.0], &w, &cfg).unwrap();
+                let b = scanned.plan(&g, s, [1.0, -2.0], &w, &cfg).unwrap();
+                // The same search: only the pushes differ (groups never enumerated).
+                let same = |p: &Plan| {
+                    let c = p.counts;
+                    (
+                        p.macros.clone(),
+                        p.path.clone(),
+                        p.cost.to_bits(),
+                        p.expansions,
+                        c.refined,
+                        c.priced,
+                    )
+                };
+                assert_eq!(same(&a), same(&b), "seed {seed}, epoch {k}");
+                (expanded, pushed) = (expanded + b.expansions, pushed + b.counts.pushes);
             }
         }
     }
