@@ -129,12 +129,18 @@ impl DroneModel {
     pub fn step_with_noise(&self, s: &DroneState, accel: Vec2, noise: Vec2) -> DroneState {
         let mut next = *s;
         for i in 0..2 {
-            let a = accel[i] + noise[i];
-            let v1 = (s.vel[i] + a * self.dt).clamp(-self.speed_limit, self.speed_limit);
-            next.vel[i] = v1;
-            next.pos[i] = s.pos[i] + 0.5 * (s.vel[i] + v1) * self.dt;
+            (next.pos[i], next.vel[i]) = self.step_axis(s.pos[i], s.vel[i], accel[i], noise[i]);
         }
         next
+    }
+
+    /// One axis of a step: the axes are independent (the clamp is per axis), so
+    /// `step_with_noise` is this on each; returns (position, velocity).
+    #[inline]
+    pub fn step_axis(&self, pos: f64, vel: f64, accel: f64, noise: f64) -> (f64, f64) {
+        let a = accel + noise;
+        let v1 = (vel + a * self.dt).clamp(-self.speed_limit, self.speed_limit);
+        (pos + 0.5 * (vel + v1) * self.dt, v1)
     }
 
     /// One noise-free step.
@@ -167,6 +173,25 @@ impl DroneModel {
             distance(from.pos, to.pos) < self.hover_displacement && norm2(to.vel) < h2
         } else {
             norm2(from.vel).max(norm2(to.vel)) < h2
+        }
+    }
+
+    /// [`DroneModel::step_energy`] from the step's parts: the squared displacement per axis
+    /// and the squared speed before and after (the same arithmetic, so the same value).
+    #[inline]
+    pub fn step_energy_parts(&self, d2: Vec2, from_v2: f64, to_v2: f64) -> f64 {
+        let distance = (d2[0] + d2[1]).sqrt();
+        let flown = self.flight_coefficient * distance;
+        let h2 = self.hover_speed * self.hover_speed;
+        let hovers = if self.reference_hover {
+            distance < self.hover_displacement && to_v2 < h2
+        } else {
+            from_v2.max(to_v2) < h2
+        };
+        match (hovers, self.reference_hover) {
+            (false, _) => flown,
+            (true, true) => self.hover_coefficient * self.dt,
+            (true, false) => flown + self.hover_coefficient * self.dt,
         }
     }
 

@@ -6,7 +6,7 @@
 //! interpolation corners are computed once and reused for every horizon bin of D.
 
 use super::{PolicySet, TimeDist};
-use crate::dynamics::DroneState;
+use crate::dynamics::{DroneState, norm2};
 use crate::feed::Vec2;
 use rand::Rng;
 
@@ -214,7 +214,9 @@ impl PolicySet {
     /// All next states of one decision lie in a small box of grid cells, computed exactly
     /// from the control and noise extremes; `value` is evaluated once per box vertex into a
     /// dense local array, and each sample then interpolates from it with a fixed 16-corner
-    /// loop.
+    /// loop. The axes step independently and the controls are a grid of per-axis values, so
+    /// each axis' half of a next state (its cells, squares) is computed once per axis value
+    /// and sample, not once per control: a seventh of the work for the paper's 7 x 7.
     fn lookahead(
         &self,
         rel: &DroneState,
@@ -224,6 +226,60 @@ impl PolicySet {
     ) -> Vec<(Step, f64)> {
         let local = LocalBox::new(self, rel, noise);
         let values = local.fill(self, value);
+        let Some(axes) = ControlAxes::of(&self.controls) else {
+            return self.lookahead_each(rel, noise, &local, &values, drop_arrived);
+        };
+        let m = noise.len() as f64;
+        let half = |i: usize| -> Vec<AxisStep> {
+            axes.values[i]
+                .iter()
+                .flat_map(|&u| noise.iter().map(move |n| (u, n[i])))
+                .map(|(u, n)| local.axis_step(self, rel, i, u, n))
+                .collect()
+        };
+        let (xs, ys) = (half(0), half(1));
+        let from_v2 = norm2(rel.vel);
+        let (r2, s2) = (
+            self.model.board_radius * self.model.board_radius,
+            self.model.board_speed * self.model.board_speed,
+        );
+        let k = noise.len();
+        (0..self.controls.len())
+            .map(|c| {
+                let (ax, ay) = (c % axes.n, c / axes.n);
+                let (mut energy, mut fails, mut sum) = (0.0, 0usize, 0.0);
+                for (x, y) in xs[ax * k..(ax + 1) * k]
+                    .iter()
+                    .zip(&ys[ay * k..(ay + 1) * k])
+                {
+                    energy += self
+                        .model
+                        .step_energy_parts([x.d2, y.d2], from_v2, x.v2 + y.v2);
+                    // `in_success_set` of the next state, from its squares.
+                    let failed = !(x.p2 + y.p2 <= r2 && x.v2 + y.v2 <= s2);
+                    fails += usize::from(failed);
+                    if failed || !drop_arrived {
+                        sum += local.interpolate_at(&values, x.at + y.at, [x.fp, y.fp, x.fv, y.fv]);
+                    }
+                }
+                let step = Step {
+                    cost: self.model.step_cost(self.alpha, energy / m),
+                    fail: fails as f64 / m,
+                };
+                (step, sum / m)
+            })
+            .collect()
+    }
+
+    /// `lookahead` one control and sample at a time, for a control set that is not a grid.
+    fn lookahead_each(
+        &self,
+        rel: &DroneState,
+        noise: &[Vec2],
+        local: &LocalBox,
+        values: &[f64],
+        drop_arrived: bool,
+    ) -> Vec<(Step, f64)> {
         let m = noise.len() as f64;
         self.controls
             .iter()
@@ -235,7 +291,7 @@ impl PolicySet {
                     let failed = !self.model.in_success_set(&next);
                     fails += usize::from(failed);
                     if failed || !drop_arrived {
-                        sum += local.interpolate(self, &values, &next.to_point());
+                        sum += local.interpolate(self, values, &next.to_point());
                     }
                 }
                 let step = Step {
@@ -265,6 +321,45 @@ fn layer_weights(bins: &[(usize, f64)]) -> (usize, Vec<f64>) {
         weights[h - 1 - first] += p;
     }
     (first, weights)
+}
+
+/// The controls as a grid of per-axis values: control `c` is
+/// `[values[0][c % n], values[1][c / n]]` (`dynamics::controls`).
+struct ControlAxes {
+    n: usize,
+    values: [Vec<f64>; 2],
+}
+
+impl ControlAxes {
+    /// `None` unless the controls are exactly such a grid.
+    fn of(controls: &[Vec2]) -> Option<Self> {
+        let n = (1..=controls.len()).find(|n| n * n >= controls.len())?;
+        if n * n != controls.len() {
+            return None;
+        }
+        let values = [
+            (0..n).map(|a| controls[a][0]).collect::<Vec<_>>(),
+            (0..n).map(|a| controls[a * n][1]).collect::<Vec<_>>(),
+        ];
+        let grid = controls.iter().enumerate().all(|(c, u)| {
+            u[0].to_bits() == values[0][c % n].to_bits()
+                && u[1].to_bits() == values[1][c / n].to_bits()
+        });
+        grid.then_some(Self { n, values })
+    }
+}
+
+/// One axis' half of a next state: its offset in the local box (position and velocity cells),
+/// the fractions within those cells, and the squares of its displacement, position and
+/// velocity.
+#[derive(Debug, Clone, Copy)]
+struct AxisStep {
+    at: usize,
+    fp: f64,
+    fv: f64,
+    d2: f64,
+    p2: f64,
+    v2: f64,
 }
 
 /// The index box of grid cells that every next state of one decision falls in.
@@ -336,19 +431,45 @@ impl LocalBox {
         out
     }
 
+    /// Axis `i`'s half of the next state from `rel` under acceleration `u` and noise `n`.
+    #[inline]
+    fn axis_step(&self, set: &PolicySet, rel: &DroneState, i: usize, u: f64, n: f64) -> AxisStep {
+        let (p, v) = set.model.step_axis(rel.pos[i], rel.vel[i], u, n);
+        let (lp, fp) = set.grid.axes()[i].cell(p);
+        let (lv, fv) = set.grid.axes()[i + 2].cell(v);
+        // The box holds every cell (see new), so both are inside it.
+        let at = (lp - self.lo[i]) * self.stride[i] + (lv - self.lo[i + 2]) * self.stride[i + 2];
+        let d = rel.pos[i] - p;
+        AxisStep {
+            at,
+            fp,
+            fv,
+            d2: d * d,
+            p2: p * p,
+            v2: v * v,
+        }
+    }
+
     /// Multilinear interpolation of the local values at a point inside the box.
     #[inline]
     fn interpolate(&self, set: &PolicySet, values: &[f64], x: &[f64; 4]) -> f64 {
         let mut base = 0;
         let mut f = [0.0; 4];
-        let mut step = [0; 4];
         for d in 0..4 {
             let (l, frac) = set.grid.axes()[d].cell(x[d]);
             // The box holds every cell (see new), so l is inside it.
             base += (l - self.lo[d]) * self.stride[d];
             f[d] = frac;
-            step[d] = if self.len[d] > 1 { self.stride[d] } else { 0 };
         }
+        self.interpolate_at(values, base, f)
+    }
+
+    /// Multilinear interpolation of the local values in the cell at local offset `base`
+    /// with fractions `f` along (x, y, vx, vy).
+    #[inline]
+    fn interpolate_at(&self, values: &[f64], base: usize, f: [f64; 4]) -> f64 {
+        let step: [usize; 4] =
+            std::array::from_fn(|d| if self.len[d] > 1 { self.stride[d] } else { 0 });
         let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
         let mut acc = [0.0; 8];
         for (k, slot) in acc.iter_mut().enumerate() {
@@ -376,7 +497,7 @@ pub(super) fn argmax(q: &[f64]) -> usize {
 mod tests {
     use super::*;
     use crate::params::Params;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     #[test]
@@ -405,6 +526,52 @@ mod tests {
                     let want = set.grid.interpolate(&values, &next);
                     let got = local.interpolate(&set, &filled, &next);
                     assert!((want - got).abs() < 1e-9, "{want} vs {got} at {next:?}");
+                }
+            }
+        }
+    }
+
+    /// The per-axis lookahead is the per-control one to the bit (both fidelities, near the
+    /// success set and far, with and without arrivals dropped).
+    #[test]
+    fn axis_lookahead_is_the_per_control_one() {
+        use crate::params::Fidelity;
+        for fidelity in [Fidelity::Corrected, Fidelity::DreamrV02] {
+            let p = Params {
+                xy_points: 7,
+                vel_points: 5,
+                horizon: 3,
+                fidelity,
+                ..Params::small_test()
+            };
+            let set = PolicySet::build(&p, 0.5, 0.75, &|_| {}).unwrap();
+            assert!(ControlAxes::of(&set.controls).is_some());
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let values: Vec<f64> = (0..set.n).map(|v| ((v * 7919) % 1000) as f64).collect();
+            for k in 0..300 {
+                let scale = [30.0, 300.0, 6000.0][k % 3];
+                let rel = DroneState {
+                    pos: [
+                        rng.random_range(-scale..scale),
+                        rng.random_range(-scale..scale),
+                    ],
+                    vel: [
+                        rng.random_range(-12.0..12.0),
+                        rng.random_range(-1.0..1.0) * (k % 2) as f64,
+                    ],
+                };
+                let noise: Vec<Vec2> = (0..4).map(|_| set.model.sample_noise(&mut rng)).collect();
+                for drop in [false, true] {
+                    let fast = set.lookahead(&rel, &noise, |v| values[v], drop);
+                    let local = LocalBox::new(&set, &rel, &noise);
+                    let filled = local.fill(&set, |v| values[v]);
+                    let each = set.lookahead_each(&rel, &noise, &local, &filled, drop);
+                    let bits = |q: &[(Step, f64)]| {
+                        q.iter()
+                            .map(|(s, v)| (s.cost.to_bits(), s.fail.to_bits(), v.to_bits()))
+                            .collect::<Vec<_>>()
+                    };
+                    assert_eq!(bits(&fast), bits(&each), "{fidelity:?} at {rel:?}");
                 }
             }
         }
