@@ -234,9 +234,12 @@ struct Open {
 
 impl Open {
     /// Empty, with buckets spread over f from 0 to twice `scale`.
-    fn reset(&mut self, scale: Option<f64>) {
+    fn reset(&mut self, nodes: usize, scale: Option<f64>) {
         self.heap.clear();
         self.chunks.clear();
+        // Room for a few entries per node without doublings on a fresh search (a reserve
+        // of untouched memory costs next to nothing).
+        self.chunks.reserve(nodes / 4);
         self.first.clear();
         self.first.resize(BINS, NONE);
         self.last.clear();
@@ -478,7 +481,7 @@ impl AStar {
         self.parent.resize(n, u32::MAX);
         self.closed.clear();
         self.closed.resize(n, false);
-        self.open.reset(scale);
+        self.open.reset(n, scale);
         self.counts = Counts::default();
     }
 
@@ -552,7 +555,7 @@ mod tests {
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             let scale = [None, Some(0.0), Some(f64::NAN), Some(1.0), Some(37.5), Some(1e6)][rng.random_range(0..6)];
             let mut open = Open::default();
-            open.reset(scale);
+            open.reset(64, scale);
             let mut heap = BinaryHeap::new();
             let mut closed = [false; 20];
             let keys = [-1.0, 0.0, -0.0, f64::INFINITY, f64::NAN, -f64::NAN, 1e300];

@@ -232,11 +232,26 @@ pub(crate) struct Cell {
     pub lo: Vec2,
     pub hi: Vec2,
     pub hmin: f64,
+    /// The latest ETA (-infinity when empty).
+    pub tmax: f64,
     pub start: u32,
     pub end: u32,
     /// The first of its blocks in `CellView::block_hmin`.
     pub block: u32,
 }
+
+/// A square of `SUPER x SUPER` view cells as a query first sees it: the box of their
+/// waypoints, their least heuristic and latest ETA.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Super {
+    pub lo: Vec2,
+    pub hi: Vec2,
+    pub hmin: f64,
+    pub tmax: f64,
+}
+
+/// View cells per side of a super cell.
+pub(crate) const SUPER: usize = 4;
 
 /// Waypoints per block of a cell: consecutive in ETA order, with their least heuristic, so
 /// a query skips a block whose heuristic is too high as a whole (a cell's least heuristic
@@ -261,6 +276,11 @@ pub(crate) struct CellView {
     pub block_hmin: Vec<f64>,
     /// Per item: the least heuristic of its cell's items up to it (latest ETA first).
     prefix_hmin: Vec<f64>,
+    /// Per item: its ETA (the binary searches read only these).
+    times: Vec<f64>,
+    /// The super cells, row by row, and their columns and rows.
+    pub supers: Vec<Super>,
+    pub sdims: [usize; 2],
     /// Scratch: the next free item of each view cell.
     next: Vec<u32>,
     /// Scratch: the view cell of each index cell.
@@ -339,11 +359,17 @@ impl CellView {
             }
         }
         self.block_hmin.clear();
+        self.block_hmin
+            .reserve(self.items.len() / BLOCK + self.cells.len());
         self.prefix_hmin.clear();
+        self.prefix_hmin.reserve(self.items.len());
+        self.times.clear();
+        self.times.extend(self.items.iter().map(|it| it.t));
         for cell in &mut self.cells {
             self.hmin = lesser(self.hmin, cell.hmin);
             cell.block = self.block_hmin.len() as u32;
             let items = &self.items[cell.start as usize..cell.end as usize];
+            cell.tmax = items.first().map_or(f64::NEG_INFINITY, |it| it.t);
             self.block_hmin.extend(
                 items
                     .chunks(BLOCK)
@@ -355,63 +381,93 @@ impl CellView {
                 m
             }));
         }
+        self.group_supers();
+    }
+
+    /// Aggregate the cells into super cells.
+    fn group_supers(&mut self) {
+        let [w, h] = self.dims;
+        self.sdims = [w.div_ceil(SUPER), h.div_ceil(SUPER)];
+        let empty = Super {
+            lo: [f64::INFINITY; 2],
+            hi: [f64::NEG_INFINITY; 2],
+            hmin: f64::INFINITY,
+            tmax: f64::NEG_INFINITY,
+        };
+        self.supers.clear();
+        self.supers.resize(self.sdims[0] * self.sdims[1], empty);
+        for (k, c) in self.cells.iter().enumerate() {
+            if c.start == c.end {
+                continue;
+            }
+            let s = &mut self.supers[(k / w / SUPER) * self.sdims[0] + k % w / SUPER];
+            s.lo = [lesser(s.lo[0], c.lo[0]), lesser(s.lo[1], c.lo[1])];
+            s.hi = [greater(s.hi[0], c.hi[0]), greater(s.hi[1], c.hi[1])];
+            s.hmin = lesser(s.hmin, c.hmin);
+            s.tmax = greater(s.tmax, c.tmax);
+        }
+    }
+
+    /// The view cells of super cell `sk`, row by row.
+    #[inline]
+    pub(crate) fn cells_of_super(&self, sk: usize) -> impl Iterator<Item = usize> {
+        let [w, h] = self.dims;
+        let (sx, sy) = (sk % self.sdims[0] * SUPER, sk / self.sdims[0] * SUPER);
+        (sy..(sy + SUPER).min(h))
+            .flat_map(move |y| (sx..(sx + SUPER).min(w)).map(move |x| y * w + x))
     }
 
     /// Lay out the view's cells: merge index cells while there would be too many for the
     /// waypoints, find each index cell's view cell, and give each view cell its range of
     /// items (a counting sort by view cell). False when no waypoint is filed.
     fn lay_out(&mut self, index: &WaypointCells) -> bool {
-        let filled = || (index.coords.iter().zip(&index.members)).filter(|(_, m)| !m.is_empty());
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
-        for (c, _) in filled() {
-            lo = [lo[0].min(c[0]), lo[1].min(c[1])];
-            hi = [hi[0].max(c[0]), hi[1].max(c[1])];
+        for (c, list) in index.coords.iter().zip(&index.members) {
+            if !list.is_empty() {
+                lo = [lo[0].min(c[0]), lo[1].min(c[1])];
+                hi = [hi[0].max(c[0]), hi[1].max(c[1])];
+            }
         }
         if lo[0] > hi[0] {
             self.dims = [0, 0];
             return false;
         }
+        // Merging 2^k x 2^k cells: a view coordinate is an arithmetic shift (a floor).
         let most = VIEW_CELLS.max(index.len() / VIEW_ITEMS) as i64;
-        self.merge = 1;
-        let side_of = |m: i64, i: usize| hi[i].div_euclid(m) - lo[i].div_euclid(m) + 1;
-        while side_of(self.merge, 0).saturating_mul(side_of(self.merge, 1)) > most {
-            self.merge *= 2;
+        let side_of = |k: u32, i: usize| (hi[i] >> k) - (lo[i] >> k) + 1;
+        let mut k = 0;
+        while k < 62 && side_of(k, 0).saturating_mul(side_of(k, 1)) > most {
+            k += 1;
         }
-        let m = self.merge;
-        self.origin = [lo[0].div_euclid(m), lo[1].div_euclid(m)];
-        self.dims = [side_of(m, 0) as usize, side_of(m, 1) as usize];
+        self.merge = 1 << k;
+        self.origin = [lo[0] >> k, lo[1] >> k];
+        self.dims = [side_of(k, 0) as usize, side_of(k, 1) as usize];
         let n = self.dims[0] * self.dims[1];
-        let (origin, width) = (self.origin, self.dims[0]);
-        self.view_of_cell.clear();
-        self.view_of_cell.extend(index.coords.iter().map(|c| {
-            let (x, y) = (
-                c[0].div_euclid(m) - origin[0],
-                c[1].div_euclid(m) - origin[1],
-            );
-            // Every cell with waypoints is in the view; an empty one may not be.
-            let inside =
-                (0..width as i64).contains(&x) && (0..n as i64 / width as i64).contains(&y);
-            if inside {
-                (y as usize * width + x as usize) as u32
-            } else {
-                NONE
-            }
-        }));
+        let ([ox, oy], width) = (self.origin, self.dims[0]);
         self.next.clear();
         self.next.resize(n + 1, 0);
-        for (list, &k) in index.members.iter().zip(&self.view_of_cell) {
-            if !list.is_empty() {
-                self.next[k as usize + 1] += list.len() as u32;
+        self.view_of_cell.clear();
+        self.view_of_cell.reserve(index.coords.len());
+        for (c, list) in index.coords.iter().zip(&index.members) {
+            // Every cell with waypoints is in the view; an empty one may not be.
+            if list.is_empty() {
+                self.view_of_cell.push(NONE);
+                continue;
             }
+            let at = ((c[1] >> k) - oy) as usize * width + ((c[0] >> k) - ox) as usize;
+            self.view_of_cell.push(at as u32);
+            self.next[at + 1] += list.len() as u32;
         }
         for k in 0..n {
             self.next[k + 1] += self.next[k];
         }
         let next = &self.next;
+        self.cells.reserve(n);
         self.cells.extend((0..n).map(|k| Cell {
             lo: [f64::INFINITY; 2],
             hi: [f64::NEG_INFINITY; 2],
             hmin: f64::INFINITY,
+            tmax: f64::NEG_INFINITY,
             start: next[k],
             end: next[k + 1],
             block: 0,
@@ -442,8 +498,8 @@ impl CellView {
     #[inline]
     pub(crate) fn least_h_after(&self, k: usize, now: f64, reach: f64) -> Option<f64> {
         let cell = &self.cells[k];
-        let items = &self.items[cell.start as usize..cell.end as usize];
-        let j = items.partition_point(|it| it.t - now > reach);
+        let times = &self.times[cell.start as usize..cell.end as usize];
+        let j = times.partition_point(|&t| t - now > reach);
         (j > 0).then(|| self.prefix_hmin[cell.start as usize + j - 1])
     }
 
@@ -458,25 +514,31 @@ impl CellView {
             c = [c[0].clamp(lo[0], hi[0]), c[1].clamp(lo[1], hi[1])];
         }
         let at = |i: usize| {
-            let q = c[i].div_euclid(self.merge) - self.origin[i];
+            let q = (c[i] >> self.merge.trailing_zeros()) - self.origin[i];
             q.clamp(0, self.dims[i] as i64 - 1) as usize
         };
         Some([at(0), at(1)])
     }
 
-    /// A lower bound on the larger axis distance from a point to any waypoint in a view cell
-    /// `r` rings from the point's: their index cell coordinates differ by at least
-    /// `merge (r - 1) + 1` on some axis, so the points by `merge (r - 1)` cells less a quarter
+    /// A lower bound on the larger axis distance from a point to any waypoint in a super
+    /// cell `r` rings from the point's: their view cell coordinates differ by at least
+    /// `SUPER (r - 1) + 1` on some axis, their index cells by at least
+    /// `merge SUPER (r - 1) + 1`, so the points by `merge SUPER (r - 1)` cells less a quarter
     /// of a cell for the rounding of `x / side` at both ends (each under an eighth of a cell).
     pub(crate) fn ring_gap(&self, r: usize) -> f64 {
-        let cells = (self.merge as f64) * (r as f64 - 1.0) - 0.25;
+        let cells = (self.merge as f64) * (SUPER as f64) * (r as f64 - 1.0) - 0.25;
         greater(cells, 0.0) * self.side
     }
 
-    /// Call `visit` on every view cell index exactly `r` rings from `c`.
+    /// The super cell of view cell `c`.
+    pub(crate) fn super_of(&self, c: [usize; 2]) -> [usize; 2] {
+        [c[0] / SUPER, c[1] / SUPER]
+    }
+
+    /// Call `visit` on every super cell index exactly `r` rings from super cell `c`.
     #[inline]
     pub(crate) fn ring(&self, c: [usize; 2], r: usize, mut visit: impl FnMut(usize)) {
-        let [w, h] = [self.dims[0] as i64, self.dims[1] as i64];
+        let [w, h] = [self.sdims[0] as i64, self.sdims[1] as i64];
         let (cx, cy, r) = (c[0] as i64, c[1] as i64, r as i64);
         if r == 0 {
             return visit((cy * w + cx) as usize);
@@ -498,9 +560,9 @@ impl CellView {
         }
     }
 
-    /// The number of rings around `c` that still meet the view.
+    /// The number of rings around super cell `c` that still meet the view.
     pub(crate) fn rings(&self, c: [usize; 2]) -> usize {
-        let [w, h] = self.dims;
+        let [w, h] = self.sdims;
         c[0].max(w - 1 - c[0]).max(c[1]).max(h - 1 - c[1]) + 1
     }
 }

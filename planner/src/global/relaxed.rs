@@ -36,6 +36,7 @@
 
 use super::graph::Graph;
 use super::weights::{EdgeWeights, SearchConfig, greater, lesser};
+use crate::feed::Vec2;
 
 /// The mark of a key's vertex that has a ride edge (see `raise`).
 const RIDES: u32 = 1 << 31;
@@ -120,8 +121,8 @@ impl Band {
                 break;
             }
             // Every waypoint, even one that could only offer the cap or more (40% of them at
-            // |V| = 1000): leaving those out saves 5% of the instructions but the branch is
-            // unpredictable, and the first search took 8% longer.
+            // |V| = 1000): leaving those out saves instructions there but costs a branch or
+            // a list per waypoint, and more than it saves at |V| = 30,000.
             self.insert(u.qx, u.qy, u.value);
             self.next += 1;
         }
@@ -182,6 +183,8 @@ pub(crate) struct Relaxed {
     spare: Vec<(u64, u32)>,
     /// The waypoints in that order.
     nodes: Vec<Node>,
+    /// Per waypoint in that order: its capped goal flight and its next waypoint's ETA.
+    extra: Vec<(f64, f64)>,
     bands: Vec<Band>,
     /// Band inner radii and flight bounds of the last set-up (kept to reuse the allocation).
     radii: Vec<(f64, f64)>,
@@ -253,16 +256,25 @@ impl Relaxed {
     pub(crate) fn raise<W: EdgeWeights>(
         &mut self,
         graph: &Graph,
-        active: impl IntoIterator<Item = u32>,
+        active: &[u32],
         weights: &W,
         cfg: &SearchConfig,
         cap: f64,
         h: &mut [f64],
     ) {
         self.keys.clear();
-        for c in active {
+        let cars = active.iter().map(|&c| &graph.cars[c as usize]);
+        self.keys
+            .reserve(cars.map(|r| (r.end - r.remaining) as usize).sum());
+        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+        for &c in active {
             let r = &graph.cars[c as usize];
             let times = &graph.time[r.remaining as usize..r.end as usize];
+            // The box of the waypoints, in vertex order (the same min and max as in any).
+            for p in &graph.pos[r.remaining as usize..r.end as usize] {
+                lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
+                hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
+            }
             // The last waypoint has no ride edge: marked in the vertex's top bit, so that the
             // pass in ETA order need not look the car up (vertex ids are below 2^31).
             self.keys.extend(
@@ -277,11 +289,17 @@ impl Relaxed {
         // Ties need no order: a flight needs a later ETA, and a ride to a next waypoint of the
         // same ETA not yet valued uses its current (lower, admissible) heuristic.
         sort_descending(&mut self.keys, &mut self.spare);
-        let (extent, per_metre) = self.lay_out(graph, h);
-        self.set_up_bands(weights, cfg, extent, per_metre, cap);
         let goal = graph.pos[graph.goal().0 as usize];
+        let (extent, per_metre) = self.lay_out(graph, h, [lo, hi], |p| {
+            lesser(cap, weights.to_goal_at_rest(p, goal))
+        });
+        self.set_up_bands(weights, cfg, extent, per_metre, cap);
         let Self {
-            keys, nodes, bands, ..
+            keys,
+            nodes,
+            bands,
+            extra,
+            ..
         } = self;
         let n = keys.len();
         for b in (0..n).step_by(BLOCK) {
@@ -299,10 +317,10 @@ impl Relaxed {
             }
             for i in b..e {
                 let (v, ride) = ((keys[i].1 & !RIDES) as usize, keys[i].1 & RIDES != 0);
-                let Node { qx, qy, t, .. } = nodes[i];
-                let mut best = lesser(cap, weights.to_goal_at_rest(graph.pos[v], goal));
+                let Node { qx, qy, t, value } = nodes[i];
+                let (mut best, next_t) = extra[i];
                 if ride {
-                    best = lesser(best, weights.ride(graph.time[v + 1] - t) + h[v + 1]);
+                    best = lesser(best, weights.ride(next_t - t) + h[v + 1]);
                 }
                 for band in bands.iter_mut() {
                     if band.cost >= best {
@@ -314,23 +332,27 @@ impl Relaxed {
                     }
                     best = lesser(best, band.cost + band.query(qx, qy));
                 }
-                if best > h[v] {
+                // `value` is still h[v] (written only here), so it need not be read again.
+                if best > value {
                     h[v] = best;
+                    nodes[i].value = best;
                 }
-                nodes[i].value = h[v];
             }
         }
     }
 
-    /// Fill `nodes` in key order; returns the bounding box's larger side (metres) and the
-    /// units per metre of the quantised coordinates.
-    fn lay_out(&mut self, graph: &Graph, h: &[f64]) -> (f64, f64) {
-        let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for &(_, v) in &self.keys {
-            let p = graph.pos[(v & !RIDES) as usize];
-            lo = [lesser(lo[0], p[0]), lesser(lo[1], p[1])];
-            hi = [greater(hi[0], p[0]), greater(hi[1], p[1])];
-        }
+    /// Fill `nodes` and `extra` in key order, the waypoints' box being `lo..hi` (with
+    /// `goal_cost` of each position: the capped goal flight); returns the box's larger side
+    /// (metres) and the units per metre of the quantised coordinates. Each waypoint's
+    /// position, time and heuristic are read here once (in ETA order, so from all over the
+    /// arena), and the pass that values them reads only these arrays in order.
+    fn lay_out(
+        &mut self,
+        graph: &Graph,
+        h: &[f64],
+        [lo, hi]: [Vec2; 2],
+        goal_cost: impl Fn(Vec2) -> f64,
+    ) -> (f64, f64) {
         let extent = (hi[0] - lo[0]).max(hi[1] - lo[1]).max(0.0);
         // A degenerate box (one point, or a wild coordinate) gets one unit: every band
         // then merges into the last, one cell, which is right for any coordinates.
@@ -340,18 +362,24 @@ impl Relaxed {
             0.0
         };
         self.nodes.clear();
-        self.nodes.extend(self.keys.iter().map(|&(_, v)| {
-            let v = (v & !RIDES) as usize;
+        self.extra.clear();
+        // One allocation each, not a dozen doublings on a fresh planner.
+        self.nodes.reserve(self.keys.len());
+        self.extra.reserve(self.keys.len());
+        for &(_, v) in &self.keys {
+            let (ride, v) = (v & RIDES != 0, (v & !RIDES) as usize);
             let p = graph.pos[v];
             // Non-negative (p >= lo), so the saturating cast is the floor, at most UNITS
             // plus rounding.
-            Node {
+            self.nodes.push(Node {
                 qx: ((p[0] - lo[0]) * per_metre) as u32,
                 qy: ((p[1] - lo[1]) * per_metre) as u32,
                 t: graph.time[v],
                 value: h[v],
-            }
-        }));
+            });
+            let next_t = if ride { graph.time[v + 1] } else { f64::NAN };
+            self.extra.push((goal_cost(p), next_t));
+        }
         (extent, per_metre)
     }
 

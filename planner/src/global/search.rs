@@ -174,9 +174,8 @@ impl Scratch {
                 .map(|(c, _)| c as u32),
         );
         if cfg.relaxed_heuristic {
-            let active = self.active.iter().copied();
             self.relaxed
-                .raise(graph, active, weights, cfg, cap, &mut self.h);
+                .raise(graph, &self.active, weights, cfg, cap, &mut self.h);
         }
         let arena = Arena {
             time: &graph.time,
@@ -267,34 +266,52 @@ impl<W: EdgeWeights> Space<'_, W> {
         let Some(centre) = cells.cell_of(pv) else {
             return;
         };
+        let centre = cells.super_of(centre);
         let any = |d: f64| self.weights.flight_lower_bound_any(d);
+        // A square of cells (and then a cell) is passed over when no waypoint in it can pass
+        // the successor function's test: too costly by the bound (monotone in the distance,
+        // and the box's gap is the least) plus its least heuristic, or too early to reach.
+        let promising = |lo: Vec2, hi: Vec2, hmin: f64, tmax: f64| {
+            let gap = SearchConfig::axis_gap(pv, lo, hi);
+            let lb = gv + any(gap);
+            if lb + hmin >= bound {
+                return None;
+            }
+            // With a margin far above the rounding of the filter.
+            let reach = self.cfg.min_flight_time(gap) * (1.0 - 1e-6);
+            (tmax - tv > reach).then_some((lb, reach))
+        };
         for r in 0..cells.rings(centre) {
             // Every waypoint in this ring and beyond is at least ring_gap(r) away on an axis,
             // and the bound never decreases with the distance.
             if gv + any(cells.ring_gap(r)) + cells.hmin >= bound {
                 break;
             }
-            cells.ring(centre, r, |k| {
-                let cell = &cells.cells[k];
-                if cell.start == cell.end {
+            cells.ring(centre, r, |sk| {
+                let s = &cells.supers[sk];
+                if promising(s.lo, s.hi, s.hmin, s.tmax).is_none() {
                     return;
                 }
-                let gap = SearchConfig::axis_gap(pv, cell.lo, cell.hi);
-                let cell_lb = gv + any(gap);
-                if cell_lb + cell.hmin >= bound {
-                    return;
+                for k in cells.cells_of_super(sk) {
+                    let cell = &cells.cells[k];
+                    if cell.start == cell.end {
+                        continue;
+                    }
+                    let Some((cell_lb, reach)) = promising(cell.lo, cell.hi, cell.hmin, cell.tmax)
+                    else {
+                        continue;
+                    };
+                    // The least heuristic of the waypoints late enough to be reached.
+                    let Some(hmin) = cells.least_h_after(k, tv, reach) else {
+                        continue;
+                    };
+                    if cell_lb + hmin >= bound {
+                        continue;
+                    }
+                    // Every edge the cell gives has f = gv + (lb - gv) + h with lb >= cell_lb
+                    // and h >= hmin, so at least this (each step rounds monotonically).
+                    out.push_group(gv + (cell_lb - gv) + hmin, k as u32);
                 }
-                // The waypoints late enough to be reached, and the least heuristic of them.
-                let reach = self.cfg.min_flight_time(gap) * (1.0 - 1e-6);
-                let Some(hmin) = cells.least_h_after(k, tv, reach) else {
-                    return;
-                };
-                if cell_lb + hmin >= bound {
-                    return;
-                }
-                // Every edge the cell gives has f = gv + (lb - gv) + h with lb >= cell_lb and
-                // h >= hmin, so at least this (each step rounds monotonically).
-                out.push_group(gv + (cell_lb - gv) + hmin, k as u32);
             });
         }
     }

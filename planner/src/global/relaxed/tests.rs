@@ -39,7 +39,7 @@ fn active(g: &Graph) -> Vec<u32> {
 fn check_consistent<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f64) -> usize {
     let act = active(g);
     let mut h = vec![0.0; g.len()];
-    Relaxed::default().raise(g, act.iter().copied(), w, cfg, cap, &mut h);
+    Relaxed::default().raise(g, &act, w, cfg, cap, &mut h);
     let goal = g.pos[g.goal().0 as usize];
     let tol = |x: f64| 1e-9 * x.abs().max(1.0);
     let mut raised = 0;
@@ -224,7 +224,7 @@ fn compare_with_exact<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig) -> [
     let cap = 1e6;
     let exact = exact_relaxation(g, w, cfg, cap);
     let mut h = vec![0.0; g.len()];
-    Relaxed::default().raise(g, active(g), w, cfg, cap, &mut h);
+    Relaxed::default().raise(g, &active(g), w, cfg, cap, &mut h);
     let mut sum = [0.0; 2];
     for c in active(g) {
         let r = &g.cars[c as usize];
@@ -299,4 +299,57 @@ proptest::proptest! {
         let want: Vec<u64> = want.iter().map(|k| k.0).collect();
         proptest::prop_assert_eq!(got, want);
     }
+}
+
+/// The heuristic's values to the bit on fixed graphs and weights (a digest): the pass is
+/// tuned for speed, and a faster pass must give the same values, hence the same searches.
+/// A deliberate change of the heuristic changes the digest, and says so here.
+#[test]
+fn values_are_stable_to_the_bit() {
+    use sha2::{Digest, Sha256};
+    let mut digest = Sha256::new();
+    let mut hash = |g: &Graph, w: &mut dyn FnMut(&mut [f64])| {
+        let mut h: Vec<f64> = g.pos.iter().map(|p| 1e-3 * (p[0] - p[1]).abs()).collect();
+        w(&mut h);
+        for x in h {
+            digest.update(x.to_bits().to_le_bytes());
+        }
+    };
+    let p = Params::paper();
+    for (seed, cars, epochs) in [(11, 30, 1), (12, 150, 4), (13, 400, 2)] {
+        let g = graph(cars, seed, epochs);
+        let act = active(&g);
+        for alpha in [0.2, 0.6, 0.95] {
+            let (w, cfg) = (NominalWeights::new(&p, alpha), SearchConfig::new(&p, alpha));
+            let cap = w.to_goal(&DroneState::at_rest([0.0, 0.0]), g.pos[g.goal().0 as usize]);
+            hash(&g, &mut |h| {
+                Relaxed::default().raise(&g, &act, &w, &cfg, cap, h)
+            });
+        }
+    }
+    for fidelity in [Fidelity::Corrected, Fidelity::DreamrV02] {
+        let set = PolicySet::build(&medium(fidelity), 0.6, 0.75, &|_| {}).unwrap();
+        let bounds = HhpBounds::new(&set);
+        let w = HhpWeights::new(&set, &bounds);
+        let cfg = SearchConfig::new(set.params(), 0.6);
+        for (seed, cars) in [(21, 80), (22, 300)] {
+            let g = graph(cars, seed, 3);
+            let act = active(&g);
+            let cap = w.to_goal(&DroneState::at_rest([0.0, 0.0]), g.pos[g.goal().0 as usize]);
+            let mut relaxed = Relaxed::default();
+            // The same scratch twice: nothing of one pass leaks into the next.
+            for _ in 0..2 {
+                hash(&g, &mut |h| relaxed.raise(&g, &act, &w, &cfg, cap, h));
+            }
+        }
+    }
+    let got: String = digest
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    assert_eq!(
+        got, "627ac8406d88170f11781d62862b7b6151d42e3dc6206261f0ffb676f5d8f460",
+        "the heuristic's values changed"
+    );
 }
