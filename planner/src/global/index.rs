@@ -39,10 +39,14 @@ const POS_LIMIT: f64 = 1e15;
 /// Smallest cell side (metres).
 const MIN_SIDE: f64 = 1.0;
 
-/// The cell coordinate of `x` with cells of `side` (NaN in cell 0).
+/// The cell coordinate of `x` with cells of `side`: floor(x / side), NaN in cell 0.
 fn cell_coord(x: f64, side: f64) -> i64 {
     // The comparisons are false for NaN, which stays NaN and casts to 0.
-    (greater(lesser(x, POS_LIMIT), -POS_LIMIT) / side).floor() as i64
+    let q = greater(lesser(x, POS_LIMIT), -POS_LIMIT) / side;
+    // |q| < 2^53, so the truncation is exact and one step down makes it the floor
+    // (`f64::floor` is a library call without SSE4.1).
+    let t = q as i64;
+    t - i64::from((t as f64) > q)
 }
 
 /// The cells of the remaining waypoints (graph side, updated with every epoch).
@@ -59,12 +63,16 @@ pub struct WaypointCells {
     ids: Vec<u32>,
     /// Set once the window reached its largest size: points outside go to its border.
     pinned: bool,
-    /// Per cell: its coordinates and its members, in no particular order.
+    /// Per cell: its coordinates, its first member and how many it has. A cell's members
+    /// are a list linked through the vertices (`next`, `prev`): filing and taking out are
+    /// a few stores, and a cell costs no allocation of its own.
     coords: Vec<[i64; 2]>,
-    members: Vec<Vec<u32>>,
-    /// Per vertex: its cell (`NONE` when not filed) and its index in the cell's members.
+    head: Vec<u32>,
+    count: Vec<u32>,
+    /// Per vertex: its cell (`NONE` when not filed) and its neighbours in the cell's list.
     cell_of: Vec<u32>,
-    slot: Vec<u32>,
+    next: Vec<u32>,
+    prev: Vec<u32>,
     len: usize,
 }
 
@@ -82,9 +90,11 @@ impl WaypointCells {
             ids: Vec::new(),
             pinned: false,
             coords: Vec::new(),
-            members: Vec::new(),
+            head: Vec::new(),
+            count: Vec::new(),
             cell_of: Vec::new(),
-            slot: Vec::new(),
+            next: Vec::new(),
+            prev: Vec::new(),
             len: 0,
         }
     }
@@ -125,7 +135,8 @@ impl WaypointCells {
         debug_assert!(!self.contains(v));
         if self.cell_of.len() < pos.len() {
             self.cell_of.resize(pos.len(), NONE);
-            self.slot.resize(pos.len(), NONE);
+            self.next.resize(pos.len(), NONE);
+            self.prev.resize(pos.len(), NONE);
         }
         let mut c = self.coords_of(pos[v as usize]);
         if self.window_index(c).is_none() {
@@ -135,15 +146,20 @@ impl WaypointCells {
         let at = self.window_index(c).unwrap_or(0);
         let mut cell = self.ids[at];
         if cell == NONE {
-            cell = self.members.len() as u32;
+            cell = self.coords.len() as u32;
             self.ids[at] = cell;
             self.coords.push(c);
-            self.members.push(Vec::new());
+            self.head.push(NONE);
+            self.count.push(0);
         }
-        let list = &mut self.members[cell as usize];
-        self.cell_of[v as usize] = cell;
-        self.slot[v as usize] = list.len() as u32;
-        list.push(v);
+        let (c, vi) = (cell as usize, v as usize);
+        let first = self.head[c];
+        if first != NONE {
+            self.prev[first as usize] = v;
+        }
+        (self.next[vi], self.prev[vi], self.cell_of[vi]) = (first, NONE, cell);
+        self.head[c] = v;
+        self.count[c] += 1;
         self.len += 1;
     }
 
@@ -155,20 +171,23 @@ impl WaypointCells {
         if cell == NONE {
             return;
         }
-        let i = self.slot[v as usize] as usize;
-        let list = &mut self.members[cell as usize];
-        list.swap_remove(i);
-        if let Some(&moved) = list.get(i) {
-            self.slot[moved as usize] = i as u32;
+        let vi = v as usize;
+        let (next, prev) = (self.next[vi], self.prev[vi]);
+        match prev {
+            NONE => self.head[cell as usize] = next,
+            p => self.next[p as usize] = next,
         }
-        self.cell_of[v as usize] = NONE;
-        self.slot[v as usize] = NONE;
+        if next != NONE {
+            self.prev[next as usize] = prev;
+        }
+        (self.next[vi], self.prev[vi], self.cell_of[vi]) = (NONE, NONE, NONE);
+        self.count[cell as usize] -= 1;
         self.len -= 1;
     }
 
-    /// Widen the window of ids to cover cell coordinates `c`, with the span again to spare
-    /// on each side (so filing a network's cars one by one grows it a few times), or as far
-    /// as `MAX_WINDOW_CELLS` allows, after which it is pinned.
+    /// Widen the window of ids to cover cell coordinates `c`, with a quarter of the span to
+    /// spare on each side (growing moves ids only, never a waypoint), or as far as
+    /// `MAX_WINDOW_CELLS` allows, after which it is pinned.
     fn grow(&mut self, c: [i64; 2]) {
         let (mut lo, mut hi) = (c, c);
         if self.dims[0] > 0 {
@@ -180,7 +199,7 @@ impl WaypointCells {
         let span = |lo: [i64; 2], hi: [i64; 2]| [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1];
         let area = |s: [i64; 2]| s[0].saturating_mul(s[1]);
         let s = span(lo, hi);
-        let pad = [s[0].clamp(2, 1 << 12), s[1].clamp(2, 1 << 12)];
+        let pad = [(s[0] / 4).clamp(2, 1 << 12), (s[1] / 4).clamp(2, 1 << 12)];
         let (plo, phi) = (
             [lo[0] - pad[0], lo[1] - pad[1]],
             [hi[0] + pad[0], hi[1] + pad[1]],
@@ -208,10 +227,22 @@ impl WaypointCells {
         (self.origin, self.dims, self.ids) = (new_lo, dims, ids);
     }
 
+    /// The members of cell `c`.
+    pub(crate) fn members_of(&self, c: usize) -> impl Iterator<Item = u32> + '_ {
+        let mut v = self.head[c];
+        std::iter::from_fn(move || {
+            (v != NONE).then(|| {
+                let here = v;
+                v = self.next[v as usize];
+                here
+            })
+        })
+    }
+
     /// The filed vertices, cell by cell.
     #[cfg(test)]
     pub(crate) fn members(&self) -> impl Iterator<Item = u32> + '_ {
-        self.members.iter().flatten().copied()
+        (0..self.coords.len()).flat_map(|c| self.members_of(c))
     }
 }
 
@@ -285,6 +316,8 @@ pub(crate) struct CellView {
     next: Vec<u32>,
     /// Scratch: the view cell of each index cell.
     view_of_cell: Vec<u32>,
+    /// Waypoints put so far.
+    placed: usize,
 }
 
 /// The graph's per-vertex arrays a view reads.
@@ -302,26 +335,33 @@ const VIEW_CELLS: usize = 64;
 const VIEW_ITEMS: usize = 4;
 
 impl CellView {
-    /// Pack the index's cells with the graph's current ETAs and heuristic `h`. `by_eta`, if
-    /// given, lists the filed waypoints latest ETA first (the heuristic's pass has sorted
-    /// them already), so each cell comes out in that order without a sort of its own.
-    pub(crate) fn build(
-        &mut self,
-        index: &WaypointCells,
-        arena: Arena<'_>,
-        h: &[f64],
-        by_eta: Option<impl Iterator<Item = u32>>,
-    ) {
+    /// Pack the index's cells with the graph's current ETAs and heuristic `h`, each cell
+    /// sorted latest ETA first.
+    pub(crate) fn build(&mut self, index: &WaypointCells, arena: Arena<'_>, h: &[f64]) {
+        if !self.begin(index) {
+            return;
+        }
+        self.fill_by_cell(index, arena, h);
+        self.finish(index, arena, h);
+    }
+
+    /// Start packing the index's cells: lay them out (see `lay_out`), to be filled by
+    /// `put` (latest ETA first) and then `finish`. False (and an empty view) when no
+    /// waypoint is filed.
+    pub(crate) fn begin(&mut self, index: &WaypointCells) -> bool {
         self.items.clear();
         self.cells.clear();
         self.side = index.side;
         self.hmin = f64::INFINITY;
+        self.placed = 0;
         self.pinned_window = index.pinned.then(|| {
             let last = |i: usize| index.origin[i] + index.dims[i] as i64 - 1;
             (index.origin, [last(0), last(1)])
         });
         if !self.lay_out(index) {
-            return;
+            self.supers.clear();
+            self.sdims = [0, 0];
+            return false;
         }
         let blank = Item {
             t: 0.0,
@@ -331,32 +371,76 @@ impl CellView {
             car: 0,
         };
         self.items.resize(index.len(), blank);
-        let mut placed = 0;
-        if let Some(order) = by_eta {
-            for v in order {
-                let c = index.cell_of.get(v as usize).copied().unwrap_or(NONE);
-                if c != NONE {
-                    self.place(self.view_of_cell[c as usize] as usize, v, arena, h);
-                    placed += 1;
-                }
+        true
+    }
+
+    /// Put waypoint `v` (ETA `t`, position `pos`, heuristic `h`) in its cell: the heuristic's
+    /// pass calls this in its ETA order, latest first, so the cells need no sort.
+    #[inline]
+    pub(crate) fn put(
+        &mut self,
+        index: &WaypointCells,
+        car_of: &[u32],
+        v: u32,
+        t: f64,
+        pos: Vec2,
+        h: f64,
+    ) {
+        let c = index.cell_of.get(v as usize).copied().unwrap_or(NONE);
+        if c == NONE || self.placed >= self.items.len() {
+            return;
+        }
+        let k = self.view_of_cell[c as usize] as usize;
+        let cell = &mut self.cells[k];
+        cell.lo = [lesser(cell.lo[0], pos[0]), lesser(cell.lo[1], pos[1])];
+        cell.hi = [greater(cell.hi[0], pos[0]), greater(cell.hi[1], pos[1])];
+        cell.hmin = lesser(cell.hmin, h);
+        let at = self.next[k] as usize;
+        if at < cell.end as usize {
+            self.items[at] = Item {
+                t,
+                pos,
+                h,
+                v,
+                car: car_of[v as usize],
+            };
+            self.next[k] += 1;
+            self.placed += 1;
+        }
+    }
+
+    /// Fill every cell from the index's lists and sort it (for a view built without the
+    /// heuristic's order, or to mend one whose `put`s did not cover the index).
+    fn fill_by_cell(&mut self, index: &WaypointCells, arena: Arena<'_>, h: &[f64]) {
+        for (k, cell) in self.cells.iter_mut().enumerate() {
+            self.next[k] = cell.start;
+            (cell.lo, cell.hi, cell.hmin) =
+                ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2], f64::INFINITY);
+        }
+        self.placed = 0;
+        for c in 0..index.coords.len() {
+            for v in index.members_of(c) {
+                let (t, pos, hv) = (arena.time[v as usize], arena.pos[v as usize], h[v as usize]);
+                self.put(index, arena.car_of, v, t, pos, hv);
             }
         }
-        if placed != index.len() {
-            // No order given (or not the index's waypoints): cell by cell, then sorted.
-            for (k, cell) in self.cells.iter_mut().enumerate() {
-                self.next[k] = cell.start;
-                (cell.lo, cell.hi, cell.hmin) =
-                    ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2], f64::INFINITY);
-            }
-            for (c, list) in index.members.iter().enumerate() {
-                for &v in list {
-                    // Not empty, so in the view.
-                    self.place(self.view_of_cell[c] as usize, v, arena, h);
-                }
-            }
-            for cell in &self.cells {
-                sort_latest_first(&mut self.items[cell.start as usize..cell.end as usize]);
-            }
+        for cell in &self.cells {
+            sort_latest_first(&mut self.items[cell.start as usize..cell.end as usize]);
+        }
+    }
+
+    /// Finish packing: per cell its latest ETA, the least heuristic of each block and of
+    /// every prefix, and the super cells. A view whose `put`s missed a filed waypoint (the
+    /// heuristic's pass covers exactly the index's waypoints, so this would be a bug) is
+    /// filled again cell by cell first.
+    pub(crate) fn finish(&mut self, index: &WaypointCells, arena: Arena<'_>, h: &[f64]) {
+        if self.placed != index.len() {
+            debug_assert!(
+                false,
+                "the view missed {} waypoints",
+                index.len() - self.placed
+            );
+            self.fill_by_cell(index, arena, h);
         }
         self.block_hmin.clear();
         self.block_hmin
@@ -422,8 +506,8 @@ impl CellView {
     /// items (a counting sort by view cell). False when no waypoint is filed.
     fn lay_out(&mut self, index: &WaypointCells) -> bool {
         let (mut lo, mut hi) = ([i64::MAX; 2], [i64::MIN; 2]);
-        for (c, list) in index.coords.iter().zip(&index.members) {
-            if !list.is_empty() {
+        for (c, &count) in index.coords.iter().zip(&index.count) {
+            if count > 0 {
                 lo = [lo[0].min(c[0]), lo[1].min(c[1])];
                 hi = [hi[0].max(c[0]), hi[1].max(c[1])];
             }
@@ -448,15 +532,15 @@ impl CellView {
         self.next.resize(n + 1, 0);
         self.view_of_cell.clear();
         self.view_of_cell.reserve(index.coords.len());
-        for (c, list) in index.coords.iter().zip(&index.members) {
+        for (c, &count) in index.coords.iter().zip(&index.count) {
             // Every cell with waypoints is in the view; an empty one may not be.
-            if list.is_empty() {
+            if count == 0 {
                 self.view_of_cell.push(NONE);
                 continue;
             }
             let at = ((c[1] >> k) - oy) as usize * width + ((c[0] >> k) - ox) as usize;
             self.view_of_cell.push(at as u32);
-            self.next[at + 1] += list.len() as u32;
+            self.next[at + 1] += count;
         }
         for k in 0..n {
             self.next[k + 1] += self.next[k];
@@ -473,24 +557,6 @@ impl CellView {
             block: 0,
         }));
         true
-    }
-
-    /// Put waypoint `v` at the next free item of view cell `k`.
-    #[inline]
-    fn place(&mut self, k: usize, v: u32, arena: Arena<'_>, h: &[f64]) {
-        let (p, hv) = (arena.pos[v as usize], h[v as usize]);
-        let cell = &mut self.cells[k];
-        cell.lo = [lesser(cell.lo[0], p[0]), lesser(cell.lo[1], p[1])];
-        cell.hi = [greater(cell.hi[0], p[0]), greater(cell.hi[1], p[1])];
-        cell.hmin = lesser(cell.hmin, hv);
-        self.items[self.next[k] as usize] = Item {
-            t: arena.time[v as usize],
-            pos: p,
-            h: hv,
-            v,
-            car: arena.car_of[v as usize],
-        };
-        self.next[k] += 1;
     }
 
     /// The least heuristic of the waypoints of view cell `k` due more than `reach` after
@@ -589,9 +655,14 @@ mod tests {
     use super::*;
 
     fn check(cells: &WaypointCells) {
-        for v in cells.members() {
-            let cell = cells.cell_of[v as usize] as usize;
-            assert_eq!(cells.members[cell][cells.slot[v as usize] as usize], v);
+        for (c, &count) in cells.count.iter().enumerate() {
+            let members: Vec<u32> = cells.members_of(c).collect();
+            assert_eq!(members.len(), count as usize);
+            assert!(
+                members
+                    .iter()
+                    .all(|&v| cells.cell_of[v as usize] as usize == c)
+            );
         }
         for (cell, &c) in cells.coords.iter().enumerate() {
             let at = cells.window_index(c).expect("a cell is in the window");

@@ -183,8 +183,9 @@ pub(crate) struct Relaxed {
     spare: Vec<(u64, u32)>,
     /// The waypoints in that order.
     nodes: Vec<Node>,
-    /// Per waypoint in that order: its capped goal flight and its next waypoint's ETA.
-    extra: Vec<(f64, f64)>,
+    /// Per waypoint in that order: its capped goal flight, its next waypoint's ETA and its
+    /// position.
+    extra: Vec<(f64, f64, Vec2)>,
     bands: Vec<Band>,
     /// Band inner radii and flight bounds of the last set-up (kept to reuse the allocation).
     radii: Vec<(f64, f64)>,
@@ -246,13 +247,9 @@ fn sort_descending(keys: &mut Vec<(u64, u32)>, spare: &mut Vec<(u64, u32)>) {
 }
 
 impl Relaxed {
-    /// The waypoints of the last `raise`, latest ETA first.
-    pub(crate) fn by_eta(&self) -> impl Iterator<Item = u32> + '_ {
-        self.keys.iter().map(|&(_, v)| v & !RIDES)
-    }
-
     /// Raise `h[v]` to the relaxed cost-to-go (capped at `cap`) for every remaining waypoint
     /// of the cars in `active`; other entries are left as they are.
+    #[cfg(test)]
     pub(crate) fn raise<W: EdgeWeights>(
         &mut self,
         graph: &Graph,
@@ -261,6 +258,23 @@ impl Relaxed {
         cfg: &SearchConfig,
         cap: f64,
         h: &mut [f64],
+    ) {
+        self.raise_then(graph, active, weights, cfg, cap, h, |_, _, _, _| {});
+    }
+
+    /// `raise`, calling `valued(v, eta, position, h[v])` for each waypoint as soon as its
+    /// value is final, latest ETA first (the search's index view is filled so, without a
+    /// pass of its own over the arena).
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn raise_then<W: EdgeWeights>(
+        &mut self,
+        graph: &Graph,
+        active: &[u32],
+        weights: &W,
+        cfg: &SearchConfig,
+        cap: f64,
+        h: &mut [f64],
+        mut valued: impl FnMut(u32, f64, Vec2, f64),
     ) {
         self.keys.clear();
         let cars = active.iter().map(|&c| &graph.cars[c as usize]);
@@ -318,7 +332,7 @@ impl Relaxed {
             for i in b..e {
                 let (v, ride) = ((keys[i].1 & !RIDES) as usize, keys[i].1 & RIDES != 0);
                 let Node { qx, qy, t, value } = nodes[i];
-                let (mut best, next_t) = extra[i];
+                let (mut best, next_t, pos) = extra[i];
                 if ride {
                     best = lesser(best, weights.ride(next_t - t) + h[v + 1]);
                 }
@@ -337,6 +351,7 @@ impl Relaxed {
                     h[v] = best;
                     nodes[i].value = best;
                 }
+                valued(v as u32, t, pos, nodes[i].value);
             }
         }
     }
@@ -378,7 +393,7 @@ impl Relaxed {
                 value: h[v],
             });
             let next_t = if ride { graph.time[v + 1] } else { f64::NAN };
-            self.extra.push((goal_cost(p), next_t));
+            self.extra.push((goal_cost(p), next_t, p));
         }
         (extent, per_metre)
     }

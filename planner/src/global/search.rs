@@ -173,17 +173,35 @@ impl Scratch {
             cars.filter(|(_, r)| r.active && r.remaining < r.end)
                 .map(|(c, _)| c as u32),
         );
-        if cfg.relaxed_heuristic {
-            self.relaxed
-                .raise(graph, &self.active, weights, cfg, cap, &mut self.h);
-        }
         let arena = Arena {
             time: &graph.time,
             pos: &graph.pos,
             car_of: &graph.car_of,
         };
-        let by_eta = cfg.relaxed_heuristic.then(|| self.relaxed.by_eta());
-        self.cells.build(&graph.cells, arena, &self.h, by_eta);
+        if !cfg.relaxed_heuristic {
+            self.cells.build(&graph.cells, arena, &self.h);
+            return;
+        }
+        // The heuristic's pass values the waypoints latest ETA first, which is the order the
+        // index's cells want: each goes in its cell as soon as it is valued.
+        let open = self.cells.begin(&graph.cells);
+        let cells = &mut self.cells;
+        self.relaxed.raise_then(
+            graph,
+            &self.active,
+            weights,
+            cfg,
+            cap,
+            &mut self.h,
+            |v, t, p, h| {
+                if open {
+                    cells.put(&graph.cells, &graph.car_of, v, t, p, h);
+                }
+            },
+        );
+        if open {
+            self.cells.finish(&graph.cells, arena, &self.h);
+        }
     }
 }
 

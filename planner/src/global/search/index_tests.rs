@@ -188,8 +188,7 @@ fn flight_edges<W: EdgeWeights>(
             pos: &g.pos,
             car_of: &g.car_of,
         };
-        let by_eta = cfg.relaxed_heuristic.then(|| s.relaxed.by_eta());
-        s.cells.build(&g.cells, arena, &s.h, by_eta);
+        s.cells.build(&g.cells, arena, &s.h);
     }
     s.excluded = st.excluded.clone();
     let mut space = Space {
