@@ -22,10 +22,11 @@ use crate::feed::Vec2;
 
 const NONE: u32 = u32::MAX;
 
-/// Cell side (metres) of a new graph's index. Only speed depends on it, never a plan: a few
-/// cells across the distance a flight covers for the cost of a typical connection on the
-/// paper's grid. A search merges cells where waypoints are sparse (see [`CellView::build`]).
-pub const DEFAULT_CELL_SIDE: f64 = 250.0;
+/// Cell side (metres) of a new graph's index. Only speed depends on it, never a plan: about
+/// the distance a flight covers for the cost of a typical connection on the paper's grid
+/// (250, 750 and 1000 m cost 5 to 13% more at |V| = 30,000 than 500). A search merges cells
+/// where waypoints are sparse (see [`CellView::build`]).
+pub const DEFAULT_CELL_SIDE: f64 = 500.0;
 
 /// Most cells the window of cell ids covers. Beyond it the window stays as it is and points
 /// outside are filed in its border cells (a wild coordinate is slow, never wrong).
@@ -282,7 +283,7 @@ pub(crate) struct Super {
 }
 
 /// View cells per side of a super cell.
-pub(crate) const SUPER: usize = 4;
+pub(crate) const SUPER: usize = 2;
 
 /// Waypoints per block of a cell: consecutive in ETA order, with their least heuristic, so
 /// a query skips a block whose heuristic is too high as a whole (a cell's least heuristic
@@ -332,7 +333,7 @@ pub(crate) struct Arena<'a> {
 /// where waypoints are sparse, index cells are merged `merge x merge` so a query does not walk
 /// rings of empty cells.
 const VIEW_CELLS: usize = 64;
-const VIEW_ITEMS: usize = 4;
+const VIEW_ITEMS: usize = 32;
 
 impl CellView {
     /// Pack the index's cells with the graph's current ETAs and heuristic `h`, each cell
