@@ -196,9 +196,9 @@ pub struct AStar {
 /// An open-list entry: (f, node, the parent of a lazy edge or `NONE`), totally ordered.
 type Entry = Reverse<(Cost, u32, u32)>;
 
-/// Buckets of the open list.
+/// Most buckets of the open list (a small search gets fewer: one per four nodes, at least
+/// 64, so that clearing them costs next to nothing).
 const BINS: usize = 2048;
-const LAST_BIN: f64 = (BINS - 1) as f64;
 
 /// Entries per chunk of a bucket (a chunk is two cache lines).
 const CHUNK: usize = 7;
@@ -228,8 +228,9 @@ struct Open {
     cur: usize,
     /// One past the highest bucket holding entries.
     used: usize,
-    /// Buckets per unit of f (0: one bucket, a plain heap).
+    /// Buckets per unit of f (0: one bucket, a plain heap), and the last bucket's number.
     scale: f64,
+    last_bin: f64,
 }
 
 impl Open {
@@ -240,12 +241,14 @@ impl Open {
         // Room for a few entries per node without doublings on a fresh search (a reserve
         // of untouched memory costs next to nothing).
         self.chunks.reserve(nodes / 4);
+        let bins = (nodes / 4).clamp(64, BINS);
         self.first.clear();
-        self.first.resize(BINS, NONE);
+        self.first.resize(bins, NONE);
         self.last.clear();
-        self.last.resize(BINS, NONE);
+        self.last.resize(bins, NONE);
         (self.cur, self.used) = (0, 0);
-        let s = scale.map_or(0.0, |c| BINS as f64 / (2.0 * c));
+        self.last_bin = (bins - 1) as f64;
+        let s = scale.map_or(0.0, |c| bins as f64 / (2.0 * c));
         self.scale = if s.is_finite() && s > 0.0 { s } else { 0.0 };
     }
 
@@ -254,11 +257,11 @@ impl Open {
     #[inline]
     fn bucket(&self, f: f64) -> usize {
         let x = f * self.scale;
-        if (0.0..LAST_BIN).contains(&x) {
+        if (0.0..self.last_bin).contains(&x) {
             // Truncation through i64, which is cheaper than a saturating cast to usize.
             x as i64 as usize
-        } else if x >= LAST_BIN || (f.is_nan() && f.is_sign_positive()) {
-            BINS - 1
+        } else if x >= self.last_bin || (f.is_nan() && f.is_sign_positive()) {
+            self.first.len() - 1
         } else {
             0
         }
