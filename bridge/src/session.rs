@@ -17,7 +17,7 @@ use dreamr_planner::sim::{
     run_loop,
 };
 use dreamr_planner::solver_log::TraceWriter;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -140,25 +140,11 @@ pub struct SessionReport {
 /// assert_eq!((s, g), default_start_goal([0.0, 0.0, 5000.0, 5000.0], 7));
 /// ```
 pub fn default_start_goal(conv_boundary: [f64; 4], seed: u64) -> (Vec2, Vec2) {
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     let half = [
         (conv_boundary[2] - conv_boundary[0]) / 2.0,
         (conv_boundary[3] - conv_boundary[1]) / 2.0,
     ];
-    let start = [
-        half[0] * rng.random_range(-0.1..0.1),
-        half[1] * rng.random_range(-0.1..0.1),
-    ];
-    let corner: u8 = rng.random_range(0..4);
-    let (sx, sy) = (
-        if corner & 1 == 0 { -1.0 } else { 1.0 },
-        if corner & 2 == 0 { -1.0 } else { 1.0 },
-    );
-    let goal = [
-        sx * half[0] * rng.random_range(0.7..0.9),
-        sy * half[1] * rng.random_range(0.7..0.9),
-    ];
-    (start, goal)
+    dreamr_planner::episode::draw_start_goal(half, seed)
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> SessionError + '_ {

@@ -116,7 +116,8 @@ fn main() {
     });
     let expected = time_each(reps, |i| {
         let (s, tau) = states[i];
-        std::hint::black_box(set.cf_expected_cost(&s, [0.0, 0.0], tau, Some(2.5)));
+        let eta = dreamr_planner::policy::EtaForecast::observed(tau, Some(2.5), 2.5);
+        std::hint::black_box(set.cf_expected_cost(&s, [0.0, 0.0], tau, &eta));
     });
 
     println!(

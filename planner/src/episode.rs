@@ -68,6 +68,50 @@ pub struct EpisodeHeader {
     pub epoch_duration: f64,
 }
 
+/// A start and goal as the paper sets them up on a map whose centre is the origin and whose
+/// half-extents are `half` (metres): the start within a tenth of the half-extent of the centre,
+/// the goal near a corner drawn with `seed` (70% to 90% of the half-extent on each axis).
+/// The same seed gives the same pair.
+///
+/// ```
+/// use dreamr_planner::episode::draw_start_goal;
+/// let (s, g) = draw_start_goal([2500.0, 2500.0], 7);
+/// assert!(s[0].abs() < 250.0 && s[1].abs() < 250.0);
+/// assert!(g[0].abs() > 1700.0 && g[1].abs() > 1700.0);
+/// assert_eq!((s, g), draw_start_goal([2500.0, 2500.0], 7));
+/// ```
+pub fn draw_start_goal(half: Vec2, seed: u64) -> (Vec2, Vec2) {
+    use rand::{Rng, SeedableRng};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let start = [
+        half[0] * rng.random_range(-0.1..0.1),
+        half[1] * rng.random_range(-0.1..0.1),
+    ];
+    let corner: u8 = rng.random_range(0..4);
+    let (sx, sy) = (
+        if corner & 1 == 0 { -1.0 } else { 1.0 },
+        if corner & 2 == 0 { -1.0 } else { 1.0 },
+    );
+    let goal = [
+        sx * half[0] * rng.random_range(0.7..0.9),
+        sy * half[1] * rng.random_range(0.7..0.9),
+    ];
+    (start, goal)
+}
+
+/// The half-extents (metres, per axis) of the traffic in an epoch: the largest |x| and |y| of
+/// its cars' positions and waypoints (the planner frame's origin is the map's centre), for
+/// drawing more start and goal pairs on an episode with [`draw_start_goal`]. Zero when empty.
+pub fn traffic_half_extent(epoch: &Epoch) -> Vec2 {
+    let mut half = [0.0f64; 2];
+    for c in &epoch.cars {
+        for p in std::iter::once(c.pos).chain(c.waypoints().iter().map(|w| w.pos)) {
+            half = [half[0].max(p[0].abs()), half[1].max(p[1].abs())];
+        }
+    }
+    half
+}
+
 fn to_units(p: Vec2) -> Vec2 {
     [p[0] / METRES_PER_UNIT, p[1] / METRES_PER_UNIT]
 }

@@ -96,6 +96,20 @@ pub enum CfEdgeCost {
     Expected,
 }
 
+/// What a missed connection costs the search on top of its flight, with
+/// `cf_edge_cost = "expected"` (the expected cost is the flight plus the miss probability
+/// times this).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CfMissCost {
+    /// The CF MDP's failure penalty phi (eq. 8), the cost the policies are solved with.
+    #[default]
+    Phi,
+    /// The unconstrained flight from the waypoint to the goal: what the drone, left at the
+    /// waypoint, can always fall back on (an upper bound on what the miss costs it).
+    GoalFlight,
+}
+
 /// All planner parameters, in metres, seconds and cost units (see the module doc).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -165,6 +179,8 @@ pub struct Params {
     pub rhc_horizon: usize,
     /// The CF edge weight and beta test of the corrected fidelity.
     pub cf_edge_cost: CfEdgeCost,
+    /// What a missed connection costs the search, with `cf_edge_cost = "expected"`.
+    pub cf_miss_cost: CfMissCost,
 }
 
 /// A parameter file that cannot be read, parsed, or holds an invalid value.
@@ -236,6 +252,7 @@ impl Params {
             betas: vec![0.35, 0.55, 0.75, 0.95],
             rhc_horizon: 20,
             cf_edge_cost: CfEdgeCost::default(),
+            cf_miss_cost: CfMissCost::default(),
         }
     }
 
@@ -375,7 +392,7 @@ impl Params {
 
     /// SHA-256 (hex) of the parameters that change a solved policy set: the online-only ones
     /// (`max_drone_speed`, `max_car_speed`, `valid_flight_edge_dist_ratio`, `time_samples`,
-    /// `car_time_std`, `betas`, `rhc_horizon`, `cf_edge_cost`) are left out, so tuning them
+    /// `car_time_std`, `betas`, `rhc_horizon`, `cf_edge_cost`, `cf_miss_cost`) are left out, so tuning them
     /// does not force a re-solve.
     pub fn solver_hash_hex(&self) -> String {
         let paper = Params::paper();
@@ -388,6 +405,7 @@ impl Params {
             betas: Vec::new(),
             rhc_horizon: paper.rhc_horizon,
             cf_edge_cost: paper.cf_edge_cost,
+            cf_miss_cost: paper.cf_miss_cost,
             ..self.clone()
         }
         .hash_hex()
@@ -401,6 +419,15 @@ impl Params {
     /// miss probability (corrected fidelity with `cf_edge_cost = "expected"`).
     pub fn expected_cf_edges(&self) -> bool {
         !self.v02() && self.cf_edge_cost == CfEdgeCost::Expected
+    }
+
+    /// The agent boards on the forecast of the car's arrival and waits for a late car: it sends
+    /// BOARD once the drone is at rest on the waypoint and the car may come within the step, and
+    /// after a BOARD the car was not there for, it keeps the connection while the car has not
+    /// passed the waypoint. The v0.2 code (and the paper) board only when the ETA is due and
+    /// replan after any failed BOARD.
+    pub fn boards_on_forecast(&self) -> bool {
+        !self.v02()
     }
 
     /// D_k histogram bin weights reversed, as the authors' code (section 4.5, bug 14.1).

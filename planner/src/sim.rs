@@ -49,7 +49,7 @@ use crate::params::{Fidelity, Params};
 
 pub mod run;
 pub use run::{
-    EpisodeEnd, EpisodeLog, EpisodeObserver, EpisodeOutcome, EpisodeSetup, INTERRUPTED, LiveSetup,
+    AttemptCounter, EpisodeEnd, EpisodeLog, EpisodeObserver, EpisodeOutcome, EpisodeSetup, INTERRUPTED, LiveSetup,
     NoObserver, Ride, run_loop,
 };
 
@@ -328,7 +328,8 @@ pub struct Metrics {
     pub cost: f64,
     /// Metres flown off-car.
     pub distance_flown: f64,
-    /// BOARD actions sent.
+    /// Connections attempted: BOARD actions sent, a BOARD repeated for the same car after one it
+    /// did not come for counting once ([`AttemptCounter`]).
     pub hops_attempted: u32,
     /// BOARD actions that succeeded.
     pub hops_successful: u32,

@@ -8,8 +8,10 @@ use anyhow::Context as _;
 use clap::Args;
 use dreamr_planner::agent::{AgentConfig, AgentKind};
 use dreamr_planner::dynamics::DroneModel;
-use dreamr_planner::episode::{EpisodeHeader, EpisodeReader, write_feed};
-use dreamr_planner::feed::TransitFeed;
+use dreamr_planner::episode::{
+    EpisodeHeader, EpisodeReader, draw_start_goal, traffic_half_extent, write_feed,
+};
+use dreamr_planner::feed::{TransitFeed, Vec2};
 use dreamr_planner::global::HhpBounds;
 use dreamr_planner::params::Params;
 use dreamr_planner::policy::{PolicyCache, PolicySet, Progress};
@@ -137,6 +139,15 @@ pub struct SimulateArgs {
     /// Number of generated episodes (when no --episode is given).
     #[arg(long, default_value_t = 1)]
     count: u32,
+    /// Start and goal pairs per episode: the episode's own, then pairs drawn as `dreamr run`
+    /// draws its own (start near the centre, goal near a corner) over the extent of the
+    /// episode's first-epoch traffic, pair j with seed `--pair-seed` + j. Each pair is a run
+    /// of its own (simulator seed `--sim-seed` + episode x pairs + pair).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
+    pairs: u32,
+    /// Seed of the drawn start and goal pairs (see --pairs).
+    #[arg(long, default_value_t = 1)]
+    pair_seed: u64,
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// The agent: hhp, rhc (the receding-horizon control baseline) or direct.
@@ -170,6 +181,13 @@ pub struct SimulateArgs {
 #[derive(Debug, serde::Serialize)]
 struct MetricsLine<'a> {
     episode: &'a str,
+    /// The start and goal pair (with `--pairs` above 1).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pair: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    start: Option<Vec2>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    goal: Option<Vec2>,
     agent: &'a str,
     alpha: f64,
     beta: f64,
@@ -181,6 +199,8 @@ struct MetricsLine<'a> {
 #[derive(Debug, serde::Serialize)]
 struct TraceLine<'a> {
     episode: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pair: Option<u32>,
     #[serde(flatten)]
     row: &'a TraceRow,
 }
@@ -212,10 +232,16 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         args.episodes.len()
     };
     let cfg = args.scenario.config()?;
-    let bar = bar(n as u64, "episodes");
-    for i in 0..n {
-        let (name, header, mut feed) = open_episode(&args, &cfg, i)?;
-        let seed = args.planner.sim_seed + i as u64;
+    let pairs = args.pairs;
+    let bar = bar(n as u64 * u64::from(pairs), "runs");
+    for (i, j) in (0..n).flat_map(|i| (0..pairs).map(move |j| (i, j))) {
+        let (name, mut header, mut feed) = open_episode(&args, &cfg, i)?;
+        let pair = (pairs > 1).then_some(j);
+        if j > 0 {
+            let half = first_epoch_extent(&args, &cfg, i)?;
+            (header.start, header.goal) = draw_start_goal(half, args.pair_seed + u64::from(j));
+        }
+        let seed = args.planner.sim_seed + (i as u64) * u64::from(pairs) + u64::from(j);
         let mut agent = make_agent(&args, &set, &bounds, &header, seed);
         let record = trace.is_some() || args.solver_log.is_some();
         let result = run_one(
@@ -230,6 +256,9 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         let agent_name = args.agent.name();
         let line = MetricsLine {
             episode: &name,
+            pair,
+            start: pair.map(|_| header.start),
+            goal: pair.map(|_| header.goal),
             agent: agent_name,
             alpha: args.alpha,
             beta: args.beta,
@@ -238,7 +267,10 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         serde_json::to_writer(&mut out, &line)?;
         writeln!(out).context("writing metrics")?;
         if let Some(dir) = &args.solver_log {
-            let path = dir.join(format!("{name}-output.json"));
+            let path = match pair {
+                Some(j) => dir.join(format!("{name}-pair-{j}-output.json")),
+                None => dir.join(format!("{name}-output.json")),
+            };
             let (_, _, replay) = open_episode(&args, &cfg, i)?;
             write_solver_log(
                 &path,
@@ -255,6 +287,7 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
                     &mut *t,
                     &TraceLine {
                         episode: &name,
+                        pair,
                         row,
                     },
                 )?;
@@ -379,6 +412,26 @@ fn open_episode(args: &SimulateArgs, cfg: &SyntheticConfig, i: usize) -> anyhow:
             ))
         }
     }
+}
+
+/// The half-extents of episode `i`'s first-epoch traffic ([`traffic_half_extent`]).
+fn first_epoch_extent(
+    args: &SimulateArgs,
+    cfg: &SyntheticConfig,
+    i: usize,
+) -> anyhow::Result<Vec2> {
+    let (name, _, mut feed) = open_episode(args, cfg, i)?;
+    let first = feed
+        .next_epoch()
+        .with_context(|| format!("episode {name}"))?
+        .with_context(|| format!("episode {name} has no epoch to draw start and goal pairs in"))?;
+    let half = traffic_half_extent(&first);
+    if !(half[0] > 0.0 && half[1] > 0.0) {
+        anyhow::bail!(
+            "episode {name}: its first epoch has no traffic to draw start and goal pairs in"
+        );
+    }
+    Ok(half)
 }
 
 fn name_of(path: &Path) -> String {

@@ -9,7 +9,7 @@ use std::time::Instant;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-use crate::dynamics::DroneState;
+use crate::dynamics::{DroneModel, DroneState};
 use crate::feed::{Epoch, Vec2};
 use crate::global::astar::Counts;
 use crate::global::{
@@ -118,7 +118,8 @@ impl LocalLayer for HhpLocal {
         search: &SearchConfig,
         beta_test: bool,
     ) -> Option<Plan> {
-        let mut weights = HhpWeights::new(&self.set, &self.bounds);
+        let mut weights =
+            HhpWeights::new(&self.set, &self.bounds).with_goal(graph.pos(graph.goal()));
         weights.beta_test = beta_test;
         planner.plan(graph, source, vel, &weights, search)
     }
@@ -206,7 +207,15 @@ pub struct PlanningAgent<L> {
     mode: &'static str,
     searches: Vec<SearchRecord>,
     clock: fn() -> f64,
+    /// The drone model (its boarding set).
+    model: DroneModel,
 }
+
+/// The chance that the car reaches the waypoint within the coming step at which a drone at rest
+/// on it sends BOARD before the ETA is due (`Params::boards_on_forecast`): a BOARD the car does
+/// not come for costs one step of holding still, a car that passes unboarded costs the
+/// connection.
+const BOARD_CHANCE: f64 = 0.05;
 
 /// Seconds on a monotonic wall clock (the default search timer).
 fn wall_clock() -> f64 {
@@ -259,6 +268,7 @@ impl<L: LocalLayer> PlanningAgent<L> {
             mode: "",
             searches: Vec::new(),
             clock: wall_clock,
+            model: DroneModel::new(local.params()),
             local,
             cfg,
         }
@@ -348,6 +358,8 @@ impl<L: LocalLayer> PlanningAgent<L> {
     /// Whether this step must replan (Algorithm 1 line 29 and the reference's events).
     fn needs_replan(&self, riding: Option<&str>) -> bool {
         let mode_changed = match (&self.last, riding) {
+            // A BOARD the car did not come for: wait for it while it has not passed.
+            (Last::Boarded(c), None) if self.waits_for(c) => false,
             (Last::Boarded(_), _) | (Last::Alighted, _) => true,
             (Last::Rode(c), r) => r != Some(c.as_str()),
             (Last::Flew, r) => r.is_some(),
@@ -371,6 +383,35 @@ impl<L: LocalLayer> PlanningAgent<L> {
         self.replan || mode_changed || periodic || target_gone
     }
 
+    /// Whether, after a BOARD of car `car` that failed, the agent keeps its connection: when
+    /// boarding on the forecast and the car has not passed the waypoint yet.
+    fn waits_for(&self, car: &str) -> bool {
+        self.local.params().boards_on_forecast()
+            && self.first().is_some_and(|m| {
+                m.kind == MacroKind::ConstrainedFlight
+                    && self.car_id(&m).as_deref() == Some(car)
+                    && self.target_valid(m)
+            })
+    }
+
+    /// Whether a drone at rest on the waypoint of `m`, due in `tau` s, boards now: boarding on
+    /// the forecast, when the chance that the car comes within the step reaches
+    /// [`BOARD_CHANCE`].
+    fn boards_early(&self, drone: &DroneState, m: MacroAction, tau: f64) -> bool {
+        let p = self.local.params();
+        if !p.boards_on_forecast() || tau < p.timestep {
+            return false;
+        }
+        if !self
+            .model
+            .in_success_set(&drone.relative_to(self.graph.pos(m.to)))
+        {
+            return false;
+        }
+        let eta = self.graph.eta_forecast(m.to, p.car_time_std);
+        eta.arrival_cdf(p.timestep - tau) >= BOARD_CHANCE
+    }
+
     fn target_valid(&self, m: MacroAction) -> bool {
         match m.kind {
             MacroKind::ConstrainedFlight => self.graph.is_remaining(m.to),
@@ -386,6 +427,13 @@ impl<L: LocalLayer> PlanningAgent<L> {
 
     fn constrained(&mut self, drone: &DroneState, m: MacroAction) -> Action {
         let tau = self.graph.time(m.to) - self.now;
+        if self.boards_early(drone, m, tau)
+            && let Some(car) = self.car_id(&m)
+        {
+            self.mode = "cf";
+            self.last = Last::Boarded(car.clone());
+            return Action::Board(car);
+        }
         let std = self.graph.eta_std(m.to);
         let action = self
             .local

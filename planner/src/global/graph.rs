@@ -13,7 +13,7 @@ use std::collections::HashMap;
 
 use super::index::{DEFAULT_CELL_SIDE, WaypointCells};
 use crate::feed::{Epoch, Vec2};
-use crate::policy::EtaStats;
+use crate::policy::{EtaErrors, EtaForecast, EtaStats, GivenEtas};
 
 /// Index of a vertex in the arena.
 #[derive(
@@ -55,15 +55,17 @@ pub struct Graph {
     pub(crate) wp_id: Vec<u32>,
     /// Running statistics of every ETA observed per vertex (the paper's sigma for D).
     pub(crate) eta_stats: Vec<EtaStats>,
+    /// Per vertex, the ETAs its pass will be compared with (see [`EtaErrors`]).
+    given: Vec<GivenEtas>,
     pub(crate) cars: Vec<CarRoute>,
     /// The remaining waypoints of the active cars, by position.
     pub(crate) cells: WaypointCells,
     car_index: HashMap<String, u32>,
     goal: VertexId,
     now: f64,
-    /// Sum of squared ETA changes of re-observed waypoints, and the seconds they span: their
-    /// ratio is the ETA drift rate (s^2 per s) of the feed.
-    drift: (f64, f64),
+    /// The feed's ETA errors as seen so far: its drift rate and its arrival errors by
+    /// look-ahead, learnt from ETA revisions and passes.
+    errors: EtaErrors,
 }
 
 impl Graph {
@@ -82,8 +84,9 @@ impl Graph {
             car_of: Vec::new(),
             wp_id: Vec::new(),
             eta_stats: Vec::new(),
+            given: Vec::new(),
             cars: Vec::new(),
-            drift: (0.0, 0.0),
+            errors: EtaErrors::default(),
             cells: WaypointCells::new(side),
             car_index: HashMap::new(),
             goal: VertexId(0),
@@ -101,24 +104,34 @@ impl Graph {
         self.car_of.push(car);
         self.wp_id.push(wp);
         let mut stats = EtaStats::default();
+        let mut given = GivenEtas::default();
         if car != NO_CAR {
             stats.push(time);
+            given.note(self.now, time);
         }
         self.eta_stats.push(stats);
+        self.given.push(given);
         id
     }
 
     /// Update vertex times and car ranges from an epoch (section 7.2); appends new cars.
     pub fn update(&mut self, epoch: &Epoch) {
-        let elapsed = epoch.time - self.now;
+        let before = self.now;
         self.now = epoch.time;
         let mut seen = vec![false; self.cars.len()];
         for info in &epoch.cars {
             let Some(route) = info.route.as_deref() else {
                 if let Some(&c) = self.car_index.get(&info.id) {
                     let was = self.filed_from(c);
-                    self.cars[c as usize].active = false;
-                    self.cars[c as usize].pos = info.pos;
+                    // The route is over: whatever was left of it has been passed.
+                    let car = &self.cars[c as usize];
+                    let (from, end) = (car.remaining, car.end);
+                    if car.active {
+                        self.passed(from..end, before);
+                    }
+                    let car = &mut self.cars[c as usize];
+                    car.active = false;
+                    car.pos = info.pos;
                     self.refile(c, was);
                 }
                 continue;
@@ -126,7 +139,7 @@ impl Graph {
             match self.car_index.get(&info.id).copied() {
                 Some(c) => {
                     seen[c as usize] = true;
-                    self.update_car(c, info.pos, route, elapsed);
+                    self.update_car(c, info.pos, route, before);
                 }
                 None if !route.is_empty() => self.add_car(&info.id, info.pos, route),
                 None => {}
@@ -139,6 +152,17 @@ impl Graph {
                 self.cars[c].active = false;
                 self.refile(c as u32, was);
             }
+        }
+        self.errors.refresh();
+    }
+
+    /// Vertices `range` were passed between the update at `before` and now: each at its last
+    /// ETA, clamped to that interval.
+    fn passed(&mut self, range: std::ops::Range<u32>, before: f64) {
+        for v in range {
+            let v = v as usize;
+            let at = self.time[v].clamp(before.min(self.now), self.now);
+            self.given[v].resolve(at, &mut self.errors);
         }
     }
 
@@ -179,9 +203,11 @@ impl Graph {
         self.refile(c, end);
     }
 
-    fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint], elapsed: f64) {
+    fn update_car(&mut self, c: u32, pos: Vec2, route: &[crate::feed::Waypoint], before: f64) {
         let was = self.filed_from(c);
+        let elapsed = self.now - before;
         let car = &mut self.cars[c as usize];
+        let (was_active, old_remaining) = (car.active, car.remaining);
         car.pos = pos;
         car.active = !route.is_empty();
         let (first, end) = (car.first as usize, car.end as usize);
@@ -198,12 +224,12 @@ impl Graph {
             }
             new_remaining.get_or_insert(v);
             if elapsed > 0.0 && self.eta_stats[v].count() > 0 && w.eta.is_finite() {
-                self.drift.0 += (w.eta - self.time[v]).powi(2);
-                self.drift.1 += elapsed;
+                self.errors.record_revision(w.eta - self.time[v], elapsed);
             }
             self.last_time[v] = self.time[v];
             self.time[v] = w.eta;
             self.eta_stats[v].push(w.eta);
+            self.given[v].note(self.now, w.eta);
         }
         let car = &mut self.cars[c as usize];
         car.remaining = new_remaining
@@ -211,6 +237,10 @@ impl Graph {
             .max(first as u32);
         if car.remaining == car.end {
             car.active = false;
+        }
+        let new_remaining = car.remaining;
+        if was_active && new_remaining > old_remaining {
+            self.passed(old_remaining..new_remaining, before);
         }
         self.refile(c, was);
     }
@@ -274,17 +304,21 @@ impl Graph {
     /// second between two observations, over all waypoints seen so far (`None` before the
     /// second epoch). The ETAs of a random walk of changes spread by its square root.
     pub fn eta_drift_rate(&self) -> Option<f64> {
-        (self.drift.1 > 0.0).then(|| self.drift.0 / self.drift.1)
+        self.errors.drift_rate()
     }
 
-    /// A forecast of the standard deviation of the ETA of `v` `ahead` seconds from now:
-    /// sqrt(sigma^2 + q ahead), sigma the std of its observed ETAs (or `default_std`), q the
-    /// drift rate. The planner's D (the paper's) takes sigma only, the spread observed so far;
-    /// the ETA the drone meets is the one `ahead` seconds later.
-    pub fn eta_forecast_std(&self, v: VertexId, ahead: f64, default_std: f64) -> f64 {
-        let s = self.eta_std(v).unwrap_or(default_std);
-        let q = self.eta_drift_rate().unwrap_or(0.0);
-        (s * s + q * ahead.max(0.0)).sqrt()
+    /// The feed's ETA errors learnt so far ([`EtaErrors`]).
+    pub fn eta_errors(&self) -> &EtaErrors {
+        &self.errors
+    }
+
+    /// The forecast of when the car reaches waypoint `v`, relative to its current ETA, from
+    /// the errors the feed has shown so far ([`EtaForecast`]); `default_std` is the spread of a
+    /// waypoint observed fewer than twice. The planner's D (the paper's) takes the spread of the
+    /// ETAs observed for `v` so far; the arrival the drone meets is what this forecasts.
+    pub fn eta_forecast(&self, v: VertexId, default_std: f64) -> EtaForecast<'_> {
+        let ahead = self.time(v) - self.now;
+        EtaForecast::learnt(&self.errors, ahead, self.eta_std(v), default_std)
     }
 
     /// The ETA of a vertex at the previous update.
@@ -307,6 +341,11 @@ impl Graph {
     pub fn is_waypoint(&self, v: VertexId) -> bool {
         let c = self.car_of[v.0 as usize];
         c != NO_CAR && (self.cars[c as usize].first..self.cars[c as usize].end).contains(&v.0)
+    }
+
+    /// Number of cars seen so far (car indices are `0..cars_len()`).
+    pub fn cars_len(&self) -> usize {
+        self.cars.len()
     }
 
     /// The route of a car.

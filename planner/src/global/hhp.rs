@@ -11,11 +11,11 @@
 //! (V plus a non-negative penalty term that `cf_value` subtracts) still gets valid, merely
 //! looser, bounds; the tests check them against `cf_edge_cost` itself.
 
-use super::weights::{EdgeWeights, greater, lesser};
+use super::weights::{EdgeWeights, greater, lesser, min_axis_time};
 use crate::dynamics::DroneState;
 use crate::feed::Vec2;
-use crate::params::Fidelity;
-use crate::policy::PolicySet;
+use crate::params::{CfMissCost, Fidelity};
+use crate::policy::{EtaForecast, PolicySet};
 
 /// Per-horizon, per-ring lower bounds on the CF edge cost of one policy set (built once).
 #[derive(Debug, Clone)]
@@ -357,6 +357,8 @@ pub struct HhpWeights<'a> {
     bounds: &'a HhpBounds,
     /// Drop CF edges that fail the paper's beta test (no effect in the v0.2 fidelity).
     pub beta_test: bool,
+    /// The goal, for `cf_miss_cost = "goal-flight"` ([`HhpWeights::with_goal`]).
+    goal: Option<Vec2>,
 }
 
 impl<'a> HhpWeights<'a> {
@@ -366,6 +368,24 @@ impl<'a> HhpWeights<'a> {
             set,
             bounds,
             beta_test: true,
+            goal: None,
+        }
+    }
+
+    /// The same weights for a search to `goal`: with `cf_miss_cost = "goal-flight"` a missed
+    /// connection costs the flight from its waypoint to the goal (without a goal, phi).
+    pub fn with_goal(self, goal: Vec2) -> Self {
+        Self {
+            goal: Some(goal),
+            ..self
+        }
+    }
+
+    /// What missing the connection at `to` costs on top of the flight.
+    fn miss_cost(&self, to: Vec2) -> f64 {
+        match (self.set.params().cf_miss_cost, self.goal) {
+            (CfMissCost::GoalFlight, Some(goal)) => self.to_goal_at_rest(to, goal).max(0.0),
+            _ => self.set.phi(),
         }
     }
 
@@ -456,11 +476,12 @@ impl HhpWeights<'_> {
 const WINDOW: usize = 48;
 
 impl EdgeWeights for HhpWeights<'_> {
-    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64 {
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta: &EtaForecast) -> f64 {
         if self.expected() {
-            self.set.cf_expected_cost(from, to, dt, eta_std)
+            let e = self.set.cf_estimate(from, to, dt, eta);
+            e.flight + e.miss * self.miss_cost(to)
         } else {
-            self.set.cf_edge_cost(from, to, dt, eta_std)
+            self.set.cf_edge_cost(from, to, dt, eta.eta_std)
         }
     }
 
@@ -502,13 +523,14 @@ impl EdgeWeights for HhpWeights<'_> {
     ) -> f64 {
         let p = self.set.params();
         let (b, k) = (self.bounds, self.bounds.horizon);
+        if self.expected() {
+            // The flight's path is at least the larger axis offset and it lasts at least dt;
+            // the miss term is not negative.
+            return shave(self.set.reachable_cost_floor(axis_dist, dt));
+        }
         // At rest the layer values are exact bilinear interpolations of the rest slice;
-        // otherwise the ring bounds hold for any velocity. The expected cost interpolates
-        // subsets of corners, which only the ring bounds cover.
-        let expected = self.expected();
-        let cell = rest_offset
-            .filter(|_| !expected)
-            .and_then(|rel| b.rest_cell(rel));
+        // otherwise the ring bounds hold for any velocity.
+        let cell = rest_offset.and_then(|rel| b.rest_cell(rel));
         let values = self.set.cf_by_vertex();
         let j = if cell.is_none() { b.ring(axis_dist) } else { 0 };
         if self.reference() {
@@ -524,20 +546,6 @@ impl EdgeWeights for HhpWeights<'_> {
             Some(c) => {
                 b.rest_fill(values, c, lo, out);
                 b.rest_at(values, k, c)
-            }
-            None if expected => {
-                // Per bin, the expected cost is the analytic flight cost (at least its floor)
-                // or an interpolation over some corners (at least the ring bound).
-                let floor = |h: usize| {
-                    let s = self
-                        .set
-                        .reachable_cost_floor(axis_dist, h as f64 * p.timestep);
-                    b.at(h, j).min(s)
-                };
-                for (h, o) in (lo..).zip(out.iter_mut()) {
-                    *o = floor(h);
-                }
-                floor(k)
             }
             None => {
                 for (h, o) in (lo..).zip(out.iter_mut()) {
@@ -561,8 +569,8 @@ impl EdgeWeights for HhpWeights<'_> {
         self.any_exact(axis_dist)
     }
 
-    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, forecast_std: f64) -> bool {
-        self.beta_test && self.set.cf_edge_rejected(from, to, dt, forecast_std)
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, eta: &EtaForecast) -> bool {
+        self.beta_test && self.set.cf_edge_rejected(from, to, dt, eta)
     }
 
     fn flight_bound_steps(&self) -> &[(f64, f64)] {
@@ -592,12 +600,15 @@ impl HhpWeights<'_> {
             return shave(0.0).min(self.bounds.any_min[0]);
         }
         if self.expected() {
-            // The analytic flight cost of any bin h >= 1 is at least its floor at one step
-            // and the ring's distance (rings are at most the offset).
+            // A flight over at least the ring's offset that the search prices passes the
+            // feasibility filter, so it lasts longer than ratio x the rest-to-rest minimum
+            // time of the ring (the filter is monotone in the offset).
             let p = self.set.params();
             let ring = self.bounds.rings[j];
-            let floor = shave(self.set.reachable_cost_floor(ring, p.timestep));
-            return self.bounds.any_min[j].min(floor);
+            let t = p.valid_flight_edge_dist_ratio
+                * min_axis_time(ring, p.speed_limit, p.accel_limit)
+                * (1.0 - 1e-9);
+            return shave(self.set.reachable_cost_floor(ring, t));
         }
         self.bounds.any_min[j]
     }

@@ -453,13 +453,11 @@ impl<W: EdgeWeights> ImplicitGraph for Space<'_, W> {
             DroneState::at_rest(g.pos[v])
         };
         let (pw, dt) = (g.pos[w], g.time[w] - g.time[v]);
-        // The ETA the drone meets is dt seconds ahead of the graph's time stamp of v.
-        let ahead = g.time[w] - g.now();
-        let forecast = g.eta_forecast_std(VertexId(w as u32), ahead, self.cfg.default_eta_std);
-        if self.weights.rejected(&from, pw, dt, forecast) {
+        let eta = g.eta_forecast(VertexId(w as u32), self.cfg.default_eta_std);
+        if self.weights.rejected(&from, pw, dt, &eta) {
             return None;
         }
-        Some(self.weights.flight(&from, pw, dt, g.eta_stats[w].std()))
+        Some(self.weights.flight(&from, pw, dt, &eta))
     }
 
     /// A cell's flight edges, when the search's frontier reaches the cell's bound: with the

@@ -7,15 +7,17 @@
 use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 use crate::params::Params;
+use crate::policy::EtaForecast;
 
 /// How the search prices its three edge kinds.
 ///
 /// `from` is the drone state the edge encodes: the drone's real state for the search source, at
 /// rest at the vertex otherwise (alighting leaves the drone at rest).
 pub trait EdgeWeights {
-    /// A constrained-flight edge from `from` to the waypoint `to`, due in `dt` s (finite), whose
-    /// observed ETAs have standard deviation `eta_std` (if known).
-    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64;
+    /// A constrained-flight edge from `from` to the waypoint `to`, due in `dt` s (finite), with
+    /// the forecast `eta` of when its car reaches it ([`super::Graph::eta_forecast`]: the spread
+    /// of its observed ETAs, the paper's sigma, and the errors the feed has shown).
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta: &EtaForecast) -> f64;
     /// The unconstrained-flight edge from `from` to the goal.
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64;
     /// `to_goal` from rest at `pos`, or a lower bound on it (the search's heuristic evaluates
@@ -45,9 +47,8 @@ pub trait EdgeWeights {
         0.0
     }
     /// Whether the successor function drops this constrained-flight edge outright (the paper's
-    /// beta test); never by default. `forecast_std` is the forecast standard deviation of the
-    /// target's ETA at the connection ([`super::Graph::eta_forecast_std`]).
-    fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64, _forecast_std: f64) -> bool {
+    /// beta test); never by default. Arguments as for `flight`.
+    fn rejected(&self, _from: &DroneState, _to: Vec2, _dt: f64, _eta: &EtaForecast) -> bool {
         false
     }
     /// Steps `(d, b)` of a lower bound on `flight` by distance: every flight whose larger
@@ -60,8 +61,8 @@ pub trait EdgeWeights {
 }
 
 impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
-    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta_std: Option<f64>) -> f64 {
-        (**self).flight(from, to, dt, eta_std)
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, eta: &EtaForecast) -> f64 {
+        (**self).flight(from, to, dt, eta)
     }
     fn to_goal(&self, from: &DroneState, goal: Vec2) -> f64 {
         (**self).to_goal(from, goal)
@@ -84,8 +85,8 @@ impl<W: EdgeWeights + ?Sized> EdgeWeights for &W {
     fn flight_lower_bound_any(&self, axis_dist: f64) -> f64 {
         (**self).flight_lower_bound_any(axis_dist)
     }
-    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, forecast_std: f64) -> bool {
-        (**self).rejected(from, to, dt, forecast_std)
+    fn rejected(&self, from: &DroneState, to: Vec2, dt: f64, eta: &EtaForecast) -> bool {
+        (**self).rejected(from, to, dt, eta)
     }
     fn flight_bound_steps(&self) -> &[(f64, f64)] {
         (**self).flight_bound_steps()
@@ -279,7 +280,7 @@ impl NominalWeights {
 }
 
 impl EdgeWeights for NominalWeights {
-    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, _eta_std: Option<f64>) -> f64 {
+    fn flight(&self, from: &DroneState, to: Vec2, dt: f64, _eta: &EtaForecast) -> f64 {
         let d = (to[0] - from.pos[0]).hypot(to[1] - from.pos[1]);
         self.alpha * self.flight_coefficient * d + (1.0 - self.alpha) * self.time_coefficient * dt
     }

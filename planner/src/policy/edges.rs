@@ -3,11 +3,20 @@
 //! Flight edges weigh the negative value of the state they encode; ride edges and the
 //! heuristic are time only. Each function applies the fidelity differences itself.
 
-use super::{PolicySet, TimeDist};
+use super::{EtaForecast, PolicySet, TimeDist};
 use crate::dynamics::DroneState;
 use crate::feed::Vec2;
 use crate::grid::Corners;
 use crate::params::Fidelity;
+
+/// A constrained-flight edge as [`PolicySet::cf_estimate`] sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CfEstimate {
+    /// The weighted cost of flying it (success or miss).
+    pub flight: f64,
+    /// The probability of missing the connection.
+    pub miss: f64,
+}
 
 impl PolicySet {
     fn reference(&self) -> bool {
@@ -83,46 +92,44 @@ impl PolicySet {
         )
     }
 
-    /// The expected cost of flying a CF edge (same arguments as [`PolicySet::cf_edge_cost`]),
-    /// accurate where -V is pessimistic: within 10% of executed successful flights.
-    ///
-    /// Unlike `cf_edge_cost` it is not a convex combination of stored vertex values, so bounds
-    /// built from the stored layers do not bound it; per bin h, a valid floor is the least of
-    /// the layer-h vertex costs and [`PolicySet::reachable_cost_floor`]`(axis_dist, h dt)`.
-    ///
-    /// Reference: h = round(tau / dt); -V^beta_h, and beyond K, -V^beta_K + T (h - K)
-    /// unweighted. Corrected: the expectation over the exact D of tau of the cost of boarding
-    /// after h steps: the failure penalty phi in bin 0 unless the state is already boardable;
-    /// for h >= 1, when the state can still come to rest on the waypoint in h steps (per-axis
-    /// minimum time, the test the solved values agree with at 99% of the vertices), the
-    /// analytic flight cost alpha E(shortest path) + (1 - alpha) T h dt, else -V^beta_h
-    /// interpolated over the corners that cannot reach it either; beyond the horizon the same
-    /// at K plus (1 - alpha) T for the time past K. The analytic part replaces -V for
-    /// reachable states because the 19-cut grid smears V's phi cliff into the stored values
-    /// themselves (planner/README.md), which the online policy keeps using unchanged.
+    /// The expected cost of a CF edge from `from` (absolute) to the waypoint at `target` due in
+    /// `tau` s, whose car's arrival is forecast by `eta`, when missing the connection costs
+    /// `miss_cost` on top of the flight: [`PolicySet::cf_estimate`]'s flight cost plus its miss
+    /// probability times `miss_cost`. Accurate where -V is pessimistic: within 10% of executed
+    /// successful flights (planner/README.md).
     pub fn cf_expected_cost(
         &self,
         from: &DroneState,
         target: Vec2,
         tau: f64,
-        eta_std: Option<f64>,
+        eta: &EtaForecast,
+        miss_cost: f64,
     ) -> f64 {
-        let horizon_s = self.params.horizon as f64 * self.params.timestep;
-        self.cf_mixture(
-            from,
-            target,
-            tau,
-            eta_std,
-            |rel, corners, h| self.cf_bin_cost(rel, corners, h),
-            |rel, corners, past_k| {
-                if self.can_reach(rel, horizon_s) {
-                    self.reachable_cost(rel, horizon_s + past_k)
-                } else {
-                    let extra = (1.0 - self.alpha) * self.model.time_cost(past_k);
-                    self.cf_bin_cost(rel, corners, self.params.horizon) + extra
-                }
-            },
-        )
+        let e = self.cf_estimate(from, target, tau, eta);
+        e.flight + e.miss * miss_cost
+    }
+
+    /// A CF edge as the expected cost sees it: the weighted cost of flying it, alpha x the
+    /// energy of the shortest path to rest on the waypoint plus (1 - alpha) x the time until
+    /// the later of the ETA and the time that path needs (per-axis minimum time), which a miss
+    /// costs as well; and the probability of missing the connection
+    /// ([`PolicySet::cf_miss_probability`]). The analytic flight cost replaces -V because the
+    /// 19-cut grid smears V's phi cliff into the stored values themselves (planner/README.md),
+    /// which the online policy keeps using unchanged. Both fidelities (the v0.2 one never
+    /// prices edges with it).
+    pub fn cf_estimate(
+        &self,
+        from: &DroneState,
+        target: Vec2,
+        tau: f64,
+        eta: &EtaForecast,
+    ) -> CfEstimate {
+        let rel = self.edge_state(from, target);
+        let need = self.time_to_rest(&rel);
+        CfEstimate {
+            flight: self.reachable_cost(&rel, tau.max(need)),
+            miss: eta.arrival_cdf(need - tau),
+        }
     }
 
     /// The skeleton both CF edge costs share: in the v0.2 fidelity -V^beta at
@@ -177,21 +184,18 @@ impl PolicySet {
 
     /// The probability that a CF edge misses its connection: that the car reaches the
     /// waypoint before the drone can be at rest on it (per-axis minimum time from the state
-    /// the edge encodes), the ETA at the connection taken as N(tau, `forecast_std`).
+    /// the edge encodes), under the forecast `eta` of the car's arrival relative to its ETA,
+    /// `tau` s after the edge starts.
     pub fn cf_miss_probability(
         &self,
         from: &DroneState,
         target: Vec2,
         tau: f64,
-        forecast_std: f64,
+        eta: &EtaForecast,
     ) -> f64 {
         let rel = self.edge_state(from, target);
         let need = self.time_to_rest(&rel);
-        if forecast_std > 0.0 && forecast_std.is_finite() {
-            super::time_dist::normal_cdf((need - tau) / forecast_std)
-        } else {
-            f64::from(u8::from(need > tau))
-        }
+        eta.arrival_cdf(need - tau)
     }
 
     /// The paper's successor-function test (eq. 9), V < beta worst(h) with h = round(tau / dt)
@@ -203,15 +207,15 @@ impl PolicySet {
     /// cannot change a plan: V^pre < beta worst(h) means a cost above beta (phi + ...), at
     /// least a third of phi (8,900 at alpha 0.5), where no plan A* keeps costs more than the
     /// direct flight (planner/README.md). With `"expected"`, V is the risk-aware
-    /// value -((1 - P) c + P phi), c the flight's cost and P [`PolicySet::cf_miss_probability`]
-    /// under the forecast ETA spread `forecast_std`, so the test drops edges whose chance of
-    /// missing exceeds about beta, which A* pricing them at D's spread would keep.
+    /// value -((1 - P) c + P phi), c the flight's cost and P the forecast probability of
+    /// missing the connection ([`PolicySet::cf_estimate`]), so the test drops edges whose
+    /// chance of missing exceeds about beta.
     pub fn cf_edge_rejected(
         &self,
         from: &DroneState,
         target: Vec2,
         tau: f64,
-        forecast_std: f64,
+        eta: &EtaForecast,
     ) -> bool {
         if self.reference() {
             return false;
@@ -222,9 +226,8 @@ impl PolicySet {
         if !p.expected_cf_edges() {
             return self.cf_pre_abort_value(&rel, h) < self.beta * self.worst[h];
         }
-        let miss = self.cf_miss_probability(from, target, tau, forecast_std);
-        let seconds = tau.max(self.time_to_rest(&rel));
-        let risk = (1.0 - miss) * self.reachable_cost(&rel, seconds) + miss * self.phi;
+        let e = self.cf_estimate(from, target, tau, eta);
+        let risk = (1.0 - e.miss) * e.flight + e.miss * self.phi;
         -risk < self.beta * self.worst[h]
     }
 

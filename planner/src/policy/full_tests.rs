@@ -7,6 +7,7 @@
 
 use super::*;
 use crate::dynamics::DroneState;
+use crate::policy::EtaForecast;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::sync::OnceLock;
@@ -45,7 +46,8 @@ fn trial(set: &PolicySet, dist: f64, slack: f64, seed: u64) -> Outcome {
     let far_axis = target[0].abs().max(target[1].abs());
     let mut tau = slack * min_axis_time(far_axis, p.speed_limit, p.accel_limit);
     let mut drone = DroneState::at_rest([0.0, 0.0]);
-    let predicted = set.cf_expected_cost(&drone, target, tau, None);
+    let predicted =
+        set.cf_expected_cost(&drone, target, tau, &EtaForecast::observed(tau, None, 2.5));
     let plain = set.cf_edge_cost(&drone, target, tau, None);
     let m = *set.model();
     let mut executed = 0.0;

@@ -80,12 +80,14 @@
 mod build;
 mod edges;
 mod file;
+mod forecast;
 mod online;
 mod reach;
 mod time_dist;
 
 pub use build::PolicyCache;
-pub use edges::min_axis_time;
+pub use edges::{CfEstimate, min_axis_time};
+pub use forecast::{EtaErrors, EtaForecast, GivenEtas};
 pub use online::{CfAction, RideAction};
 pub use reach::axis_time_to_rest;
 pub use time_dist::{EtaStats, TimeDist};

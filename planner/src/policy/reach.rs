@@ -138,6 +138,7 @@ impl PolicySet {
 mod tests {
     use super::*;
     use crate::params::Params;
+    use crate::policy::EtaForecast;
     use proptest::prelude::*;
 
     #[test]
@@ -194,9 +195,23 @@ mod tests {
         let set = small_set();
         // On the waypoint at rest, due in 4 steps: only time, (1 - 0.5) x 20 s.
         let here = DroneState::at_rest([0.0, 0.0]);
-        assert!((set.cf_expected_cost(&here, [0.0, 0.0], 20.0, Some(0.0)) - 10.0).abs() < 1e-9);
+        assert!(
+            (set.cf_expected_cost(
+                &here,
+                [0.0, 0.0],
+                20.0,
+                &EtaForecast::observed(20.0, Some(0.0), 2.5)
+            ) - 10.0)
+                .abs()
+                < 1e-9
+        );
         // 200 m away with 30 s (rest to rest needs 28.3 s): 0.5 x 200 m + 0.5 x 30 s.
-        let cost = set.cf_expected_cost(&here, [200.0, 0.0], 30.0, Some(0.0));
+        let cost = set.cf_expected_cost(
+            &here,
+            [200.0, 0.0],
+            30.0,
+            &EtaForecast::observed(30.0, Some(0.0), 2.5),
+        );
         assert!((cost - 115.0).abs() < 1e-9, "{cost}");
         assert!(set.reachable_cost_floor(200.0, 30.0) <= cost);
         // A diagonal offset flies the hypotenuse, above the floor of the larger axis.
@@ -211,13 +226,23 @@ mod tests {
         // 300 m needs 34.6 s, 30 s are left: of the corners at 0 and 625 m only the far one
         // cannot make it, so the cost is its -V_6 alone, above the plain interpolation.
         let target = [300.0, 0.0];
-        let cost = set.cf_expected_cost(&here, target, 30.0, Some(0.0));
+        let cost = set.cf_expected_cost(
+            &here,
+            target,
+            30.0,
+            &EtaForecast::observed(30.0, Some(0.0), 2.5),
+        );
         let far = -set.cf_value(&DroneState::at_rest([-625.0, 0.0]), 6);
         assert!((cost - far).abs() < 1e-6 * far.abs(), "{cost} {far}");
         assert!(cost > -set.cf_value(&here.relative_to(target), 6));
         // 4 km away with 30 s: every corner fails, so it is the plain interpolation.
         let target = [4000.0, 0.0];
-        let cost = set.cf_expected_cost(&here, target, 30.0, Some(0.0));
+        let cost = set.cf_expected_cost(
+            &here,
+            target,
+            30.0,
+            &EtaForecast::observed(30.0, Some(0.0), 2.5),
+        );
         let plain = -set.cf_value(&here.relative_to(target), 6);
         assert!((cost - plain).abs() < 1e-9, "{cost} {plain}");
     }
@@ -255,7 +280,8 @@ mod tests {
             let floor = (1..=k)
                 .map(|h| least(h).min(set.reachable_cost_floor(axis, h as f64 * dt)))
                 .fold(bin0, f64::min);
-            let cost = set.cf_expected_cost(&from, to, tau, Some(rng.random_range(0.0..10.0)));
+            let eta = EtaForecast::observed(tau, Some(rng.random_range(0.0..10.0)), 2.5);
+            let cost = set.cf_expected_cost(&from, to, tau, &eta);
             assert!(floor <= cost + 1e-9 * cost.abs(), "{floor} {cost}");
         }
     }

@@ -157,8 +157,9 @@ fn fidelity_changes_the_time_terms_and_feasibility() {
     // Both re-solve beta with the finite phi (v0.2's combined script).
     assert!(r.phi_beta().is_finite() && r.phi_beta() == r.phi());
     assert!(c.phi_beta().is_finite());
-    assert!(!r.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0, 2.5));
-    assert!(c.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0, 2.5));
+    let eta = crate::policy::EtaForecast::observed(10.0, None, 2.5);
+    assert!(!r.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0, &eta));
+    assert!(c.cf_edge_rejected(&DroneState::at_rest([0.0, 0.0]), [4000.0, 0.0], 10.0, &eta));
 }
 
 #[test]

@@ -79,6 +79,27 @@ pub struct EpisodeLog {
     pub pickups_requested: u32,
     /// The trace (empty unless asked for).
     pub trace: Vec<TraceRow>,
+    /// Counts the connections attempted.
+    attempts: AttemptCounter,
+}
+
+/// Counts connections attempted: a BOARD is a new attempt unless the last BOARD, of the same car,
+/// failed (an agent waiting at the waypoint for a late car boards again).
+#[derive(Debug, Clone, Default)]
+pub struct AttemptCounter {
+    failed: Option<String>,
+}
+
+impl AttemptCounter {
+    /// One step's action and event; true when it starts a new attempt.
+    pub fn step(&mut self, action: &Action, event: StepEvent) -> bool {
+        let Action::Board(car) = action else {
+            return false;
+        };
+        let new = self.failed.as_deref() != Some(car.as_str());
+        self.failed = (event == StepEvent::BoardFailed).then(|| car.clone());
+        new
+    }
 }
 
 impl EpisodeLog {
@@ -110,7 +131,7 @@ impl EpisodeLog {
         m.time_cost += out.time_cost;
         m.cost = m.energy + m.time_cost;
         m.distance_flown += out.flown;
-        if matches!(action, Action::Board(_)) {
+        if self.attempts.step(action, out.event) {
             m.hops_attempted += 1;
         }
         if out.event == StepEvent::Boarded {

@@ -7,6 +7,7 @@ use super::*;
 use crate::feed::TransitFeed;
 use crate::global::{Graph, Planner, SearchConfig};
 use crate::params::Params;
+use crate::policy::EtaForecast;
 use crate::synthetic::{SyntheticConfig, SyntheticFeed};
 
 /// A small but non-trivial parameter set (solves in milliseconds); the relaxed heuristic's
@@ -70,7 +71,7 @@ fn bounds_never_exceed_edge_costs() {
                 Some(rng.random_range(0.0..30.0))
             };
             let axis = (to[0] - from.pos[0]).abs().max((to[1] - from.pos[1]).abs());
-            let cost = w.flight(&from, to, dt, std);
+            let cost = w.flight(&from, to, dt, &EtaForecast::observed(dt, std, 2.5));
             assert!(
                 w.flight_lower_bound(None, axis, dt, std) <= cost,
                 "{from:?} {to:?} {dt} {std:?}"
@@ -127,7 +128,7 @@ fn shelled_bounds_hold_on_tight_edges() {
                 _ => Some(rng.random_range(2.0..40.0)),
             };
             let axis = rel[0].abs().max(rel[1].abs());
-            let cost = w.flight(&from, to, dt, std);
+            let cost = w.flight(&from, to, dt, &EtaForecast::observed(dt, std, 2.5));
             let at_rest = (vel == [0.0, 0.0]).then_some(rel);
             let lb = w.flight_lower_bound(at_rest, axis, dt, std);
             assert!(lb <= cost, "{lb} > {cost}: {from:?} {to:?} {dt} {std:?}");
@@ -192,7 +193,7 @@ fn feasibility_matches_the_policy_set() {
 fn pruned_and_unpruned_searches_agree() {
     struct Unbounded<'a>(HhpWeights<'a>);
     impl EdgeWeights for Unbounded<'_> {
-        fn flight(&self, a: &DroneState, b: Vec2, dt: f64, s: Option<f64>) -> f64 {
+        fn flight(&self, a: &DroneState, b: Vec2, dt: f64, s: &EtaForecast) -> f64 {
             self.0.flight(a, b, dt, s)
         }
         fn to_goal(&self, a: &DroneState, b: Vec2) -> f64 {
@@ -201,7 +202,7 @@ fn pruned_and_unpruned_searches_agree() {
         fn ride(&self, dt: f64) -> f64 {
             self.0.ride(dt)
         }
-        fn rejected(&self, a: &DroneState, b: Vec2, dt: f64, s: f64) -> bool {
+        fn rejected(&self, a: &DroneState, b: Vec2, dt: f64, s: &EtaForecast) -> bool {
             self.0.rejected(a, b, dt, s)
         }
     }

@@ -60,10 +60,11 @@ fn check_consistent<W: EdgeWeights>(g: &Graph, w: &W, cfg: &SearchConfig, cap: f
                 for u in rd.remaining as usize..rd.end as usize {
                     let (pu, dt) = (g.pos[u], g.time[u] - tv);
                     let from = DroneState::at_rest(pv);
-                    if dt <= 0.0 || !cfg.feasible(pv, pu, dt) || w.rejected(&from, pu, dt, 2.5) {
+                    let eta = g.eta_forecast(crate::global::VertexId(u as u32), 2.5);
+                    if dt <= 0.0 || !cfg.feasible(pv, pu, dt) || w.rejected(&from, pu, dt, &eta) {
                         continue;
                     }
-                    let f = w.flight(&from, pu, dt, g.eta_stats[u].std()) + h[u];
+                    let f = w.flight(&from, pu, dt, &eta) + h[u];
                     assert!(h[v] <= f + tol(f), "flight edge: {} > {f}", h[v]);
                 }
             }

@@ -227,7 +227,7 @@ fn pruning_does_not_change_the_optimum() {
     // The same search with a zero lower bound (no pruning) finds the same cost.
     struct NoBound(NominalWeights);
     impl EdgeWeights for NoBound {
-        fn flight(&self, a: &DroneState, b: Vec2, dt: f64, s: Option<f64>) -> f64 {
+        fn flight(&self, a: &DroneState, b: Vec2, dt: f64, s: &crate::policy::EtaForecast) -> f64 {
             self.0.flight(a, b, dt, s)
         }
         fn to_goal(&self, a: &DroneState, b: Vec2) -> f64 {
