@@ -49,8 +49,8 @@ use crate::params::{Fidelity, Params};
 
 pub mod run;
 pub use run::{
-    AttemptCounter, EpisodeEnd, EpisodeLog, EpisodeObserver, EpisodeOutcome, EpisodeSetup, INTERRUPTED, LiveSetup,
-    NoObserver, Ride, run_loop,
+    AttemptCounter, EpisodeEnd, EpisodeLog, EpisodeObserver, EpisodeOutcome, EpisodeSetup,
+    INTERRUPTED, LiveSetup, NoObserver, Ride, run_loop,
 };
 
 /// One epoch's action of the drone.

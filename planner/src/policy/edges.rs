@@ -93,20 +93,19 @@ impl PolicySet {
     }
 
     /// The expected cost of a CF edge from `from` (absolute) to the waypoint at `target` due in
-    /// `tau` s, whose car's arrival is forecast by `eta`, when missing the connection costs
-    /// `miss_cost` on top of the flight: [`PolicySet::cf_estimate`]'s flight cost plus its miss
-    /// probability times `miss_cost`. Accurate where -V is pessimistic: within 10% of executed
-    /// successful flights (planner/README.md).
+    /// `tau` s, whose car's arrival is forecast by `eta`, a missed connection costing phi on top
+    /// of the flight: [`PolicySet::cf_estimate`]'s flight cost plus its miss probability times
+    /// phi (the search may price the miss otherwise: `Params::cf_miss_cost`). Accurate where -V
+    /// is pessimistic: within 10% of executed successful flights (planner/README.md).
     pub fn cf_expected_cost(
         &self,
         from: &DroneState,
         target: Vec2,
         tau: f64,
         eta: &EtaForecast,
-        miss_cost: f64,
     ) -> f64 {
         let e = self.cf_estimate(from, target, tau, eta);
-        e.flight + e.miss * miss_cost
+        e.flight + e.miss * self.phi
     }
 
     /// A CF edge as the expected cost sees it: the weighted cost of flying it, alpha x the

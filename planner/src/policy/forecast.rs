@@ -283,15 +283,17 @@ impl<'a> EtaForecast<'a> {
         } else {
             ((a - centre(lo)) / (centre(hi) - centre(lo))).clamp(0.0, 1.0)
         };
-        let at = |b: usize| {
-            let (c, w) = e.band_cdf(b, x);
-            w * c + (1.0 - w) * prior
-        };
-        if f >= 1.0 {
-            at(hi)
+        // A band without passes borrows its neighbour's errors (weighted as that band).
+        let (cl, wl) = e.band_cdf(lo, x);
+        let (ch, wh) = e.band_cdf(hi, x);
+        let (c, w) = if wl == 0.0 {
+            (ch, wh)
+        } else if wh == 0.0 {
+            (cl, wl)
         } else {
-            (1.0 - f) * at(lo) + f * at(hi)
-        }
+            ((1.0 - f) * cl + f * ch, (1.0 - f) * wl + f * wh)
+        };
+        w * c + (1.0 - w) * prior
     }
 }
 

@@ -1,20 +1,16 @@
 //! Analytic reachability for the CF edge cost: the per-axis minimum time to a rest at the
-//! waypoint, and the class-aware interpolation of the value layers that uses it.
+//! waypoint, and the analytic cost of the shortest flight to it.
 //!
 //! V_h has a cliff of height about phi between the states that can still reach a boardable
 //! hover in h steps and those that cannot. The 19-cut grid (600 m cells at 1 km) smears it, and
 //! not only at query time: each backup interpolates the next layer across the cliff, so the
 //! stored values of reachable vertices already carry a share of phi (at 2.35 km from rest with
 //! 315 s left, V = -5677 where the flight costs about 1330). The online policy keeps that
-//! caution; the edge cost does not want it. So for a state that can still come to rest on the
-//! target in time (per-axis minimum time, the test the solved values agree with at 99% of the
-//! vertices) the edge cost is the analytic flight cost; for one that cannot, -V interpolated
-//! over the corners of the same class only, the weights renormalised (plain interpolation when
-//! every corner can).
+//! caution; the expected edge cost does not want it: it prices the flight analytically and the
+//! risk of missing the connection explicitly ([`PolicySet::cf_estimate`]).
 
 use super::PolicySet;
 use crate::dynamics::DroneState;
-use crate::grid::Corners;
 
 /// Minimum time for one axis of the clamped double integrator to go from offset `x` (metres,
 /// relative to the target) with velocity `v` to rest at the target, with speed limit `vmax` and
@@ -54,9 +50,6 @@ fn rest_to_rest(d: f64, vmax: f64, a: f64) -> f64 {
     super::min_axis_time(d, vmax, a)
 }
 
-/// Seconds of slack the reachability test keeps on top of the minimum time to rest.
-const REACH_MARGIN: f64 = 0.0;
-
 /// Distance one axis flies on its way to rest at the target: straight on, or braking away
 /// (or through the target) and coming back.
 fn axis_path(x: f64, v: f64, vmax: f64, a: f64) -> f64 {
@@ -80,11 +73,6 @@ impl PolicySet {
         t(0).max(t(1))
     }
 
-    /// Whether a relative state can still be at rest on the target within `seconds`.
-    pub(super) fn can_reach(&self, rel: &DroneState, seconds: f64) -> bool {
-        self.time_to_rest(rel) + REACH_MARGIN <= seconds
-    }
-
     /// The weighted cost of a flight from a reachable relative state that boards after
     /// `seconds`: alpha x the shortest path's flight energy, plus (1 - alpha) x the time.
     pub(super) fn reachable_cost(&self, rel: &DroneState, seconds: f64) -> f64 {
@@ -102,35 +90,6 @@ impl PolicySet {
         let p = &self.params;
         self.alpha * p.flight_coefficient * axis_dist
             + (1.0 - self.alpha) * self.model.time_cost(seconds)
-    }
-
-    /// The cost of boarding after exactly `h` steps (h >= 1) from a relative state whose
-    /// interpolation corners are `corners`: the analytic flight cost when the state can still
-    /// reach the target in time, else -V^beta_h interpolated over the corners that cannot
-    /// either (plain interpolation when every corner can).
-    pub(super) fn cf_bin_cost(&self, rel: &DroneState, corners: &Corners, h: usize) -> f64 {
-        let seconds = h as f64 * self.params.timestep;
-        if self.can_reach(rel, seconds) {
-            return self.reachable_cost(rel, seconds);
-        }
-        let values = self.layer(&self.cf, h);
-        let (mut sum, mut weight) = (0.0, 0.0);
-        for (v, w) in corners.iter() {
-            let x = self.grid.vertex(v);
-            let corner = DroneState {
-                pos: [x[0], x[1]],
-                vel: [x[2], x[3]],
-            };
-            if !self.can_reach(&corner, seconds) {
-                sum += w * f64::from(values[v]);
-                weight += w;
-            }
-        }
-        if weight > 0.0 {
-            -sum / weight
-        } else {
-            -corners.dot_f32(values)
-        }
     }
 }
 
@@ -220,49 +179,33 @@ mod tests {
     }
 
     #[test]
-    fn unreachable_edges_interpolate_only_failing_corners() {
+    fn a_late_drone_pays_the_flight_and_the_miss() {
         let set = small_set();
         let here = DroneState::at_rest([0.0, 0.0]);
-        // 300 m needs 34.6 s, 30 s are left: of the corners at 0 and 625 m only the far one
-        // cannot make it, so the cost is its -V_6 alone, above the plain interpolation.
+        // 300 m needs 34.6 s, 30 s are left: with an exact ETA the connection is missed for
+        // sure, so the cost is the flight until the drone can be there plus phi.
         let target = [300.0, 0.0];
-        let cost = set.cf_expected_cost(
-            &here,
-            target,
-            30.0,
-            &EtaForecast::observed(30.0, Some(0.0), 2.5),
+        let need =
+            crate::policy::min_axis_time(300.0, set.params().speed_limit, set.params().accel_limit);
+        let flight = set.reachable_cost(&here.relative_to(target), need);
+        let exact = EtaForecast::observed(30.0, Some(0.0), 2.5);
+        let cost = set.cf_expected_cost(&here, target, 30.0, &exact);
+        assert!(
+            (cost - (flight + set.phi())).abs() < 1e-6 * cost,
+            "{cost} {flight}"
         );
-        let far = -set.cf_value(&DroneState::at_rest([-625.0, 0.0]), 6);
-        assert!((cost - far).abs() < 1e-6 * far.abs(), "{cost} {far}");
-        assert!(cost > -set.cf_value(&here.relative_to(target), 6));
-        // 4 km away with 30 s: every corner fails, so it is the plain interpolation.
-        let target = [4000.0, 0.0];
-        let cost = set.cf_expected_cost(
-            &here,
-            target,
-            30.0,
-            &EtaForecast::observed(30.0, Some(0.0), 2.5),
-        );
-        let plain = -set.cf_value(&here.relative_to(target), 6);
-        assert!((cost - plain).abs() < 1e-9, "{cost} {plain}");
+        // With a spread of 10 s the car may be late: the miss probability is Phi(4.6 / 10).
+        let spread = EtaForecast::observed(30.0, Some(10.0), 2.5);
+        let e = set.cf_estimate(&here, target, 30.0, &spread);
+        let p = crate::policy::time_dist::normal_cdf((need - 30.0) / 10.0);
+        assert!((e.miss - p).abs() < 1e-9, "{} {p}", e.miss);
+        assert!((e.flight - flight).abs() < 1e-9);
     }
 
     #[test]
     fn the_documented_floor_bounds_the_expected_cost() {
         use rand::{Rng, SeedableRng};
         let set = small_set();
-        let (cf, ..) = set.raw_values();
-        let (n, k, dt) = (
-            set.grid().num_vertices(),
-            set.horizon(),
-            set.params().timestep,
-        );
-        let least = |h: usize| {
-            cf[h * n..(h + 1) * n]
-                .iter()
-                .map(|&v| -f64::from(v))
-                .fold(f64::INFINITY, f64::min)
-        };
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for _ in 0..2000 {
             let from = DroneState {
@@ -272,14 +215,7 @@ mod tests {
             let to = [rng.random_range(-6e3..6e3), rng.random_range(-6e3..6e3)];
             let tau = rng.random_range(0.0..60.0);
             let axis = (to[0] - from.pos[0]).abs().max((to[1] - from.pos[1]).abs());
-            let bin0 = if axis > set.model().board_radius {
-                set.phi()
-            } else {
-                0.0
-            };
-            let floor = (1..=k)
-                .map(|h| least(h).min(set.reachable_cost_floor(axis, h as f64 * dt)))
-                .fold(bin0, f64::min);
+            let floor = set.reachable_cost_floor(axis, tau);
             let eta = EtaForecast::observed(tau, Some(rng.random_range(0.0..10.0)), 2.5);
             let cost = set.cf_expected_cost(&from, to, tau, &eta);
             assert!(floor <= cost + 1e-9 * cost.abs(), "{floor} {cost}");
