@@ -22,7 +22,7 @@
 //! `cf_edge_cost = "expected"`); `EDGES_COST=value|expected` sets only `cf_edge_cost`;
 //! `EDGES_BETA_TEST=0` to search without the beta test; `EDGES_EPISODE_DIR`, `EDGES_PAIRS`,
 //! `EDGES_PAIR_SEED` as above; `EDGES_DUMP=FILE` writes every attempt as a JSON line, `EDGES_DUMP_PRICED=FILE` every
-//! priced edge whose car passed; the
+//! priced edge whose car passed, `EDGES_DUMP_RUNS=FILE` every run's energy, time and attempts; the
 //! policy cache as the other benches).
 
 use std::cell::RefCell;
@@ -281,6 +281,8 @@ struct Totals {
     time: Vec<f64>,
     success: usize,
     episodes: usize,
+    /// Per run: (name, success, energy, time s, attempts that ended: not switched away from).
+    runs: Vec<(String, bool, f64, f64, usize)>,
 }
 
 /// Where the episodes come from.
@@ -511,6 +513,16 @@ fn run_beta(p: &Params, alpha: f64, beta: f64, src: &Source, dir: &Path) -> Tota
         for a in &mut attempts {
             a.arrival = passes.get(&(a.car.clone(), a.waypoint)).copied();
         }
+        tot.runs.push((
+            name.clone(),
+            done,
+            energy,
+            f64::from(steps) * p.timestep,
+            attempts
+                .iter()
+                .filter(|a| !matches!(a.outcome, Outcome::Switched | Outcome::Open))
+                .count(),
+        ));
         let mut log = log.borrow_mut();
         tot.unresolved += log.open.values().map(Vec::len).sum::<usize>();
         tot.priced.append(&mut log.resolved);
@@ -622,8 +634,20 @@ fn main() {
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut all_attempts = Vec::new();
     let mut all_priced = Vec::new();
+    let mut runs_out = env("EDGES_DUMP_RUNS")
+        .map(|f| std::io::BufWriter::new(std::fs::File::create(&f).expect("EDGES_DUMP_RUNS")));
     for &beta in &betas {
         let t = run_beta(&p, alpha, beta, &src, &dir);
+        if let Some(out) = runs_out.as_mut() {
+            for (name, success, energy, time, attempts) in &t.runs {
+                let row = serde_json::json!({
+                    "beta": beta, "episode": name, "success": success,
+                    "energy": energy, "time": time, "attempts": attempts,
+                });
+                writeln!(out, "{row}").expect("EDGES_DUMP_RUNS");
+            }
+            out.flush().expect("EDGES_DUMP_RUNS");
+        }
         let n = t.priced.len().max(1) as f64;
         let rej = t.priced.iter().filter(|e| e.rejected).count();
         let share =
