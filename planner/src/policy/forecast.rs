@@ -67,9 +67,10 @@ pub struct EtaErrors {
     drift: (f64, f64),
     /// Per band: counts of errors below the binned range, per bin, above it.
     counts: Vec<[u32; 2 * HALF + 2]>,
-    /// Per band: the number of errors recorded, and the fraction below each bin edge
-    /// (`2 * HALF + 1` edges), rebuilt by `refresh`.
+    /// Per band: the number of errors recorded, the sum of the look-aheads they were given at,
+    /// and the fraction below each bin edge (`2 * HALF + 1` edges), rebuilt by `refresh`.
     totals: [u32; NB],
+    ahead_sum: [f64; NB],
     cdf: Vec<Vec<f32>>,
     dirty: bool,
 }
@@ -80,6 +81,7 @@ impl Default for EtaErrors {
             drift: (0.0, 0.0),
             counts: vec![[0; 2 * HALF + 2]; NB],
             totals: [0; NB],
+            ahead_sum: [0.0; NB],
             cdf: vec![Vec::new(); NB],
             dirty: false,
         }
@@ -117,7 +119,20 @@ impl EtaErrors {
         };
         self.counts[b][i] += 1;
         self.totals[b] += 1;
+        self.ahead_sum[b] += ahead.max(0.0);
         self.dirty = true;
+    }
+
+    /// The look-ahead a band's errors stand for: the mean look-ahead their ETAs were given at
+    /// (the band's geometric centre before any). A waypoint's ETA is noted the first time it
+    /// falls in a band, near the band's upper end for a car seen from afar, so the centre
+    /// would pair long look-ahead errors with shorter look-aheads and over-predict misses.
+    fn abscissa(&self, b: usize) -> f64 {
+        if self.totals[b] == 0 {
+            centre(b)
+        } else {
+            self.ahead_sum[b] / f64::from(self.totals[b])
+        }
     }
 
     /// Passes recorded in the band of look-ahead `ahead`.
@@ -173,11 +188,11 @@ impl EtaErrors {
 /// The ETAs given for one waypoint that its pass is compared with: the first given in each
 /// look-ahead band (one per band, so that every waypoint counts once per band).
 #[derive(Debug, Clone, Copy)]
-pub struct GivenEtas([f32; NB]);
+pub struct GivenEtas([(f32, f32); NB]);
 
 impl Default for GivenEtas {
     fn default() -> Self {
-        Self([f32::NAN; NB])
+        Self([(f32::NAN, f32::NAN); NB])
     }
 }
 
@@ -187,19 +202,21 @@ impl GivenEtas {
         if !eta.is_finite() {
             return;
         }
-        let slot = &mut self.0[band((eta - now).max(0.0))];
-        if slot.is_nan() {
-            *slot = eta as f32;
+        let ahead = (eta - now).max(0.0);
+        let slot = &mut self.0[band(ahead)];
+        if slot.0.is_nan() {
+            *slot = (eta as f32, ahead as f32);
         }
     }
 
     /// The car passed the waypoint at `actual`, the ETAs were given at look-aheads in their
-    /// bands: record each error into `errors` (at its band's centre) and forget them.
+    /// bands: record each error into `errors` (at the look-ahead it was given at) and forget
+    /// them.
     pub fn resolve(&mut self, actual: f64, errors: &mut EtaErrors) {
-        for (b, eta) in self.0.iter_mut().enumerate() {
+        for (eta, ahead) in &mut self.0 {
             if !eta.is_nan() {
-                errors.record(centre(b), actual - f64::from(*eta));
-                *eta = f32::NAN;
+                errors.record(f64::from(*ahead), actual - f64::from(*eta));
+                (*eta, *ahead) = (f32::NAN, f32::NAN);
             }
         }
     }
@@ -274,14 +291,15 @@ impl<'a> EtaForecast<'a> {
         let Some(e) = self.errors else {
             return prior;
         };
-        // Interpolate between the two bands whose centres bracket the look-ahead.
+        // Interpolate between the two bands whose look-aheads bracket the look-ahead.
         let a = self.ahead.max(0.0);
-        let hi = (0..NB).find(|&b| centre(b) >= a).unwrap_or(NB - 1);
+        let x_of = |b: usize| e.abscissa(b);
+        let hi = (0..NB).find(|&b| x_of(b) >= a).unwrap_or(NB - 1);
         let lo = hi.saturating_sub(1);
-        let f = if hi == lo || a >= centre(hi) {
+        let f = if hi == lo || a >= x_of(hi) {
             1.0
         } else {
-            ((a - centre(lo)) / (centre(hi) - centre(lo))).clamp(0.0, 1.0)
+            ((a - x_of(lo)) / (x_of(hi) - x_of(lo))).clamp(0.0, 1.0)
         };
         // A band without passes borrows its neighbour's errors (weighted as that band).
         let (cl, wl) = e.band_cdf(lo, x);
@@ -339,12 +357,12 @@ mod tests {
         }
         e.refresh();
         let at = |ahead: f64, x: f64| EtaForecast::learnt(&e, ahead, Some(0.0), 0.0).arrival_cdf(x);
-        // At the 40-80 s band's centre (56.6 s) the cars come 10 s early (spread over the
-        // 2 s bin from -10 s).
-        assert!(at(centre(4), -7.0) > 0.98);
-        assert!(at(centre(4), -11.0) < 0.02);
-        // Halfway to the next band's centre the two mix.
-        let mid = 0.5 * (centre(4) + centre(5));
+        // At 60 s, where the 40-80 s band's ETAs were given, the cars come 10 s early (spread
+        // over the 2 s bin from -10 s).
+        assert!(at(60.0, -7.0) > 0.98);
+        assert!(at(60.0, -11.0) < 0.02);
+        // Halfway to the next band's look-ahead (100 s) the two mix.
+        let mid = 80.0;
         let p = at(mid, -5.0);
         assert!((p - 0.5).abs() < 0.05, "{p}");
         // Errors beyond the binned range count at its ends.
@@ -355,5 +373,21 @@ mod tests {
         t.refresh();
         let f = EtaForecast::learnt(&t, 30.0, Some(0.0), 0.0);
         assert!(f.arrival_cdf(-100.0) > 0.97);
+    }
+
+    #[test]
+    fn errors_count_at_the_look_ahead_they_were_given_at() {
+        // Cars seen from afar: each waypoint's ETA first falls in the 40-80 s band at 78 s.
+        let mut e = EtaErrors::default();
+        for _ in 0..500 {
+            let mut g = GivenEtas::default();
+            g.note(0.0, 78.0);
+            g.resolve(78.0 - 10.0, &mut e);
+        }
+        e.refresh();
+        assert!((e.abscissa(4) - 78.0).abs() < 1e-3);
+        assert_eq!(e.abscissa(5), centre(5));
+        let f = EtaForecast::learnt(&e, 78.0, Some(0.0), 0.0);
+        assert!(f.arrival_cdf(-7.0) > 0.95);
     }
 }
