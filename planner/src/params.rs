@@ -88,11 +88,12 @@ pub enum CfEdgeCost {
     /// The paper's edge weight, -V^beta over D, and its beta test on V^pre (eq. 9).
     #[default]
     Value,
-    /// The expected cost ([`crate::policy::PolicySet::cf_expected_cost`]): the flight cost
-    /// over D's reachable bins plus the failure cost where the waypoint cannot be reached;
-    /// the beta test (eq. 9) on the risk-aware value with the forecast probability of missing
-    /// the connection ([`crate::policy::PolicySet::cf_miss_probability`]). Better on the
-    /// synthetic grid, worse on SUMO traffic (planner/README.md), so not the default.
+    /// The expected cost ([`crate::policy::PolicySet::cf_estimate`]): the analytic flight cost
+    /// plus the forecast probability of missing the connection times the miss cost
+    /// (`cf_miss_cost`); the beta test (eq. 9) on the risk-aware value with that probability
+    /// ([`crate::policy::PolicySet::cf_miss_probability`]). Better on the synthetic grid; with
+    /// `cf_miss_cost = "phi"` far worse on SUMO traffic, with `"goal-flight"` as good within the
+    /// standard errors on small SUMO samples (planner/README.md), so not yet the default.
     Expected,
 }
 
