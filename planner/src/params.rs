@@ -182,6 +182,11 @@ pub struct Params {
     pub cf_edge_cost: CfEdgeCost,
     /// What a missed connection costs the search, with `cf_edge_cost = "expected"`.
     pub cf_miss_cost: CfMissCost,
+    /// Board on the forecast of the car's arrival (corrected fidelity only): see
+    /// [`Params::boards_on_forecast`]. Off by default: on SUMO traffic it turns nearly every
+    /// missed connection into a ride, but on the samples measured so far it changed neither the
+    /// rides per episode nor the energy beyond their standard errors (planner/README.md).
+    pub board_on_forecast: bool,
 }
 
 /// A parameter file that cannot be read, parsed, or holds an invalid value.
@@ -254,6 +259,7 @@ impl Params {
             rhc_horizon: 20,
             cf_edge_cost: CfEdgeCost::default(),
             cf_miss_cost: CfMissCost::default(),
+            board_on_forecast: false,
         }
     }
 
@@ -393,8 +399,8 @@ impl Params {
 
     /// SHA-256 (hex) of the parameters that change a solved policy set: the online-only ones
     /// (`max_drone_speed`, `max_car_speed`, `valid_flight_edge_dist_ratio`, `time_samples`,
-    /// `car_time_std`, `betas`, `rhc_horizon`, `cf_edge_cost`, `cf_miss_cost`) are left out, so tuning them
-    /// does not force a re-solve.
+    /// `car_time_std`, `betas`, `rhc_horizon`, `cf_edge_cost`, `cf_miss_cost`,
+    /// `board_on_forecast`) are left out, so tuning them does not force a re-solve.
     pub fn solver_hash_hex(&self) -> String {
         let paper = Params::paper();
         Params {
@@ -407,6 +413,7 @@ impl Params {
             rhc_horizon: paper.rhc_horizon,
             cf_edge_cost: paper.cf_edge_cost,
             cf_miss_cost: paper.cf_miss_cost,
+            board_on_forecast: paper.board_on_forecast,
             ..self.clone()
         }
         .hash_hex()
@@ -426,9 +433,9 @@ impl Params {
     /// BOARD once the drone is at rest on the waypoint and the car may come within the step, and
     /// after a BOARD the car was not there for, it keeps the connection while the car has not
     /// passed the waypoint. The v0.2 code (and the paper) board only when the ETA is due and
-    /// replan after any failed BOARD.
+    /// replan after any failed BOARD. Set by `board_on_forecast = true` (corrected fidelity).
     pub fn boards_on_forecast(&self) -> bool {
-        !self.v02()
+        self.board_on_forecast && !self.v02()
     }
 
     /// D_k histogram bin weights reversed, as the authors' code (section 4.5, bug 14.1).
