@@ -170,8 +170,11 @@ impl SumoFeed {
     ) -> Result<Self, BridgeError> {
         let frames = Frames::new(&net.location)?;
         let binary = sumo.binary(if cfg.gui { "sumo-gui" } else { "sumo" });
-        let mut opts = LaunchOptions::new(binary)
-            .env("SUMO_HOME", &sumo.home)
+        let mut opts = LaunchOptions::new(binary);
+        for (k, v) in sumo.env() {
+            opts = opts.env(k, v);
+        }
+        let mut opts = opts
             .config(sumocfg)
             .arg("--no-step-log")
             .arg("--duration-log.disable");

@@ -73,17 +73,37 @@ impl Sumo {
         self.python_exe.clone()
     }
 
-    /// A command for a SUMO executable, with `SUMO_HOME` set in its environment.
+    /// The environment SUMO's programs run with: `SUMO_HOME`, and, when the installation
+    /// ships PROJ's data (the PyPI wheel's `data/proj/proj.db`), `PROJ_DATA` and `PROJ_LIB`
+    /// (the name PROJ before 9.1 reads) pointing at it. Without them the wheel's bundled PROJ
+    /// looks for `proj.db` where it was built, prints `pj_obj_create: Cannot find proj.db`
+    /// for every projected network and cannot transform coordinates.
+    pub fn env(&self) -> Vec<(&'static str, OsString)> {
+        let mut env = vec![("SUMO_HOME", self.home.clone().into_os_string())];
+        if let Some(proj) = self.proj_data() {
+            env.push(("PROJ_DATA", proj.clone().into_os_string()));
+            env.push(("PROJ_LIB", proj.into_os_string()));
+        }
+        env
+    }
+
+    /// The installation's PROJ data directory (`data/proj` holding `proj.db`), if it has one.
+    pub fn proj_data(&self) -> Option<PathBuf> {
+        let dir = self.home.join("data").join("proj");
+        dir.join("proj.db").is_file().then_some(dir)
+    }
+
+    /// A command for a SUMO executable, with [`Sumo::env`] set in its environment.
     pub fn command(&self, name: &str) -> Command {
         let mut c = Command::new(self.binary(name));
-        c.env("SUMO_HOME", &self.home);
+        c.envs(self.env());
         c
     }
 
     /// A command running one of SUMO's python tools with [`Sumo::python`], `SUMO_HOME` set.
     pub fn tool_command(&self, rel: &str) -> Command {
         let mut c = Command::new(self.python());
-        c.arg(self.tool(rel)).env("SUMO_HOME", &self.home);
+        c.arg(self.tool(rel)).envs(self.env());
         let tools = self.home.join("tools");
         let pythonpath = match std::env::var_os("PYTHONPATH") {
             Some(old) if !old.is_empty() => {
@@ -553,5 +573,27 @@ mod tests {
             .find(|(k, _)| *k == "SUMO_HOME")
             .and_then(|(_, v)| v);
         assert_eq!(home, Some(std::ffi::OsStr::new("/opt/sumo")));
+    }
+
+    #[test]
+    fn proj_data_is_set_only_when_the_installation_ships_it() {
+        let dir = tempfile::tempdir().unwrap();
+        let s = Sumo {
+            home: dir.path().to_path_buf(),
+            bin_dir: dir.path().join("bin"),
+            version: "1.28.0".into(),
+            source: Source::SumoHome,
+            python_exe: PathBuf::from("/usr/bin/python3"),
+        };
+        let names = |s: &Sumo| s.env().into_iter().map(|(k, _)| k).collect::<Vec<_>>();
+        assert_eq!(names(&s), ["SUMO_HOME"]);
+        let proj = dir.path().join("data").join("proj");
+        std::fs::create_dir_all(&proj).unwrap();
+        std::fs::write(proj.join("proj.db"), b"").unwrap();
+        assert_eq!(names(&s), ["SUMO_HOME", "PROJ_DATA", "PROJ_LIB"]);
+        let c = s.command("sumo");
+        let env = |k: &str| c.get_envs().find(|(n, _)| *n == k).and_then(|(_, v)| v);
+        assert_eq!(env("PROJ_DATA"), Some(proj.as_os_str()));
+        assert_eq!(env("PROJ_LIB"), Some(proj.as_os_str()));
     }
 }

@@ -213,6 +213,43 @@ fn a_removed_vehicle_vanishes() {
 }
 
 #[test]
+fn a_projected_network_runs_with_the_installations_proj_data() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    if sumo.proj_data().is_none() {
+        crate::support::skipped("this SUMO installation ships no data/proj/proj.db");
+        return;
+    }
+    let routes = format!(
+        "{VTYPE}<vehicle id=\"v\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2\"/></vehicle>"
+    );
+    let s = scripted(&sumo, &routes, "");
+    // A UTM projection, as every network imported from OpenStreetMap has: SUMO's PROJ needs
+    // its proj.db for it, and says `Cannot find proj.db` in its log when it has none.
+    let net_file = s.cfg.with_file_name("s.net.xml");
+    let text = std::fs::read_to_string(&net_file).unwrap();
+    let projected = text.replace(
+        "projParameter=\"!\"",
+        "projParameter=\"+proj=utm +zone=10 +ellps=WGS84 +datum=WGS84 +units=m +no_defs\"",
+    );
+    assert_ne!(
+        text, projected,
+        "the generated net has no projection to replace"
+    );
+    std::fs::write(&net_file, projected).unwrap();
+    let net = Arc::new(read_net(&net_file).expect("net parses"));
+    let s = Scripted { net, ..s };
+    let mut feed = start(&sumo, &s, 1.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
+    epochs(&mut feed, 1);
+    let log = feed.log_path().to_path_buf();
+    feed.close().unwrap();
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(!text.contains("proj.db"), "{text}");
+}
+
+#[test]
 fn a_killed_sumo_is_a_clear_error_with_its_log() {
     let Some(sumo) = crate::support::sumo() else {
         return;

@@ -30,9 +30,11 @@ pub fn launch_options(
     sumo: &dreamr_networks::sumo::Sumo,
     cfg: impl AsRef<std::path::Path>,
 ) -> traci_client::LaunchOptions {
-    traci_client::LaunchOptions::new(sumo.binary("sumo"))
-        .env("SUMO_HOME", &sumo.home)
-        .config(cfg)
+    let mut opts = traci_client::LaunchOptions::new(sumo.binary("sumo"));
+    for (k, v) in sumo.env() {
+        opts = opts.env(k, v);
+    }
+    opts.config(cfg)
 }
 
 /// Whether the OpenStreetMap data that the built-in network `network` is built from is at
