@@ -349,14 +349,7 @@ impl<R: Read + Seek> EpisodeReader<R> {
             message: format!("no \"{k}\" at the top level"),
         };
         offsets.sort_by_key(|&(i, _)| i);
-        for (k, &(i, _)) in offsets.iter().enumerate() {
-            if i as usize != k {
-                return Err(EpisodeError::Format {
-                    offset: 0,
-                    message: format!("epoch {k} is missing (found {i} next)"),
-                });
-            }
-        }
+        check_epoch_keys(&offsets)?;
         let header = EpisodeHeader {
             num_epochs: num_epochs.ok_or_else(|| missing("num_epochs"))?,
             start: to_metres(start.ok_or_else(|| missing("start_pos"))?),
@@ -453,6 +446,35 @@ fn convert_car(id: String, rc: RawCar) -> Result<CarInfo, String> {
         route,
         track,
     })
+}
+
+/// The epochs' keys (sorted) must count up from 0, as DreamrHHP writes them, or from 1, as
+/// some of the authors' scripts do (Julia's 1-based loops): epoch `k` is the `k`-th key either
+/// way, and the times inside say when. Anything else (a gap, a duplicate, another first key)
+/// could be a lost epoch as well as another numbering, so it is refused with what to fix.
+fn check_epoch_keys(offsets: &[(u32, u64)]) -> Result<(), EpisodeError> {
+    let first = offsets.first().map_or(0, |&(i, _)| i);
+    let bad = |message: String| EpisodeError::Format { offset: 0, message };
+    if first > 1 {
+        return Err(bad(format!(
+            "the epochs are numbered from {first}; expected them from 0 (or 1): renumber the keys of \"epochs\" 0, 1, 2, ..."
+        )));
+    }
+    for (k, w) in offsets.windows(2).enumerate() {
+        let (a, b) = (w[0].0, w[1].0);
+        if b != a + 1 {
+            let what = if b == a {
+                format!("epoch {a} appears twice")
+            } else {
+                format!("epoch {} is missing (found {b} after {a})", a + 1)
+            };
+            return Err(bad(format!(
+                "{what}: the keys of \"epochs\" must count up by one from {first} (epoch {} of the file); renumber them or restore the epoch",
+                k + 1
+            )));
+        }
+    }
+    Ok(())
 }
 
 fn scan_epochs<R: Read + Seek>(scan: &mut Scanner<R>) -> Result<Vec<(u32, u64)>, EpisodeError> {

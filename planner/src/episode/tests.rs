@@ -133,7 +133,7 @@ fn malformed_files_are_errors_not_panics() {
     let bad: [&str; 6] = [
         "",
         "{\"num_epochs\": 1}",
-        "{\"num_epochs\":1,\"start_pos\":[0,0],\"goal_pos\":[1,1],\"epochs\":{\"1\":{}}}",
+        "{\"num_epochs\":1,\"start_pos\":[0,0],\"goal_pos\":[1,1],\"epochs\":{\"2\":{}}}",
         "{\"num_epochs\":1,\"start_pos\":[0,0],\"goal_pos\":[1,1],\"epochs\":{\"x\":{}}}",
         "{\"num_epochs\":1,\"start_pos\":[0,0],\"goal_pos\":[1,1],\"epochs\":{\"0\":{\"time\":0",
         "[1,2]",
@@ -148,6 +148,47 @@ fn malformed_files_are_errors_not_panics() {
         \"epochs\":{\"0\":{\"time\":0,\"car-info\":{\"c\":{\"pos\":[0,0],\"route\":{\"a\":[[0,0],1]}}}}}}";
     let mut r = EpisodeReader::new(Cursor::new(bad_epoch.as_bytes().to_vec())).unwrap();
     assert!(r.next_epoch().is_err());
+}
+
+#[test]
+fn epochs_numbered_from_one_load_and_other_numberings_say_what_to_fix() {
+    // The Julia-style file with its epochs renumbered 1 and 2, as a 1-based loop writes them.
+    let one_based = JULIA_STYLE
+        .replace("\"1\": {\"car-info\"", "\"2\": {\"car-info\"")
+        .replace("\"0\": {\"time\"", "\"1\": {\"time\"");
+    assert_ne!(one_based, JULIA_STYLE);
+    let (h, eps) = read_all(one_based.as_bytes());
+    let (h0, eps0) = read_all(JULIA_STYLE.as_bytes());
+    assert_eq!((h, eps), (h0, eps0), "the same episode either way");
+
+    let file = |keys: &[u32]| {
+        let epochs: Vec<String> = keys
+            .iter()
+            .map(|k| format!("\"{k}\": {{\"time\": {k}, \"car-info\": {{}}}}"))
+            .collect();
+        format!(
+            "{{\"num_epochs\": 3, \"start_pos\": [0, 0], \"goal_pos\": [1, 1], \"epochs\": {{{}}}}}",
+            epochs.join(", ")
+        )
+    };
+    let error = |keys: &[u32]| {
+        EpisodeReader::new(Cursor::new(file(keys).into_bytes()))
+            .map(|_| ())
+            .unwrap_err()
+            .to_string()
+    };
+    assert_eq!(read_all(file(&[0, 1, 2, 3]).as_bytes()).1.len(), 4);
+    assert_eq!(read_all(file(&[3, 1, 2, 4]).as_bytes()).1[0].time, 1.0);
+    let e = error(&[2, 3, 4]);
+    assert!(
+        e.contains("numbered from 2") && e.contains("renumber"),
+        "{e}"
+    );
+    let e = error(&[0, 1, 3]);
+    assert!(e.contains("epoch 2 is missing (found 3 after 1)"), "{e}");
+    assert!(e.contains("renumber them or restore the epoch"), "{e}");
+    let e = error(&[1, 2, 4]);
+    assert!(e.contains("epoch 3 is missing"), "{e}");
 }
 
 proptest::proptest! {
