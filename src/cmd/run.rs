@@ -314,11 +314,8 @@ fn summary(r: &SessionReport, out: &std::path::Path) {
         "traffic: {} departures, {} arrivals, {} teleports, {} reroutes, {} vanished",
         e.departed, e.arrived, e.teleported, e.rerouted, e.vanished
     );
-    if let Some((_, s)) = r.eta.error_by_lookahead.get(1) {
-        println!(
-            "ETA error 30-120 s ahead: median {:.1} s over {} passes",
-            s.median_abs, s.count
-        );
+    if let Some(line) = eta_line(&r.eta) {
+        println!("{line}");
     }
     let names: Vec<String> = r
         .outputs
@@ -326,6 +323,21 @@ fn summary(r: &SessionReport, out: &std::path::Path) {
         .filter_map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()))
         .collect();
     println!("outputs in {} ({})", out.display(), names.join(", "));
+}
+
+/// The summary's ETA line: the 30-120 s bucket's median error, or, when no car passed a
+/// waypoint predicted that far ahead (a short run, an empty network), that there is nothing to
+/// measure rather than a median of nothing.
+fn eta_line(eta: &dreamr_bridge::eta_quality::EtaReport) -> Option<String> {
+    let (_, s) = eta.error_by_lookahead.get(1)?;
+    Some(match s.count {
+        0 => "ETA error 30-120 s ahead: not measured (no car passed a waypoint predicted 30-120 s ahead; a longer run gives passes)".into(),
+        1 => format!("ETA error 30-120 s ahead: {:.1} s over 1 pass", s.median_abs),
+        n => format!(
+            "ETA error 30-120 s ahead: median {:.1} s over {n} passes",
+            s.median_abs
+        ),
+    })
 }
 
 /// Runs `dreamr export-episode`.
@@ -460,4 +472,36 @@ fn make_agent(
         AgentKind::Hhp | AgentKind::Rhc => Box::new(HhpAgent::new(set, config, start, goal)),
         AgentKind::Direct => Box::new(dreamr_planner::agent::DirectAgent::new(set, goal, seed)),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use dreamr_bridge::eta_quality::{EtaReport, Stats};
+
+    fn report(values: &[f64]) -> EtaReport {
+        let bucket = |n: &str, s| (n.to_string(), s);
+        EtaReport {
+            error_by_lookahead: vec![
+                bucket("<30s", Stats::of(&[1.0])),
+                bucket("30-120s", Stats::of(values)),
+                bucket(">120s", Stats::default()),
+            ],
+            ..EtaReport::default()
+        }
+    }
+
+    #[test]
+    fn an_empty_eta_sample_says_so() {
+        let line = eta_line(&report(&[])).unwrap();
+        assert!(
+            line.contains("not measured") && !line.contains("0.0"),
+            "{line}"
+        );
+        let line = eta_line(&report(&[4.0])).unwrap();
+        assert_eq!(line, "ETA error 30-120 s ahead: 4.0 s over 1 pass");
+        let line = eta_line(&report(&[-2.0, 3.0, 8.0])).unwrap();
+        assert_eq!(line, "ETA error 30-120 s ahead: median 3.0 s over 3 passes");
+        assert_eq!(eta_line(&EtaReport::default()), None);
+    }
 }
