@@ -373,8 +373,16 @@ fn connection(a: &Attrs) -> Result<RawConnection, NetError> {
         from_lane: a.num("fromLane")?,
         to_lane: a.num("toLane")?,
         via: a.opt("via").map(str::to_owned),
+        // linkIndex -1: the connection passes the light's junction without being controlled
+        // by it (netconvert writes it for uncontrolled links of joined clusters).
         signal: match (a.opt("tl"), a.opt("linkIndex")) {
-            (Some(tl), Some(_)) => Some((tl.to_owned(), a.num("linkIndex")?)),
+            (Some(tl), Some(_)) => match a.num::<i64>("linkIndex")? {
+                i if i < 0 => None,
+                i => Some((
+                    tl.to_owned(),
+                    u32::try_from(i).map_err(|_| a.err(format!("linkIndex {i} is too large")))?,
+                )),
+            },
             _ => None,
         },
     })

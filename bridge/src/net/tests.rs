@@ -158,3 +158,22 @@ proptest::proptest! {
         );
     }
 }
+
+#[test]
+fn a_connection_with_link_index_minus_one_is_not_signalled() {
+    // netconvert writes linkIndex="-1" for a link through a light's junction that the light
+    // does not control (SUMO's own DRT scenario has them).
+    let xml = TOY.replace(
+        r#"via=":J1_0_0" dir="s""#,
+        r#"via=":J1_0_0" tl="J1" linkIndex="-1" dir="s""#,
+    );
+    assert_ne!(xml, TOY);
+    let net = parse_net_bytes(xml.as_bytes(), Path::new("toy.net.xml")).unwrap();
+    assert_eq!(net.connections[0].signal, None);
+    let xml = TOY.replace(
+        r#"via=":J1_0_0" dir="s""#,
+        r#"via=":J1_0_0" tl="J1" linkIndex="3" dir="s""#,
+    );
+    let net = parse_net_bytes(xml.as_bytes(), Path::new("toy.net.xml")).unwrap();
+    assert_eq!(net.connections[0].signal, Some(("J1".into(), 3)));
+}
