@@ -152,6 +152,18 @@ pub enum CoreError {
         /// SUMO's message.
         message: String,
     },
+    /// The epoch is not a whole number of SUMO steps (the planner's epochs would drift
+    /// against SUMO's clock).
+    #[error(
+        "the epoch ({epoch} s) is not a whole number of SUMO steps ({step} s): give --epoch a multiple of the step length (e.g. {} s)",
+        (epoch / step).round().max(1.0) * step
+    )]
+    EpochNotWholeSteps {
+        /// The epoch duration (s).
+        epoch: f64,
+        /// SUMO's step length (s).
+        step: f64,
+    },
     /// A reply came with nothing asked (a driver out of step with [`FeedCore::poll`]).
     #[error("a reply with no query in flight")]
     Unexpected,
@@ -198,6 +210,8 @@ pub struct FeedCore {
     fleet: Fleet,
     cfg: CoreConfig,
     step_length: f64,
+    /// SUMO's time before the first step (the scenario's begin).
+    begin: f64,
     clock: Clock,
     phase: Phase,
     /// The message in flight.
@@ -250,6 +264,7 @@ impl FeedCore {
             fleet,
             cfg,
             step_length: 1.0,
+            begin: 0.0,
             clock: Clock::default(),
             phase: Phase::Setup,
             awaiting: None,
@@ -291,6 +306,11 @@ impl FeedCore {
     /// SUMO's step length (s), once the set-up's reply is in.
     pub fn step_length(&self) -> f64 {
         self.step_length
+    }
+
+    /// SUMO's time before the first step (the scenario's begin), once the set-up's reply is in.
+    pub fn begin(&self) -> f64 {
+        self.begin
     }
 
     /// SUMO's clock.
@@ -370,7 +390,8 @@ impl FeedCore {
             match self.phase {
                 Phase::Setup => return self.send(Query::Setup),
                 Phase::Warmup => {
-                    let warm = self.cfg.warmup.max(self.step_length);
+                    // The warm-up runs from the scenario's begin: epoch 0 is at begin + warm-up.
+                    let warm = self.begin + self.cfg.warmup.max(self.step_length);
                     queries::step(&mut self.out, warm);
                     return self.send(Query::Step);
                 }
@@ -441,9 +462,15 @@ impl FeedCore {
                     .batch
                     .decode(reply, &mut self.entries)
                     .map_err(proto)?;
-                self.step_length = setup
+                let info = setup
                     .read(&reply, &mut self.results)
                     .map_err(|message| CoreError::Refused { query: q, message })?;
+                (self.step_length, self.begin) = (info.step_length, info.begin);
+                let (epoch, step) = (self.cfg.epoch_duration, info.step_length);
+                let steps = epoch / step;
+                if !(steps >= 1.0 - 1e-9 && (steps - steps.round()).abs() < 1e-6) {
+                    return Err(CoreError::EpochNotWholeSteps { epoch, step });
+                }
                 self.phase = Phase::Warmup;
             }
             Query::Step => self.handle_step(reply)?,

@@ -34,6 +34,7 @@ mod recipe;
 pub mod scenario;
 pub mod stats;
 pub mod sumo;
+pub mod sumocfg;
 mod tool;
 
 pub use build::{BuildOptions, BuiltNetwork, Download, Progress, Stage, build, check_inputs};

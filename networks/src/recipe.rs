@@ -207,10 +207,21 @@ impl Recipe {
 
     /// Loads and validates a recipe file.
     pub fn from_path(path: &Path) -> Result<Recipe, NetworkError> {
-        let text = std::fs::read_to_string(path).map_err(|e| NetworkError::Recipe {
+        let bad = |problem: String| NetworkError::Recipe {
             file: path.display().to_string(),
-            problem: format!("cannot read it: {e}"),
-        })?;
+            problem,
+        };
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("sumocfg"))
+        {
+            return Err(bad("a SUMO scenario has nothing to build: run it with `dreamr run --network FILE.sumocfg`".into()));
+        }
+        let text =
+            std::fs::read_to_string(path).map_err(|e| bad(format!("cannot read it: {e}")))?;
+        if let Ok(Some(_)) = crate::sumocfg::Scenario::load(path) {
+            return Err(bad("a recipe of kind sumocfg runs a SUMO scenario as it is and has nothing to build: run it with `dreamr run --network FILE`".into()));
+        }
         Recipe::parse(&text, &path.display().to_string())
     }
 

@@ -15,6 +15,7 @@ use clap::Args;
 use dreamr_bridge::net::{Network, read_net};
 use dreamr_bridge::session::{SessionConfig, SessionReport, default_start_goal, run_session};
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
+use dreamr_networks::sumocfg::Scenario;
 use dreamr_networks::{BuildOptions, BuiltNetwork, Progress, Recipe};
 use dreamr_planner::agent::{AgentConfig, AgentKind, HhpAgent, RhcAgent};
 use dreamr_planner::episode::{EpisodeHeader, EpisodeWriter};
@@ -29,16 +30,19 @@ use crate::cmd::sumo::VersionArgs;
 /// Traffic settings shared by `run` and `export-episode`.
 #[derive(Debug, Args)]
 pub struct TrafficArgs {
-    /// A built-in network (`dreamr networks list`) or a recipe .toml.
+    /// A built-in network (`dreamr networks list`), a recipe .toml, or a SUMO scenario's
+    /// .sumocfg (run with its own demand, begin, end and step length).
     #[arg(long, default_value = dreamr_networks::DEFAULT_NETWORK)]
     network: String,
-    /// Seed: SUMO's, the drone's noise, and the drawn start and goal.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// Seed: SUMO's, the drone's noise, and the drawn start and goal [default: 1; a SUMO
+    /// scenario keeps its configuration's own SUMO seed unless this is given].
+    #[arg(long)]
+    seed: Option<u64>,
     /// Episode length after the warm-up, minutes (the paper: 30).
     #[arg(long, default_value_t = 30.0)]
     minutes: f64,
-    /// SUMO seconds simulated before the episode starts, so there is traffic.
+    /// SUMO seconds simulated before the episode starts, so there is traffic (from the
+    /// scenario's begin: episode time 0 is begin + warm-up).
     #[arg(long, default_value_t = 120.0)]
     warmup: f64,
     /// Planner epoch, seconds (the paper: 5).
@@ -107,6 +111,13 @@ pub struct ExportArgs {
     out: Option<PathBuf>,
 }
 
+impl TrafficArgs {
+    /// The seed (1 unless given).
+    fn seed(&self) -> u64 {
+        self.seed.unwrap_or(1)
+    }
+}
+
 fn parse_xy(s: &str) -> Result<Vec2, String> {
     let (x, y) = s
         .split_once(',')
@@ -139,23 +150,68 @@ fn epoch_bar(total: u64, what: &str) -> ProgressBar {
     bar
 }
 
-/// SUMO, the network (built if needed) and its parsed model.
+/// SUMO, the network (built if needed) or the user's scenario, and the parsed road network.
 pub(crate) struct World {
     pub(crate) sumo: dreamr_networks::sumo::Sumo,
-    pub(crate) built: BuiltNetwork,
+    /// The network's or scenario's name.
+    pub(crate) name: String,
+    /// What identifies the inputs: the network's build key, or for a scenario a hash of its
+    /// configuration's path and bytes.
+    pub(crate) key: String,
+    /// The configuration SUMO runs.
+    pub(crate) sumocfg: PathBuf,
+    pub(crate) attribution: Option<String>,
+    /// Set for a user's SUMO scenario (a .sumocfg, or a recipe of kind sumocfg).
+    pub(crate) scenario: Option<Scenario>,
     pub(crate) net: Arc<Network>,
+}
+
+/// Whether `--network` names a file rather than a built-in network.
+fn is_path(network: &str) -> bool {
+    network.contains('/')
+        || [".toml", ".sumocfg", ".xml"]
+            .iter()
+            .any(|e| network.to_ascii_lowercase().ends_with(e))
 }
 
 fn world(t: &TrafficArgs) -> anyhow::Result<World> {
     world_of(&t.network, &t.version)
 }
 
-/// SUMO found (or installed) and `network` (a built-in name or a recipe .toml) built and read.
+/// SUMO found (or installed) and `network` (a built-in name, a recipe .toml, or a SUMO
+/// scenario's .sumocfg) built (if a recipe) and read.
 pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<World> {
+    // A scenario's configuration is read before SUMO is looked for: its mistakes come first.
+    let scenario = if is_path(network) {
+        Scenario::load(std::path::Path::new(network))
+            .with_context(|| format!("network {network}"))?
+    } else {
+        None
+    };
     let bar = spinner("locating SUMO (installing it into .dreamr/ if missing)".into());
     let sumo = dreamr_networks::sumo::locate_or_install(&version.options());
     bar.finish_and_clear();
     let sumo = sumo.context("finding SUMO (try `dreamr sumo install`)")?;
+    if let Some(s) = scenario {
+        let c = &s.config;
+        let net = read_net(&c.net_file).with_context(|| {
+            format!(
+                "reading the road network {} of {}",
+                c.net_file.display(),
+                c.file.display()
+            )
+        })?;
+        let key = scenario_key(&s)?;
+        return Ok(World {
+            sumo,
+            name: s.name.clone(),
+            key,
+            sumocfg: c.file.clone(),
+            attribution: s.attribution.clone(),
+            net: Arc::new(net),
+            scenario: Some(s),
+        });
+    }
     let recipe = Recipe::load(network).with_context(|| format!("network {network}"))?;
     let bar = spinner(format!("network {}", recipe.name));
     let built = dreamr_networks::build(&sumo, &recipe, &BuildOptions::default(), &mut |p| {
@@ -173,16 +229,40 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
         }
     });
     bar.finish_and_clear();
-    let built = built.with_context(|| format!("building network {}", recipe.name))?;
+    let built: BuiltNetwork = built.with_context(|| format!("building network {}", recipe.name))?;
     let net = read_net(&built.net_file).context("reading the network")?;
     Ok(World {
         sumo,
-        built,
+        name: built.recipe.name.clone(),
+        key: built.key.clone(),
+        sumocfg: built.sumocfg.clone(),
+        attribution: built.recipe.attribution.clone(),
+        scenario: None,
         net: Arc::new(net),
     })
 }
 
-fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
+/// A scenario's key: SHA-256 over its options and the bytes of its configuration, net, route
+/// and additional files (a sweep refuses to resume on other inputs).
+fn scenario_key(s: &Scenario) -> anyhow::Result<String> {
+    use sha2::{Digest as _, Sha256};
+    let c = &s.config;
+    let mut h = Sha256::new();
+    h.update(s.options.join("\0").as_bytes());
+    let files = [&c.file, &c.net_file]
+        .into_iter()
+        .chain(&c.route_files)
+        .chain(&c.additional_files);
+    for f in files {
+        let mut file =
+            std::fs::File::open(f).with_context(|| format!("opening {} of the scenario", f.display()))?;
+        std::io::copy(&mut file, &mut h).with_context(|| format!("reading {}", f.display()))?;
+    }
+    let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    Ok(format!("sumocfg {hex}"))
+}
+
+fn feed_config(t: &TrafficArgs, w: &World) -> anyhow::Result<FeedConfig> {
     if !(t.minutes > 0.0 && t.epoch > 0.0 && t.warmup >= 0.0 && t.waypoint_spacing > 0.0) {
         bail!(
             "--minutes, --epoch and --waypoint-spacing must be positive and --warmup not negative"
@@ -195,9 +275,90 @@ fn feed_config(t: &TrafficArgs) -> anyhow::Result<FeedConfig> {
         ..FeedConfig::default()
     };
     cfg.waypoints.min_spacing = t.waypoint_spacing;
-    cfg.sumo_args = vec!["--seed".into(), t.seed.to_string().into()];
     cfg.pin_cpus = t.pin_cpus;
+    match &w.scenario {
+        None => cfg.sumo_args = vec!["--seed".into(), t.seed().to_string().into()],
+        Some(s) => apply_scenario(s, (t.epoch, t.warmup), t.seed, &mut cfg)?,
+    }
     Ok(cfg)
+}
+
+/// A user's scenario in `cfg`: its options and what dreamr sets over them (`--seed` when
+/// `seed` is given), the epoch checked against its step length, the episode cut to its end.
+pub(crate) fn apply_scenario(
+    s: &Scenario,
+    (epoch, warmup): (f64, f64),
+    seed: Option<u64>,
+    cfg: &mut FeedConfig,
+) -> anyhow::Result<()> {
+    let c = &s.config;
+    let step = c.step_length;
+    let steps = epoch / step;
+    if !(steps >= 1.0 - 1e-9 && (steps - steps.round()).abs() < 1e-6) {
+        let fit = (steps.round().max(1.0) * step * 1e6).round() / 1e6;
+        bail!(
+            "--epoch {} s is not a whole number of the scenario's steps ({step} s, {}): give --epoch a multiple of the step length, e.g. --epoch {fit}",
+            epoch,
+            c.file.display()
+        );
+    }
+    if !(0.1 - 1e-9..=1.0 + 1e-9).contains(&step) {
+        tracing::warn!(
+            "the scenario's step length is {step} s; dreamr is tested with 0.1 to 1 s (more steps per epoch cost more bridge work, longer ones see less of a passing car)"
+        );
+    }
+    if let Some(end) = c.end {
+        let left = end - c.begin - warmup;
+        if left < epoch {
+            bail!(
+                "the scenario ends at {end} s, {} s after its begin ({} s): a warm-up of {} s leaves no epoch; give a shorter --warmup",
+                end - c.begin,
+                c.begin,
+                warmup
+            );
+        }
+        if left + 1e-6 < cfg.horizon {
+            let cut = (left / epoch).floor() * epoch;
+            tracing::warn!(
+                "the scenario ends at {end} s: the episode is cut to {cut} s after the warm-up (--minutes asked for {} s)",
+                cfg.horizon
+            );
+            cfg.horizon = cut;
+        }
+    }
+    // SUMO loads the configuration itself (-c); the recipe's options follow it, then what
+    // dreamr must own.
+    cfg.sumo_args = s.options.iter().map(Into::into).collect();
+    let mut owned: Vec<(&str, String)> = vec![
+        ("remote-port", "a free port".into()),
+        ("no-step-log", "true".into()),
+        ("duration-log.disable", "true".into()),
+    ];
+    if let Some(seed) = seed {
+        cfg.sumo_args
+            .extend(["--seed".into(), seed.to_string().into()]);
+        owned.push(("seed", seed.to_string()));
+    }
+    for (name, ours) in owned {
+        match c.option(name) {
+            Some(theirs) => tracing::info!(
+                "dreamr sets --{name} {ours} on SUMO's command line, over the scenario's {theirs}"
+            ),
+            None => tracing::info!("dreamr sets --{name} {ours} on SUMO's command line"),
+        }
+    }
+    for (name, _) in &c.gui_only {
+        tracing::debug!("the scenario's gui-only option {name} applies only with --gui");
+    }
+    tracing::info!(
+        "scenario {}: net {}, begin {} s, step {step} s ({} steps per epoch), episode time 0 at SUMO time {} s",
+        c.file.display(),
+        c.net_file.display(),
+        c.begin,
+        steps.round(),
+        c.begin + warmup
+    );
+    Ok(())
 }
 
 /// Set by Ctrl-C (or SIGTERM): the co-simulation ends after its current epoch and writes
@@ -225,19 +386,19 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     // Bad parameters are reported before SUMO is located or the network built.
     let params = super::load_params(args.params.as_deref())?;
     let w = world(t)?;
-    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
+    let mut feed = feed_config(t, &w)?;
+    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed());
     let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
     let mut agent = make_agent(
         args.agent,
         &params,
         (args.alpha, args.beta),
-        t.seed,
+        t.seed(),
         start,
         goal,
     )?;
     let model = dreamr_planner::dynamics::DroneModel::new(&params);
     let rules = dreamr_planner::sim::SimRules::new(&params);
-    let mut feed = feed_config(t)?;
     feed.gui = args.gui;
     feed.pickup_stop = args.pickup_stop;
     if args.sumo_outputs {
@@ -252,25 +413,26 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
                 .extend([flag.into(), dir.join(file).into_os_string()]);
         }
     }
+    let horizon = feed.horizon;
     let cfg = SessionConfig {
-        network: w.built.recipe.name.clone(),
+        network: w.name.clone(),
         out_dir: args.out.clone(),
         feed,
         start: Some(start),
         goal: Some(goal),
-        seed: t.seed,
+        seed: t.seed(),
         pickup: args.pickup_stop.is_some(),
-        attribution: w.built.recipe.attribution.clone(),
+        attribution: w.attribution.clone(),
         compress_trace: args.compress_trace,
         interrupt: Some(&INTERRUPTED),
     };
     // From here on a Ctrl-C ends the run cleanly; before it (network build, policy solve)
     // there is nothing partial to keep, so it stops the process as usual.
     catch_interrupts();
-    let bar = epoch_bar((t.minutes * 60.0) as u64, "co-simulating");
+    let bar = epoch_bar(horizon as u64, "co-simulating");
     let report = run_session(
         &w.sumo,
-        &w.built.sumocfg,
+        &w.sumocfg,
         w.net.clone(),
         &cfg,
         agent.as_mut(),
@@ -344,14 +506,16 @@ fn eta_line(eta: &dreamr_bridge::eta_quality::EtaReport) -> Option<String> {
 pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
     let w = world(t)?;
-    let cfg = feed_config(t)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        PathBuf::from("out").join(format!("{}-episode.json", w.built.recipe.name))
-    });
+    let cfg = feed_config(t, &w)?;
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-episode.json", w.name)));
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed);
+    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed());
+    let horizon = cfg.horizon;
     let header = EpisodeHeader {
         num_epochs: (cfg.horizon / cfg.epoch_duration).round() as u32,
         start: t.start.unwrap_or(s0),
@@ -359,7 +523,7 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
         epoch_duration: cfg.epoch_duration,
     };
     let mut feed =
-        SumoFeed::start(&w.sumo, &w.built.sumocfg, w.net.clone(), cfg).context("starting SUMO")?;
+        SumoFeed::start(&w.sumo, &w.sumocfg, w.net.clone(), cfg).context("starting SUMO")?;
     let file =
         std::fs::File::create(&out).with_context(|| format!("creating {}", out.display()))?;
     let file = std::io::BufWriter::new(file);
@@ -367,7 +531,7 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
     let gzip = out
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
-    let bar = epoch_bar((t.minutes * 60.0) as u64, "exporting");
+    let bar = epoch_bar(horizon as u64, "exporting");
     let (epochs, failure) = if gzip {
         let gz = flate2::write::GzEncoder::new(file, flate2::Compression::default());
         let (gz, epochs, failure) = export_epochs(&mut feed, &header, gz, &bar)?;
@@ -390,10 +554,10 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
     feed.close().context("closing SUMO")?;
     println!(
         "{}: {epochs} epochs of SUMO traffic written to {}",
-        w.built.recipe.name,
+        w.name,
         out.display()
     );
-    if let Some(a) = &w.built.recipe.attribution {
+    if let Some(a) = &w.attribution {
         println!("{a}");
     }
     Ok(())

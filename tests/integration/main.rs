@@ -8,6 +8,7 @@ mod cli;
 mod networks;
 mod offline;
 mod runs;
+mod scenarios;
 mod support;
 mod sweep;
 mod tidy;

@@ -55,13 +55,24 @@ pub fn step_event_vars() -> [u8; 3] {
     ]
 }
 
-/// The set-up: SUMO's step length, the all-vehicles subscription, the simulation's.
+/// The set-up: SUMO's step length and time (the scenario's begin), the all-vehicles
+/// subscription, the simulation's.
 #[derive(Debug)]
 pub struct Setup {
     /// The queries.
     pub batch: Batch,
     step_length: Handle<f64>,
+    begin: Handle<f64>,
     subscriptions: [Handle<()>; 2],
+}
+
+/// What the set-up's reply says of the simulation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetupInfo {
+    /// SUMO's step length (s).
+    pub step_length: f64,
+    /// SUMO's time before the first step: the scenario's begin (s).
+    pub begin: f64,
 }
 
 impl Default for Setup {
@@ -75,6 +86,7 @@ impl Setup {
     pub fn new() -> Setup {
         let mut batch = Batch::new();
         let step_length = batch.get(simulation::DELTA_T, "");
+        let begin = batch.get(simulation::TIME, "");
         let vars: Vec<u8> = obs_columns().iter().map(|k| k.var).collect();
         let (sim, vehicles) = (Domain::SIMULATION, Domain::VEHICLE);
         let all = batch.subscribe_context(sim, "", vehicles, ALL_RANGE, &vars);
@@ -82,26 +94,31 @@ impl Setup {
         Setup {
             batch,
             step_length,
+            begin,
             subscriptions: [all, events],
         }
     }
 
-    /// Reads the answers: the step length; the subscriptions registered in `results`.
+    /// Reads the answers: the step length and begin; the subscriptions registered in
+    /// `results`.
     pub fn read(
         &self,
         reply: &BatchReply<'_>,
         results: &mut SubscriptionResults,
-    ) -> Result<f64, String> {
+    ) -> Result<SetupInfo, String> {
         let step_length = reply
             .get(self.step_length)
             .map_err(|e| format!("step length: {e}"))?;
+        let begin = reply
+            .get(self.begin)
+            .map_err(|e| format!("simulation time: {e}"))?;
         for &h in &self.subscriptions {
             reply.status(h).map_err(|e| format!("subscription: {e}"))?;
         }
         let sim = Domain::SIMULATION;
         results.register_table(sim.context_response, "", &obs_columns());
         results.register(sim.subscribe_response, "");
-        Ok(step_length)
+        Ok(SetupInfo { step_length, begin })
     }
 }
 

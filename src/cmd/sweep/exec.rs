@@ -310,9 +310,18 @@ fn resolve_source(
                 );
             }
             let w = crate::cmd::run::world_of(network, version)?;
+            if let Some(s) = &w.scenario {
+                // Checked once here (the epoch against the step, the warm-up against the end)
+                // rather than failing every task.
+                let mut probe = dreamr_bridge::sumo_feed::FeedConfig {
+                    horizon: minutes * 60.0,
+                    ..Default::default()
+                };
+                crate::cmd::run::apply_scenario(s, (*epoch, *warmup), Some(*seed), &mut probe)?;
+            }
             let source = Source::Network {
-                network: w.built.recipe.name.clone(),
-                build_key: w.built.key.clone(),
+                network: w.name.clone(),
+                build_key: w.key.clone(),
                 seed: *seed,
                 minutes: *minutes,
                 warmup: *warmup,

@@ -223,22 +223,23 @@ impl Exec<'_> {
             bail!("a co-simulation needs a network source");
         };
         let (start, goal) = default_start_goal(w.net.location.conv_boundary, seed);
+        let feed = feed_config(w, minutes, warmup, epoch, waypoint_spacing, seed)?;
         let header = EpisodeHeader {
-            num_epochs: (minutes * 60.0 / epoch).round() as u32,
+            num_epochs: (feed.horizon / epoch).round() as u32,
             start,
             goal,
             epoch_duration: epoch,
         };
         let mut a = agent(kind, self.cfg.replan_period, set, bounds, &header, sim_seed);
         let session = SessionConfig {
-            network: w.built.recipe.name.clone(),
+            network: w.name.clone(),
             out_dir: dir.to_path_buf(),
-            feed: feed_config(minutes, warmup, epoch, waypoint_spacing, seed),
+            feed,
             start: Some(start),
             goal: Some(goal),
             seed: sim_seed,
             pickup: false,
-            attribution: w.built.recipe.attribution.clone(),
+            attribution: w.attribution.clone(),
             compress_trace: matches!(self.runs, RunsDir::Keep(_)),
             interrupt: Some(&INTERRUPTED),
         };
@@ -248,7 +249,7 @@ impl Exec<'_> {
         );
         let report = run_session(
             &w.sumo,
-            &w.built.sumocfg,
+            &w.sumocfg,
             w.net.clone(),
             &session,
             a.as_mut(),
@@ -275,8 +276,16 @@ impl Exec<'_> {
     }
 }
 
-/// The feed of one episode, as `dreamr run` sets it up, SUMO seeded with `seed`.
-fn feed_config(minutes: f64, warmup: f64, epoch: f64, spacing: f64, seed: u64) -> FeedConfig {
+/// The feed of one episode, as `dreamr run` sets it up, SUMO seeded with `seed` (a user's
+/// scenario with its own options, cut at its end).
+fn feed_config(
+    w: &crate::cmd::run::World,
+    minutes: f64,
+    warmup: f64,
+    epoch: f64,
+    spacing: f64,
+    seed: u64,
+) -> anyhow::Result<FeedConfig> {
     let mut cfg = FeedConfig {
         epoch_duration: epoch,
         warmup,
@@ -284,6 +293,9 @@ fn feed_config(minutes: f64, warmup: f64, epoch: f64, spacing: f64, seed: u64) -
         ..FeedConfig::default()
     };
     cfg.waypoints.min_spacing = spacing;
-    cfg.sumo_args = vec!["--seed".into(), seed.to_string().into()];
-    cfg
+    match &w.scenario {
+        None => cfg.sumo_args = vec!["--seed".into(), seed.to_string().into()],
+        Some(s) => crate::cmd::run::apply_scenario(s, (epoch, warmup), Some(seed), &mut cfg)?,
+    }
+    Ok(cfg)
 }
