@@ -28,6 +28,7 @@ pub mod recording;
 use crate::fleet::{Fleet, FleetEvent, RouteNeeded};
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network};
+use crate::ride::RideFilter;
 use crate::waypoints::WaypointConfig;
 use dreamr_planner::feed::{Epoch, FeedRequest, Vec2};
 use queries::{Lights, Setup, StepTable};
@@ -96,6 +97,8 @@ pub struct CoreConfig {
     pub show_drone: bool,
     /// See [`Overlap`].
     pub overlap: Overlap,
+    /// The vehicles the drone may ride (the others are traffic only).
+    pub ride: RideFilter,
 }
 
 /// What a message the core asks the driver to send is.
@@ -201,8 +204,9 @@ enum Phase {
     Ended,
 }
 
-/// A vehicle's route as fetched: (SUMO id, (edge ids, length) or SUMO's error).
-type FetchedRoute = (String, Result<(Vec<String>, f64), String>);
+/// A vehicle's route as fetched: (SUMO id, (edge ids, length) or SUMO's error, whether the
+/// drone may ride it when it is new).
+type FetchedRoute = (String, Result<(Vec<String>, f64), String>, Option<bool>);
 
 /// The core (see the module doc).
 #[derive(Debug)]
@@ -234,6 +238,8 @@ pub struct FeedCore {
     routes: Batch,
     route_ids: Vec<RouteNeeded>,
     route_handles: Vec<(Handle<Vec<String>>, Handle<f64>)>,
+    /// Per route asked: the class and type queries of a new vehicle.
+    kind_handles: Vec<Option<(Handle<String>, Handle<String>)>>,
     fetched: Vec<FetchedRoute>,
     times: Batch,
     time_handles: Vec<(EdgeIdx, Handle<f64>)>,
@@ -281,6 +287,7 @@ impl FeedCore {
             routes: Batch::new(),
             route_ids: Vec::new(),
             route_handles: Vec::new(),
+            kind_handles: Vec::new(),
             fetched: Vec::new(),
             times: Batch::new(),
             time_handles: Vec::new(),
@@ -480,17 +487,26 @@ impl FeedCore {
                     .decode(reply, &mut self.entries)
                     .map_err(proto)?;
                 let ids = std::mem::take(&mut self.route_ids);
+                let ride = &self.cfg.ride;
                 self.fetched = ids
                     .into_iter()
                     .zip(&self.route_handles)
-                    .map(|(n, &(r, l))| {
+                    .zip(&self.kind_handles)
+                    .map(|((n, &(r, l)), kind)| {
                         let route = match (reply.get(r), reply.get(l)) {
                             (Ok(list), Ok(len)) => {
                                 Ok((list.iter().map(str::to_owned).collect(), len))
                             }
                             (Err(e), _) | (_, Err(e)) => Err(e.to_string()),
                         };
-                        (n.id, route)
+                        let rideable = n.new.then(|| match kind {
+                            Some((c, t)) => {
+                                let (c, t) = (reply.get(*c).ok(), reply.get(*t).ok());
+                                ride.matches(&n.id, c, t)
+                            }
+                            None => ride.matches(&n.id, None, None),
+                        });
+                        (n.id, route, rideable)
                     })
                     .collect();
                 self.work_due = true;
@@ -559,6 +575,12 @@ impl FeedCore {
             self.routes.clear();
             let b = &mut self.routes;
             self.route_handles = needed.iter().map(|n| queries::route(b, &n.id)).collect();
+            // A new vehicle's class and type, once, when the filter looks at them.
+            let kinds = self.cfg.ride.needs_kind();
+            self.kind_handles = needed
+                .iter()
+                .map(|n| (n.new && kinds).then(|| queries::kind(b, &n.id)))
+                .collect();
             self.route_ids = needed;
             self.phase = Phase::Routes;
         }
@@ -576,7 +598,10 @@ impl FeedCore {
         self.fleet
             .advance_step(|k| table.as_ref().and_then(|t| t.obs(k)));
         let t = self.step_time;
-        for (id, route) in std::mem::take(&mut self.fetched) {
+        for (id, route, rideable) in std::mem::take(&mut self.fetched) {
+            if let Some(r) = rideable {
+                self.fleet.set_rideable(&id, r);
+            }
             match route {
                 Ok((edges, len)) => {
                     if let Err(e) = self.fleet.set_route(&id, &edges, len, t) {

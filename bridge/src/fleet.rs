@@ -94,6 +94,8 @@ pub enum RouteError {
 pub struct RouteNeeded {
     /// SUMO id.
     pub id: String,
+    /// Whether the vehicle is new (its class and type are read with its first route).
+    pub new: bool,
 }
 
 /// The bridge's knowledge of the fleet.
@@ -289,6 +291,15 @@ impl Fleet {
         };
         car.cold.finished.push(info);
         self.events.push(event(car.cold.feed_id.clone()));
+    }
+
+    /// Marks vehicle `id` as one the drone may not ride (by its class, type or id; see
+    /// [`crate::ride`]): it stays traffic but is left out of the epochs. Unknown ids are
+    /// ignored.
+    pub fn set_rideable(&mut self, id: &str, rideable: bool) {
+        if let Some(&k) = self.by_sumo.get(id.as_bytes()) {
+            self.cars[k].cold.rideable = rideable;
+        }
     }
 
     /// Answers a [`RouteNeeded`]: the vehicle's route edges (SUMO ids) and length, at `time`.

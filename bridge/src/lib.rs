@@ -10,6 +10,7 @@ pub mod feed_core;
 pub mod fleet;
 pub mod frames;
 pub mod net;
+pub mod ride;
 pub mod session;
 pub mod sumo_feed;
 pub mod svg;

@@ -43,6 +43,8 @@ pub struct FeedConfig {
     pub overlap: Overlap,
     /// Record the feed's TraCI traffic into this file (see [`crate::feed_core::recording`]).
     pub record: Option<PathBuf>,
+    /// The vehicles the drone may ride (default: passenger cars and buses).
+    pub ride: crate::ride::RideFilter,
 }
 
 impl Default for FeedConfig {
@@ -60,6 +62,7 @@ impl Default for FeedConfig {
             pin_cpus: false,
             overlap: Overlap::for_this_machine(),
             record: None,
+            ride: crate::ride::RideFilter::default(),
         }
     }
 }
@@ -75,6 +78,7 @@ impl FeedConfig {
             pickup_stop: self.pickup_stop,
             show_drone: self.drone_poi || self.gui,
             overlap: self.overlap,
+            ride: self.ride.clone(),
         }
     }
 }

@@ -48,6 +48,11 @@ pub struct TrafficArgs {
     /// Planner epoch, seconds (the paper: 5).
     #[arg(long, default_value_t = 5.0)]
     epoch: f64,
+    /// What the drone may ride: vehicle classes, `vtype:TYPE` and `id:PATTERN` (glob),
+    /// comma-separated, or `all` (e.g. `passenger,bus`, `vtype:taxi`, `id:bus_*`). The others
+    /// are traffic only, never offered to the planner.
+    #[arg(long, default_value = "passenger,bus", value_name = "WHAT")]
+    ride: dreamr_bridge::ride::RideFilter,
     /// Minimum spacing of a car's waypoints along its route, metres.
     #[arg(long, default_value_t = 150.0)]
     waypoint_spacing: f64,
@@ -276,6 +281,7 @@ fn feed_config(t: &TrafficArgs, w: &World) -> anyhow::Result<FeedConfig> {
     };
     cfg.waypoints.min_spacing = t.waypoint_spacing;
     cfg.pin_cpus = t.pin_cpus;
+    cfg.ride = t.ride.clone();
     match &w.scenario {
         None => cfg.sumo_args = vec!["--seed".into(), t.seed().to_string().into()],
         Some(s) => apply_scenario(s, (t.epoch, t.warmup), t.seed, &mut cfg)?,
@@ -330,7 +336,7 @@ pub(crate) fn apply_scenario(
     // dreamr must own.
     cfg.sumo_args = s.options.iter().map(Into::into).collect();
     let mut owned: Vec<(&str, String)> = vec![
-        ("remote-port", "a free port".into()),
+        ("remote-port", "(a free port)".into()),
         ("no-step-log", "true".into()),
         ("duration-log.disable", "true".into()),
     ];

@@ -6,6 +6,7 @@
 
 use dreamr_bridge::fleet::FleetEvent;
 use dreamr_bridge::net::read_net;
+use dreamr_bridge::ride::RideFilter;
 use dreamr_bridge::sumo_feed::{FeedConfig, SumoFeed};
 use dreamr_networks::sumo::Sumo;
 use dreamr_planner::feed::{Epoch, TransitFeed};
@@ -82,11 +83,16 @@ fn fixture(sumo: &Sumo) -> (tempfile::TempDir, PathBuf) {
 }
 
 fn feed(sumo: &Sumo, cfg: &Path, warmup: f64) -> SumoFeed {
+    feed_riding(sumo, cfg, warmup, RideFilter::default())
+}
+
+fn feed_riding(sumo: &Sumo, cfg: &Path, warmup: f64, ride: RideFilter) -> SumoFeed {
     let c = dreamr_networks::sumocfg::SumoConfig::read(cfg, &[]).expect("config reads");
     let net = Arc::new(read_net(&c.net_file).expect("net parses"));
     let cfg_feed = FeedConfig {
         warmup,
         horizon: 120.0,
+        ride,
         ..FeedConfig::default()
     };
     SumoFeed::start(sumo, cfg, net, cfg_feed).expect("sumo starts")
@@ -120,8 +126,9 @@ fn the_scenarios_own_vehicles_step_and_begin_are_kept() {
             ids.insert(c.id.clone());
         }
     }
-    // Only the scenario's vehicles, by their own ids: no person, no container.
-    let flows = ["cars.", "cross.", "jam.", "trucks.", "bus_L1."];
+    // Only the scenario's vehicles, by their own ids: no person, no container, and (by the
+    // default --ride, passenger cars and buses) no truck, though the trucks drive.
+    let flows = ["cars.", "cross.", "jam.", "bus_L1."];
     for id in &ids {
         assert!(flows.iter().any(|f| id.starts_with(f)), "{id} in the feed");
     }
@@ -156,7 +163,44 @@ fn the_scenarios_own_vehicles_step_and_begin_are_kept() {
     for w in tracked.track.windows(2) {
         assert!((w[1].time - w[0].time - 0.25).abs() < 1e-9, "{:?}", w);
     }
+    assert!(
+        feed.events()
+            .iter()
+            .any(|(_, e)| matches!(e, FleetEvent::Departed(id) if id.starts_with("trucks."))),
+        "the trucks are traffic"
+    );
     feed.close().unwrap();
+}
+
+#[test]
+fn ride_chooses_by_vehicle_type_and_id_pattern() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (_dir, cfg) = fixture(&sumo);
+    let ids = |ride: &str| {
+        let mut f = feed_riding(&sumo, &cfg, 2.0, ride.parse().unwrap());
+        let _log = crate::support::SumoLogOnFailure::new(f.log_path());
+        let eps = epochs(&mut f, 10);
+        f.close().unwrap();
+        eps.iter()
+            .flat_map(|e| e.cars.iter().map(|c| c.id.clone()))
+            .collect::<std::collections::BTreeSet<String>>()
+    };
+    let trucks = ids("vtype:truck");
+    assert!(
+        !trucks.is_empty() && trucks.iter().all(|i| i.starts_with("trucks.")),
+        "{trucks:?}"
+    );
+    let buses = ids("id:bus_*");
+    assert!(
+        !buses.is_empty() && buses.iter().all(|i| i.starts_with("bus_L1.")),
+        "{buses:?}"
+    );
+    let classes = ids("bus,truck");
+    assert_eq!(classes, &trucks | &buses);
+    let all = ids("all");
+    assert!(all.is_superset(&classes) && all.iter().any(|i| i.starts_with("cars.")));
 }
 
 fn run(sumo: &Sumo, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {

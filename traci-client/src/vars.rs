@@ -43,6 +43,8 @@ pub mod vehicle {
         LENGTH: f64 = VAR_LENGTH;
         /// Vehicle type id.
         TYPE: String = VAR_TYPE;
+        /// Vehicle class of its type (`passenger`, `bus`, ...).
+        VEHICLE_CLASS: String = VAR_VEHICLECLASS;
         /// Distance driven, metres.
         DISTANCE: f64 = VAR_DISTANCE;
         /// Acceleration in m/s².

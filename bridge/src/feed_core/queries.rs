@@ -239,6 +239,11 @@ pub fn route(b: &mut Batch, id: &str) -> (Handle<Vec<String>>, Handle<f64>) {
     (b.get(vehicle::ROUTE, id), b.get(vehicle::LENGTH, id))
 }
 
+/// Queues a vehicle's class and type id (read once, with its first route).
+pub fn kind(b: &mut Batch, id: &str) -> (Handle<String>, Handle<String>) {
+    (b.get(vehicle::VEHICLE_CLASS, id), b.get(vehicle::TYPE, id))
+}
+
 /// Queues an edge's current travel time.
 pub fn travel_time(b: &mut Batch, id: &str) -> Handle<f64> {
     b.get(edge::CURRENT_TRAVEL_TIME, id)

@@ -92,6 +92,8 @@ pub(super) struct Cold {
     pub(super) next_wp_id: u32,
     /// The ETA tracker's slot of `feed_id` (`None`: nothing predicted for it yet).
     pub(super) eta_slot: Option<CarSlot>,
+    /// Whether the drone may ride it (else it is traffic only, never in an epoch).
+    pub(super) rideable: bool,
 }
 
 impl Car {
@@ -126,6 +128,7 @@ impl Car {
                 finished: Vec::new(),
                 next_wp_id: 1,
                 eta_slot: None,
+                rideable: true,
             }),
         }
     }

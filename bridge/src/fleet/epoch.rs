@@ -71,7 +71,8 @@ impl Fleet {
         let end = draft.next.saturating_add(cars).min(draft.live.len());
         for n in draft.next..end {
             let car = &self.cars[draft.live[n]];
-            let Some(plan) = car.cold.plan.as_ref().filter(|_| car.life == Life::Active) else {
+            let offered = car.life == Life::Active && car.cold.rideable;
+            let Some(plan) = car.cold.plan.as_ref().filter(|_| offered) else {
                 continue;
             };
             let Some(o) = car.last.as_ref() else {
@@ -97,12 +98,22 @@ impl Fleet {
         let mut cars = Vec::with_capacity(live.len());
         for (&k, route) in live.iter().zip(routes) {
             let car = &mut self.cars[k];
-            cars.append(&mut car.cold.finished);
+            if car.cold.rideable {
+                cars.append(&mut car.cold.finished);
+            } else {
+                car.cold.finished.clear();
+            }
             if car.life != Life::Active {
                 car.life = Life::Done;
                 continue;
             }
             keep.push(k);
+            if !car.cold.rideable {
+                // Traffic only: its sub-step track is dropped, nothing is predicted for it.
+                car.track_n = 0;
+                car.track.clear();
+                continue;
+            }
             let Some(route) = route.or_else(|| self.route_of(&self.cars[k], time)) else {
                 continue;
             };

@@ -81,6 +81,7 @@ impl Fleet {
                 };
                 needed.push(RouteNeeded {
                     id: car.cold.sumo_id.clone(),
+                    new: car.life == Life::New,
                 });
                 route_id.clone_into(&mut car.cold.pending_route_id);
             }

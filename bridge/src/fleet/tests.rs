@@ -387,3 +387,35 @@ fn an_epoch_in_two_halves_is_the_epoch() {
     assert_eq!(draft.computed(), 0);
     assert_eq!(split.epoch_finish(draft), whole.epoch(25.0));
 }
+
+#[test]
+fn a_car_the_drone_may_not_ride_drives_but_is_never_in_an_epoch() {
+    let mut f = fleet();
+    for t in 0..=5u32 {
+        let rows = vec![
+            obs("car", 5.0 + 10.0 * f64::from(t), "r0"),
+            obs("truck", 105.0 + 10.0 * f64::from(t), "r1"),
+        ];
+        for need in f.observe_step(f64::from(t), rows, &StepEvents::default()) {
+            assert_eq!(need.new, t == 0, "{need:?}");
+            if need.new {
+                f.set_rideable(&need.id, need.id == "car");
+            }
+            f.set_route(&need.id, &route(), 4.0, f64::from(t)).unwrap();
+        }
+    }
+    let ids =
+        |e: &dreamr_planner::feed::Epoch| e.cars.iter().map(|c| c.id.clone()).collect::<Vec<_>>();
+    assert_eq!(ids(&f.epoch(5.0)), ["car"]);
+    // Its arrival is not reported either: the planner never saw it.
+    let ev = StepEvents {
+        arrived: vec!["truck".into()],
+        ..StepEvents::default()
+    };
+    f.observe_step(6.0, vec![obs("car", 65.0, "r0")], &ev);
+    assert_eq!(ids(&f.epoch(6.0)), ["car"]);
+    assert!(
+        f.take_events()
+            .contains(&FleetEvent::Arrived("truck".into()))
+    );
+}
