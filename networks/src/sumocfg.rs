@@ -113,7 +113,7 @@ impl SumoConfig {
         let begin = time("begin")?.unwrap_or(0.0);
         let end = time("end")?.filter(|&e| e >= 0.0);
         let step_length = time("step-length")?.unwrap_or(1.0);
-        if !(step_length > 0.0) {
+        if step_length.is_nan() || step_length <= 0.0 {
             return Err(bad(format!("step-length {step_length} must be positive")));
         }
         if let Some(end) = end.filter(|&e| e <= begin) {
@@ -145,8 +145,11 @@ impl SumoConfig {
     }
 }
 
+/// Options as (name, value), in order.
+type Options = Vec<(String, String)>;
+
 /// The options of a configuration's text: (options, gui-only options), as (name, value).
-fn parse_options(text: &str) -> Result<(Vec<(String, String)>, Vec<(String, String)>), String> {
+fn parse_options(text: &str) -> Result<(Options, Options), String> {
     use quick_xml::events::Event;
     let mut reader = quick_xml::Reader::from_str(text);
     let mut depth = 0usize;

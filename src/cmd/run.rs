@@ -259,8 +259,8 @@ fn scenario_key(s: &Scenario) -> anyhow::Result<String> {
         .chain(&c.route_files)
         .chain(&c.additional_files);
     for f in files {
-        let mut file =
-            std::fs::File::open(f).with_context(|| format!("opening {} of the scenario", f.display()))?;
+        let mut file = std::fs::File::open(f)
+            .with_context(|| format!("opening {} of the scenario", f.display()))?;
         std::io::copy(&mut file, &mut h).with_context(|| format!("reading {}", f.display()))?;
     }
     let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
