@@ -324,3 +324,53 @@ fn the_wheels_game_scenarios_run_with_their_own_demand_and_step() {
         assert!(out.join("trace.json").is_file(), "{name}");
     }
 }
+
+#[test]
+fn export_episode_and_a_sweep_run_the_scenario() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (dir, cfg) = fixture(&sumo);
+    let episode = dir.path().join("city-episode.json");
+    let r = crate::support::dreamr(Some(&sumo))
+        .arg("export-episode")
+        .arg("--network")
+        .arg(&cfg)
+        .args(["--warmup", "10", "--minutes", "1", "-o"])
+        .arg(&episode)
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = std::fs::read_to_string(&episode).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let epochs = v["epochs"].as_object().unwrap();
+    assert_eq!(epochs.len(), 13);
+    assert!(text.contains("\"bus_L1.0\"") && !text.contains("\"trucks.0\""));
+    let out = dir.path().join("sweep");
+    let r = crate::support::dreamr(Some(&sumo))
+        .args(["sweep", "run", "--out"])
+        .arg(&out)
+        .arg("--network")
+        .arg(&cfg)
+        .args(["--minutes", "2", "--warmup", "10", "--episodes", "1"])
+        .args(["--methods", "direct", "--alphas", "0.5", "-j", "1"])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let results = std::fs::read_to_string(out.join("results.jsonl")).unwrap();
+    assert_eq!(results.lines().count(), 1, "{results}");
+    // The scenario's epoch check runs when the sweep is prepared.
+    let r = crate::support::dreamr(Some(&sumo))
+        .args(["sweep", "run", "--out"])
+        .arg(dir.path().join("bad"))
+        .arg("--network")
+        .arg(&cfg)
+        .args(["--epoch", "5.1", "--episodes", "1", "--methods", "direct"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&r.stderr);
+    assert!(
+        !r.status.success() && stderr.contains("not a whole number"),
+        "{stderr}"
+    );
+}
