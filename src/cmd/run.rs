@@ -234,7 +234,17 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
         }
     });
     bar.finish_and_clear();
-    let built: BuiltNetwork = built.with_context(|| format!("building network {}", recipe.name))?;
+    let built: BuiltNetwork = built.map_err(|e| match e {
+        // `networks build`'s hint names its own flags; `run` has neither.
+        dreamr_networks::NetworkError::MissingData { path, dir } => anyhow::anyhow!(
+            "building network {}: data file {} not found (data directory {}); set DREAMR_OSM_DIR to the directory holding it, or build the network first with `dreamr networks build {} --data-dir DIR` (or `--download` for a recipe with a bbox)",
+            recipe.name,
+            path.display(),
+            dir.display(),
+            recipe.name
+        ),
+        e => anyhow::Error::new(e).context(format!("building network {}", recipe.name)),
+    })?;
     let net = read_net(&built.net_file).context("reading the network")?;
     Ok(World {
         sumo,

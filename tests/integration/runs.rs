@@ -341,3 +341,34 @@ fn dreamr_run_with_the_rhc_baseline_reaches_the_goal() {
     );
     assert!(m["metrics"].get("fallbacks").is_none(), "{m}");
 }
+
+/// `dreamr run` without the network's data: the last line says what to do with the flags and
+/// variables there are (`run` has no `--data-dir` or `--download`; `networks build` has).
+#[test]
+fn run_without_the_data_names_only_what_run_and_networks_build_take() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (cache, data) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
+    let out = dreamr_run(&sumo, &cache.path().join("out"), &["--network", "sf-north"])
+        .env("DREAMR_CACHE_DIR", cache.path())
+        .env("DREAMR_OSM_DIR", data.path())
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(
+        last.contains("sf_northeast_ncst_parking_2019.net.xml.gz"),
+        "{last}"
+    );
+    assert!(last.contains("DREAMR_OSM_DIR"), "{last}");
+    assert!(
+        last.contains("`dreamr networks build sf-north --data-dir DIR`"),
+        "{last}"
+    );
+    // Every flag named is one of `networks build`, inside its command.
+    let flags = last.matches("--").count();
+    let of_build = last.matches("--data-dir DIR`").count() + last.matches("`--download`").count();
+    assert_eq!(flags, of_build, "{last}");
+}
