@@ -8,6 +8,7 @@ use crate::fleet::{Fleet, FleetEvent};
 use crate::frames::{FrameError, Frames};
 use crate::net::Network;
 use crate::waypoints::WaypointConfig;
+use dreamr_networks::process::Watchdog;
 use dreamr_planner::feed::{Epoch, FeedError, FeedRequest, TransitFeed};
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
@@ -87,17 +88,20 @@ impl FeedConfig {
 #[derive(Debug, thiserror::Error)]
 pub enum BridgeError {
     /// SUMO could not be started.
-    #[error("cannot start sumo: {0}")]
+    #[error("cannot start sumo")]
     Launch(#[from] traci_client::LaunchError),
     /// The network's projection is not understood.
-    #[error("the network's frames: {0}")]
+    #[error("the network's frames")]
     Frames(#[from] FrameError),
     /// SUMO died or stopped answering during the run, or answered what the feed cannot use.
-    #[error("sumo died at simulation time {time:.0} s ({cause}); last lines of its log {}: {}", log.display(), last_lines.join(" | "))]
+    #[error("sumo died at simulation time {time:.0} s{}{}", exit.as_ref().map(|e| format!(" (sumo {e})")).unwrap_or_default(), quoted(last_lines, log))]
     SumoDied {
         /// SUMO time of the last completed step.
         time: f64,
+        /// How SUMO ended, in words (`was killed by SIGKILL`), when it has.
+        exit: Option<String>,
         /// What the feed saw.
+        #[source]
         cause: FeedCause,
         /// SUMO's `Error:` lines, or its last lines.
         last_lines: Vec<String>,
@@ -108,7 +112,7 @@ pub enum BridgeError {
     #[error(transparent)]
     Record(#[from] RecordingError),
     /// Closing the connection failed.
-    #[error("closing sumo: {0}")]
+    #[error("closing sumo")]
     Close(ClientError),
 }
 
@@ -121,6 +125,31 @@ pub enum FeedCause {
     /// A reply the core cannot use.
     #[error(transparent)]
     Core(#[from] CoreError),
+}
+
+/// `"; its log X ends: a | b"`, or `"; its log X is empty"` when SUMO wrote nothing.
+fn quoted(lines: &[String], log: &Path) -> String {
+    if lines.is_empty() {
+        format!("; its log {} holds nothing", log.display())
+    } else {
+        format!("; its log {} ends: {}", log.display(), lines.join(" | "))
+    }
+}
+
+impl BridgeError {
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            BridgeError::Launch(_) => "check that SUMO runs (`dreamr sumo locate`) and that the network builds (`dreamr networks build NAME --force`)".into(),
+            BridgeError::Frames(_) => "rebuild the network (`dreamr networks build NAME --force`); its <location> projection cannot be read".into(),
+            BridgeError::SumoDied { log, .. } => format!(
+                "the outputs so far are kept; see SUMO's log {} for why it stopped, then run again",
+                log.display()
+            ),
+            BridgeError::Record(_) => "check that the recording's directory can be written".into(),
+            BridgeError::Close(_) => "none needed: the run's outputs are complete; SUMO's own outputs may be cut short".into(),
+        }
+    }
 }
 
 impl From<BridgeError> for FeedError {
@@ -158,6 +187,9 @@ pub struct FeedTimings {
 #[derive(Debug)]
 pub struct SumoFeed {
     sim: Simulation,
+    /// Leads SUMO's process group; dropped after `sim` (fields drop in order), killing
+    /// whatever is left of the group.
+    _watchdog: Watchdog,
     core: FeedCore,
     reply: Vec<u8>,
     record: Option<Recorder>,
@@ -185,7 +217,24 @@ impl SumoFeed {
         opts.gui = cfg.gui;
         opts.log_path = cfg.log_path.clone();
         opts.args.extend(cfg.sumo_args.iter().cloned());
-        let sim = traci_client::launch(&opts)?;
+        // SUMO in a process group of its own, killed with this process however it ends (see
+        // dreamr_networks::process); the terminal's Ctrl-C reaches only this process, which
+        // ends the run cleanly.
+        let watchdog = Watchdog::start().map_err(|source| {
+            BridgeError::Launch(traci_client::LaunchError::Spawn {
+                program: "/bin/sh (the watchdog of sumo's process group)".into(),
+                source,
+            })
+        })?;
+        let sim = traci_client::launch_with(
+            || {
+                let mut c = std::process::Command::new(&opts.program);
+                c.envs(opts.env.iter().map(|(k, v)| (k, v)));
+                watchdog.adopt(&mut c);
+                c
+            },
+            &opts,
+        )?;
         if cfg.pin_cpus {
             pin_cpus(sim.process.pid());
         }
@@ -193,6 +242,7 @@ impl SumoFeed {
         let core = FeedCore::new(net, frames, cfg.core());
         let mut feed = SumoFeed {
             sim,
+            _watchdog: watchdog,
             core,
             reply: Vec::new(),
             record,
@@ -309,12 +359,20 @@ impl SumoFeed {
     }
 
     fn died(&mut self, cause: FeedCause) -> BridgeError {
-        // Give a dying SUMO a moment to finish writing its log.
-        let _ = self.sim.process.wait_or_kill(Duration::from_millis(500));
+        // Give a dying SUMO a moment to finish writing its log (and be reaped, to say how it
+        // ended); one still running after that was killed here, which says nothing about it.
+        let exited = self.sim.process.try_wait().ok().flatten().or_else(|| {
+            std::thread::sleep(Duration::from_millis(500));
+            self.sim.process.try_wait().ok().flatten()
+        });
+        if exited.is_none() {
+            let _ = self.sim.process.kill();
+        }
         let log = self.sim.process.log_path().to_path_buf();
         let text = std::fs::read_to_string(&log).unwrap_or_default();
         BridgeError::SumoDied {
             time: self.core.clock().now.0,
+            exit: exited.map(dreamr_networks::process::describe_exit),
             cause,
             last_lines: traci_client::launcher::error_lines(&text),
             log,

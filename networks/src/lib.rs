@@ -30,6 +30,7 @@ pub mod cache;
 mod error;
 pub mod lock;
 pub mod paths;
+pub mod process;
 mod recipe;
 pub mod scenario;
 pub mod stats;

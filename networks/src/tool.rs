@@ -6,9 +6,10 @@
 //! machine, in any directory, on any day.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 use crate::error::NetworkError;
+use crate::process;
 
 /// How many of a tool's own lines an error carries at most.
 const MAX_ERROR_LINES: usize = 12;
@@ -25,11 +26,18 @@ pub(crate) fn run(
     cmd.current_dir(cwd);
     let program = PathBuf::from(cmd.get_program());
     tracing::debug!(?cmd, "running {tool}");
-    let out = cmd.output().map_err(|source| NetworkError::Spawn {
+    cmd.stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    let spawn_err = |source| NetworkError::Spawn {
         tool: tool.to_string(),
-        program,
+        program: program.clone(),
         source,
-    })?;
+    };
+    // The tool and anything it starts are killed with this process (see `process`).
+    let (child, mut group) = process::spawn_watched(&mut cmd).map_err(spawn_err)?;
+    let out = child.wait_with_output().map_err(spawn_err)?;
+    group.end_group();
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let text = format!("$ {cmd:?}\n--- stdout\n{stdout}\n--- stderr\n{stderr}");
@@ -39,7 +47,7 @@ pub(crate) fn run(
     }
     Err(NetworkError::Tool {
         tool: tool.to_string(),
-        status: out.status.to_string(),
+        status: process::describe_exit(out.status),
         lines: error_lines(&stderr, &stdout),
         log: log.to_path_buf(),
     })

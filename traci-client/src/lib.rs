@@ -51,5 +51,5 @@ pub mod vars;
 
 pub use batch::{Batch, BatchReply, Handle, StopRequest};
 pub use client::{Client, ClientError, ClientOptions, StepReply, SubscriptionKey};
-pub use launcher::{LaunchError, LaunchOptions, Simulation, launch};
+pub use launcher::{LaunchError, LaunchOptions, Simulation, launch, launch_with};
 pub use proto::{Domain, Var};
