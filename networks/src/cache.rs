@@ -91,6 +91,57 @@ fn platform_cache(env: &Env) -> PathBuf {
     }
 }
 
+/// How old a temporary file must be to be removed even when a process of its PID is alive
+/// (the PID reused): no save takes longer than a few seconds.
+const STALE_TEMPORARY_AGE: std::time::Duration = std::time::Duration::from_secs(3600);
+
+/// Removes the temporary files (`<name>.tmp<PID>`) that a process killed while saving a cache
+/// entry left in `dir`: those whose process is gone, or older than an hour. Returns the
+/// files removed (each is logged too).
+pub fn remove_stale_temporaries(dir: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        let path = e.path();
+        let Some(pid) = temporary_pid(&path) else {
+            continue;
+        };
+        let old = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .is_ok_and(|t| t.elapsed().is_ok_and(|age| age > STALE_TEMPORARY_AGE));
+        if (old || !process_alive(pid)) && std::fs::remove_file(&path).is_ok() {
+            tracing::info!("removed {}, left by an interrupted save", path.display());
+            removed.push(path);
+        }
+    }
+    removed
+}
+
+/// The PID of a `<name>.tmp<PID>` file name.
+fn temporary_pid(path: &Path) -> Option<u32> {
+    let name = path.file_name()?.to_str()?;
+    let (_, pid) = name.rsplit_once(".tmp")?;
+    if pid.is_empty() || !pid.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    pid.parse().ok()
+}
+
+/// Whether a process of that PID runs (this one's own counts); `true` where `/proc` cannot
+/// tell, so only the age removes files there.
+pub fn process_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    if !Path::new("/proc/self").exists() {
+        return true;
+    }
+    Path::new(&format!("/proc/{pid}")).exists()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -171,6 +222,25 @@ mod tests {
             };
             assert_eq!(resolve(&rel, None), Path::new("/home/u/.cache/dreamr"));
         }
+    }
+
+    #[test]
+    fn temporaries_of_dead_processes_are_removed_and_others_kept() {
+        let dir = tempfile::tempdir().unwrap();
+        let d = dir.path();
+        let own = d.join(format!("p.tmp{}", std::process::id()));
+        let dead = d.join(format!("q.dpol.tmp{}", u32::MAX - 1));
+        for p in [&own, &dead, &d.join("r.dpol"), &d.join("s.tmpx1")] {
+            std::fs::write(p, "x").unwrap();
+        }
+        let removed = remove_stale_temporaries(d);
+        if Path::new("/proc/self").exists() {
+            assert_eq!(removed, vec![dead.clone()]);
+            assert!(!dead.exists());
+        }
+        assert!(own.exists() && d.join("r.dpol").exists() && d.join("s.tmpx1").exists());
+        assert_eq!(temporary_pid(Path::new("a.tmp12")), Some(12));
+        assert_eq!(temporary_pid(Path::new("a.tmp")), None);
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! The errors of recipe loading and network building; each message says what to fix.
+//! The errors of recipe loading and network building: each names what failed, and
+//! [`NetworkError::fix`] says what to do about it.
 
 use std::path::PathBuf;
 
@@ -6,9 +7,7 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 pub enum NetworkError {
     /// No built-in recipe of that name.
-    #[error(
-        "unknown network {name:?}; known networks: {known} (or give the path of a recipe .toml)"
-    )]
+    #[error("unknown network {name:?} (known networks: {known})")]
     UnknownNetwork {
         /// The name asked for.
         name: String,
@@ -25,7 +24,7 @@ pub enum NetworkError {
     },
     /// The recipe's data file is not in the data directory.
     #[error(
-        "data file {} not found (data directory {}); point DREAMR_OSM_DIR or --data-dir at the directory holding it, or use --download for a recipe with a bbox",
+        "data file {} not found (data directory {})",
         .path.display(), .dir.display()
     )]
     MissingData {
@@ -40,12 +39,12 @@ pub enum NetworkError {
         /// The recipe name.
         name: String,
     },
-    /// A SUMO tool exited with an error; `lines` are its own error lines.
-    #[error("{tool} failed ({status}); its log is {}:\n{}", .log.display(), .lines.join("\n"))]
+    /// A SUMO tool failed; `lines` are its own error lines.
+    #[error("{tool} {status} (its log: {}):\n{}", .log.display(), .lines.join("\n"))]
     Tool {
         /// The tool (`netconvert`, `randomTrips.py`, ...).
         tool: String,
-        /// Its exit status.
+        /// How it ended, in words (`exited with status 1`, `was killed by SIGKILL`).
         status: String,
         /// The error lines it printed.
         lines: Vec<String>,
@@ -53,13 +52,14 @@ pub enum NetworkError {
         log: PathBuf,
     },
     /// A SUMO tool could not be started at all.
-    #[error("cannot run {tool} ({}): {source}", .program.display())]
+    #[error("cannot run {tool} ({})", .program.display())]
     Spawn {
         /// The tool.
         tool: String,
         /// The program that was started.
         program: PathBuf,
         /// Why it failed.
+        #[source]
         source: std::io::Error,
     },
     /// A tool succeeded but an output it should have written is missing or unreadable.
@@ -73,17 +73,18 @@ pub enum NetworkError {
         problem: String,
     },
     /// Another build of the same network held its lock for too long.
-    #[error("another build of this network is still running (lock {}); wait, or remove the lock if no build runs", .path.display())]
+    #[error("another build of this network is still running (lock {})", .path.display())]
     LockTimeout {
         /// The lock file.
         path: PathBuf,
     },
     /// Reading or writing a file of the build failed.
-    #[error("{}: {source}", .path.display())]
+    #[error("{}", .path.display())]
     Io {
         /// The file or directory.
         path: PathBuf,
         /// The OS error.
+        #[source]
         source: std::io::Error,
     },
 }
@@ -93,5 +94,39 @@ impl NetworkError {
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> NetworkError {
         let path = path.into();
         move |source| NetworkError::Io { path, source }
+    }
+
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            NetworkError::UnknownNetwork { .. } => {
+                "use a name from `dreamr networks list`, or give the path of a recipe .toml".into()
+            }
+            NetworkError::Recipe { .. } => {
+                "correct the recipe (networks/README.md describes every key)".into()
+            }
+            NetworkError::MissingData { .. } => "point DREAMR_OSM_DIR or --data-dir at the directory holding it, or use --download for a recipe with a bbox".into(),
+            NetworkError::NoBBox { .. } => "build it without --download".into(),
+            NetworkError::Tool { tool, log, .. } => format!(
+                "correct what {tool}'s lines above name (a recipe option, the data file); its whole output is in {}",
+                log.display()
+            ),
+            NetworkError::Spawn { .. } => {
+                "check the SUMO installation with `dreamr sumo locate` (`dreamr sumo install` makes one)".into()
+            }
+            NetworkError::BadOutput { path, .. } => format!(
+                "build the network again with `dreamr networks build NAME --force`; the tools' logs are in {}",
+                path.parent()
+                    .map(|d| d.join("logs").display().to_string())
+                    .unwrap_or_default()
+            ),
+            NetworkError::LockTimeout { path } => format!(
+                "wait for the other build, or remove {} if no build runs",
+                path.display()
+            ),
+            NetworkError::Io { .. } => {
+                "check that the cache directory can be written (DREAMR_CACHE_DIR selects another)".into()
+            }
+        }
     }
 }

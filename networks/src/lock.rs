@@ -56,7 +56,7 @@ fn lock_holder_dead(path: &Path) -> bool {
         return false;
     };
     match text.trim().parse::<u32>() {
-        Ok(pid) => Path::new("/proc/self").exists() && !Path::new(&format!("/proc/{pid}")).exists(),
+        Ok(pid) => !crate::cache::process_alive(pid),
         // Being written right now, or garbage: treat garbage older than a minute as stale.
         Err(_) => std::fs::metadata(path)
             .and_then(|m| m.modified())

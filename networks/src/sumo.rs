@@ -137,24 +137,20 @@ impl LocateOptions {
 pub enum SumoError {
     /// No SUMO anywhere.
     #[error(
-        "SUMO not found (SUMO_HOME unset, no `sumo` on PATH, no project-local install in {local}); run `dreamr sumo install`"
+        "SUMO not found (SUMO_HOME unset, no `sumo` on PATH, no project-local install in {local})"
     )]
     NotFound {
         /// Where the project-local install would be.
         local: PathBuf,
     },
     /// `SUMO_HOME` set but holds no SUMO.
-    #[error(
-        "SUMO_HOME={home} has no bin/sumo; point SUMO_HOME at a SUMO {PINNED_VERSION} install or unset it"
-    )]
+    #[error("SUMO_HOME={home} has no bin/sumo")]
     BadSumoHome {
         /// The value of SUMO_HOME.
         home: PathBuf,
     },
     /// The found SUMO has the wrong version.
-    #[error(
-        "found SUMO {found} at {path} (via {source_}), but dreamr needs {ACCEPTED_SERIES}x: set SUMO_HOME to a SUMO {PINNED_VERSION} (`dreamr sumo install` makes one project-locally and prints it), or pass --allow-any-sumo-version (DREAMR_ALLOW_ANY_SUMO=1) to try this one"
-    )]
+    #[error("found SUMO {found} at {path} (via {source_}), but dreamr needs {ACCEPTED_SERIES}x")]
     WrongVersion {
         /// The version the binary reported.
         found: String,
@@ -172,17 +168,13 @@ pub enum SumoError {
         detail: String,
     },
     /// No usable python.
-    #[error(
-        "no python 3 found to install SUMO (tried {tried}); install python3 with pip and venv (Debian: apt install python3-pip python3-venv) or set DREAMR_PYTHON"
-    )]
+    #[error("no python 3 found to install SUMO (tried {tried})")]
     NoPython {
         /// Interpreters tried.
         tried: String,
     },
     /// Creating the virtual environment failed.
-    #[error(
-        "could not create a python virtual environment in {dir}: {detail}; install python3-venv (or set DREAMR_PYTHON)"
-    )]
+    #[error("could not create a python virtual environment in {dir}: {detail}")]
     Venv {
         /// Target directory.
         dir: PathBuf,
@@ -190,9 +182,7 @@ pub enum SumoError {
         detail: String,
     },
     /// pip failed (registry unreachable, wheel missing for this platform ...).
-    #[error(
-        "pip could not install {what} (is the package registry reachable? PIP_INDEX_URL selects another): {detail}"
-    )]
+    #[error("pip could not install {what}: {detail}")]
     Pip {
         /// Requirements.
         what: String,
@@ -200,18 +190,46 @@ pub enum SumoError {
         detail: String,
     },
     /// Another process holds the install lock for too long.
-    #[error(
-        "timed out waiting for another install to finish (lock file {0}); remove it if no install is running"
-    )]
+    #[error("timed out waiting for another install to finish (lock file {0})")]
     LockTimeout(PathBuf),
     /// Filesystem error.
-    #[error("{context}: {source}")]
+    #[error("{context}")]
     Io {
         /// What was being done.
         context: String,
         /// The error.
+        #[source]
         source: std::io::Error,
     },
+}
+
+impl SumoError {
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            SumoError::NotFound { .. } => "run `dreamr sumo install`, or set SUMO_HOME".into(),
+            SumoError::BadSumoHome { .. } => {
+                format!("point SUMO_HOME at a SUMO {PINNED_VERSION} install or unset it")
+            }
+            SumoError::WrongVersion { .. } => format!(
+                "set SUMO_HOME to a SUMO {PINNED_VERSION} (`dreamr sumo install` makes one project-locally and prints it), or pass --allow-any-sumo-version (DREAMR_ALLOW_ANY_SUMO=1) to try this one"
+            ),
+            SumoError::Version { .. } => format!(
+                "check that this SUMO runs (`sumo --version`), or set SUMO_HOME to a SUMO {PINNED_VERSION}"
+            ),
+            SumoError::NoPython { .. } => "install python3 with pip and venv (Debian: apt install python3-pip python3-venv) or set DREAMR_PYTHON".into(),
+            SumoError::Venv { .. } => "install python3-venv (or set DREAMR_PYTHON)".into(),
+            SumoError::Pip { .. } => {
+                "check that the package registry is reachable (PIP_INDEX_URL selects another)".into()
+            }
+            SumoError::LockTimeout(p) => {
+                format!("remove {} if no install is running", p.display())
+            }
+            SumoError::Io { .. } => {
+                "check that the cache directory can be written (DREAMR_CACHE_DIR selects another)".into()
+            }
+        }
+    }
 }
 
 fn io_err(context: impl Into<String>) -> impl FnOnce(std::io::Error) -> SumoError {

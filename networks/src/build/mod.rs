@@ -20,7 +20,8 @@ use crate::{paths, stats};
 /// Bump when the builder's output changes for the same recipe, so old caches are rebuilt.
 const BUILDER_VERSION: &str = "dreamr-networks build 1";
 
-/// The file holding the key of the build in a network's directory; written last.
+/// The file holding the key of the build and the checksums of its outputs in a network's
+/// directory; written last (see [`manifest`]).
 const KEY_FILE: &str = "build.key";
 
 /// How to build.
@@ -116,6 +117,21 @@ pub struct BuiltNetwork {
     pub key: String,
     /// Whether this call built it (false: it was up to date).
     pub rebuilt: bool,
+    /// Set when the cached copy was damaged (a file missing, truncated or changed, or a build
+    /// that never finished) and this call built it again: what was wrong.
+    pub healed: Option<String>,
+}
+
+impl BuiltNetwork {
+    /// The files of the cache entry that the build key vouches for, checked by their
+    /// checksums on every use (see [`manifest`]).
+    pub fn files(&self) -> Vec<PathBuf> {
+        vec![
+            self.net_file.clone(),
+            self.route_file.clone(),
+            self.sumocfg.clone(),
+        ]
+    }
 }
 
 /// Where the network's road data comes from in this build.
@@ -159,10 +175,20 @@ pub fn build(
         stats: NetStats::default(),
         key,
         rebuilt: false,
+        healed: None,
     };
     // Checked under the lock: a concurrent build of the same network may just have finished it.
     let _lock = BuildLock::acquire(&built.dir.with_extension("lock"))?;
-    if !opts.force && is_up_to_date(&built) {
+    crate::cache::remove_stale_temporaries(&built.dir);
+    let state = manifest::check(&built.dir, &built.key, &built.files());
+    if let CacheState::Damaged(why) = &state {
+        tracing::warn!(
+            "the cached network {} is damaged ({why}); building it again",
+            recipe.name
+        );
+        built.healed = Some(why.clone());
+    }
+    if !opts.force && state == CacheState::Valid {
         progress(Progress::UpToDate);
     } else {
         let stages = if matches!(input, Input::Download(_)) {
@@ -236,14 +262,6 @@ fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
-fn is_up_to_date(b: &BuiltNetwork) -> bool {
-    let key = std::fs::read_to_string(b.dir.join(KEY_FILE)).unwrap_or_default();
-    key.trim() == b.key
-        && [&b.net_file, &b.route_file, &b.sumocfg]
-            .iter()
-            .all(|p| p.is_file())
-}
-
 /// One build in progress: the stages and the files they pass along.
 struct Builder<'a> {
     sumo: &'a Sumo,
@@ -306,9 +324,7 @@ impl<'a> Builder<'a> {
         self.stage(Stage::Trips, "randomTrips.py", Builder::trips)?;
         self.stage(Stage::Routing, "duarouter", Builder::routing)?;
         self.stage(Stage::Config, "dreamr", Builder::config)?;
-        let key_file = self.out.dir.join(KEY_FILE);
-        std::fs::write(&key_file, format!("{}\n", self.out.key))
-            .map_err(NetworkError::io(&key_file))?;
+        manifest::write(&self.out.dir, &self.out.key, &self.out.files())?;
         // The work directory only holds intermediates; the logs stay for diagnosis.
         std::fs::remove_dir_all(&self.work).map_err(NetworkError::io(&self.work))
     }
@@ -356,7 +372,10 @@ fn header_comment(recipe: &Recipe, key: &str, sumo_version: &str) -> String {
     c
 }
 
+mod manifest;
 mod stages;
+
+use manifest::CacheState;
 
 #[cfg(test)]
 mod tests {
@@ -405,14 +424,16 @@ mod tests {
             ..BuildOptions::default()
         };
         let sf = Recipe::builtin("sf-north").unwrap();
-        let e = check_inputs(&sf, &opts).unwrap_err().to_string();
+        let err = check_inputs(&sf, &opts).unwrap_err();
+        let e = err.to_string();
         assert!(
             e.contains("sf_northeast_ncst_parking_2019.net.xml.gz"),
             "{e}"
         );
+        let fix = err.fix();
         assert!(
-            e.contains("DREAMR_OSM_DIR") && e.contains("--data-dir"),
-            "{e}"
+            fix.contains("DREAMR_OSM_DIR") && fix.contains("--data-dir"),
+            "{fix}"
         );
         let download = BuildOptions {
             download: Some(Download::default()),
