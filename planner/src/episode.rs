@@ -35,10 +35,10 @@ pub const DEFAULT_EPOCH_DURATION: f64 = 5.0;
 #[derive(Debug, thiserror::Error)]
 pub enum EpisodeError {
     /// The underlying reader or writer failed.
-    #[error("episode file: {0}")]
+    #[error("cannot read or write the episode")]
     Io(#[from] std::io::Error),
     /// The bytes are not a DreamrHHP episode.
-    #[error("episode file: byte {offset}: {message}")]
+    #[error("byte {offset}: {message}")]
     Format {
         /// Byte offset where the problem was found.
         offset: u64,
@@ -46,13 +46,72 @@ pub enum EpisodeError {
         message: String,
     },
     /// A JSON value did not have the expected shape.
-    #[error("episode file: {context}: {source}")]
+    #[error("{context}")]
     Json {
         /// Which value was being parsed.
         context: String,
         /// The parse error.
+        #[source]
         source: serde_json::Error,
     },
+    /// A value that parses but cannot be used: a non-finite or absurd coordinate, ETAs that
+    /// decrease along a route, a non-positive epoch length.
+    #[error("{}{}{problem}", epoch.map(|e| format!("epoch {e}, ")).unwrap_or_default(), car.as_ref().map(|c| format!("car {c}: ")).unwrap_or_default())]
+    Invalid {
+        /// The epoch (`None`: the header).
+        epoch: Option<u32>,
+        /// The car, when the problem is one car's.
+        car: Option<String>,
+        /// What is wrong, with the values.
+        problem: String,
+    },
+    /// Any of the above in the named file.
+    #[error("episode file {}", path.display())]
+    InFile {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong in it.
+        #[source]
+        source: Box<EpisodeError>,
+    },
+}
+
+impl EpisodeError {
+    /// The error as found in the file `path` (unchanged if it already names one).
+    pub fn in_file(self, path: &std::path::Path) -> EpisodeError {
+        match self {
+            e @ EpisodeError::InFile { .. } => e,
+            e => EpisodeError::InFile {
+                path: path.to_path_buf(),
+                source: Box::new(e),
+            },
+        }
+    }
+
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            EpisodeError::InFile { source, .. } => source.fix(),
+            EpisodeError::Io(_) => "check the path of the episode file and that it can be read (or, when writing, that its directory can be written)".into(),
+            EpisodeError::Format { .. } | EpisodeError::Json { .. } => "give a DreamrHHP episode file (`dreamr grid` or `dreamr export-episode` writes one)".into(),
+            EpisodeError::Invalid { .. } => "correct the value named above, or write the episode again (`dreamr grid` or `dreamr export-episode`)".into(),
+        }
+    }
+}
+
+/// The largest coordinate accepted in an episode file, in grid units (500 km): anything
+/// farther is a broken file, and would overflow the planner's distances.
+pub const MAX_ABS_UNITS: f64 = 100.0;
+
+fn check_pos(what: &str, p: Vec2) -> Result<(), String> {
+    if p.iter().all(|v| v.is_finite() && v.abs() <= MAX_ABS_UNITS) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} [{}, {}] is not a position (expected finite coordinates within +-{MAX_ABS_UNITS} units)",
+            p[0], p[1]
+        ))
+    }
 }
 
 /// The episode's fixed facts: where the drone starts and must go, and how many epochs follow.
@@ -287,6 +346,8 @@ pub struct EpisodeReader<R: Read + Seek> {
     /// First-seen rank of every car id, so cars come out in a stable order.
     rank: HashMap<String, usize>,
     buf: Vec<u8>,
+    /// The file, when opened from one: errors name it.
+    path: Option<std::path::PathBuf>,
 }
 
 impl EpisodeReader<std::fs::File> {
@@ -294,12 +355,13 @@ impl EpisodeReader<std::fs::File> {
     /// name). A compressed file is first inflated into an anonymous temporary file, since
     /// the reader seeks to each epoch; so a large episode costs disk, never memory.
     pub fn open(path: &std::path::Path) -> Result<Self, EpisodeError> {
-        let at = |e: std::io::Error| {
-            EpisodeError::Io(std::io::Error::new(
-                e.kind(),
-                format!("{}: {e}", path.display()),
-            ))
-        };
+        let mut reader = Self::open_unnamed(path).map_err(|e| e.in_file(path))?;
+        reader.path = Some(path.to_path_buf());
+        Ok(reader)
+    }
+
+    fn open_unnamed(path: &std::path::Path) -> Result<Self, EpisodeError> {
+        let at = EpisodeError::Io;
         let mut f = std::fs::File::open(path).map_err(at)?;
         let mut magic = [0u8; 2];
         let gzip = f.read(&mut magic).map_err(at)? == 2 && magic == [0x1f, 0x8b];
@@ -307,18 +369,14 @@ impl EpisodeReader<std::fs::File> {
         if !gzip {
             return Self::new(f);
         }
-        let mut plain = tempfile::tempfile().map_err(|e| {
-            at(std::io::Error::new(
-                e.kind(),
-                format!("no temporary file to inflate into: {e}"),
-            ))
+        let mut plain = tempfile::tempfile().map_err(|e| EpisodeError::Format {
+            offset: 0,
+            message: format!("no temporary file to inflate into: {e}"),
         })?;
         let mut gz = flate2::read::MultiGzDecoder::new(BufReader::new(f));
-        std::io::copy(&mut gz, &mut plain).map_err(|e| {
-            at(std::io::Error::new(
-                e.kind(),
-                format!("not a whole gzip stream (truncated or corrupt?): {e}"),
-            ))
+        std::io::copy(&mut gz, &mut plain).map_err(|e| EpisodeError::Format {
+            offset: 0,
+            message: format!("not a whole gzip stream (truncated or corrupt?): {e}"),
         })?;
         plain.seek(SeekFrom::Start(0)).map_err(at)?;
         Self::new(plain)
@@ -350,11 +408,28 @@ impl<R: Read + Seek> EpisodeReader<R> {
         };
         offsets.sort_by_key(|&(i, _)| i);
         check_epoch_keys(&offsets)?;
+        let (start, goal) = (
+            start.ok_or_else(|| missing("start_pos"))?,
+            goal.ok_or_else(|| missing("goal_pos"))?,
+        );
+        let invalid = |problem: String| EpisodeError::Invalid {
+            epoch: None,
+            car: None,
+            problem,
+        };
+        check_pos("start_pos", start).map_err(invalid)?;
+        check_pos("goal_pos", goal).map_err(invalid)?;
+        let epoch_duration = dt.unwrap_or(DEFAULT_EPOCH_DURATION);
+        if !(epoch_duration.is_finite() && epoch_duration > 0.0) {
+            return Err(invalid(format!(
+                "epoch_duration {epoch_duration} is not a positive number of seconds"
+            )));
+        }
         let header = EpisodeHeader {
             num_epochs: num_epochs.ok_or_else(|| missing("num_epochs"))?,
-            start: to_metres(start.ok_or_else(|| missing("start_pos"))?),
-            goal: to_metres(goal.ok_or_else(|| missing("goal_pos"))?),
-            epoch_duration: dt.unwrap_or(DEFAULT_EPOCH_DURATION),
+            start: to_metres(start),
+            goal: to_metres(goal),
+            epoch_duration,
         };
         let offsets = offsets.into_iter().map(|(_, o)| o).collect();
         Ok(Self {
@@ -364,7 +439,26 @@ impl<R: Read + Seek> EpisodeReader<R> {
             next: 0,
             rank: HashMap::new(),
             buf,
+            path: None,
         })
+    }
+
+    /// Reads every epoch once, checking each (the whole file is valid when this returns
+    /// `Ok`), then rewinds to epoch 0. Costs one parse of the file; memory stays one epoch.
+    pub fn validate(&mut self) -> Result<(), EpisodeError> {
+        for i in 0..self.offsets.len() {
+            self.read_epoch(i).map_err(|e| self.named(e))?;
+        }
+        self.next = 0;
+        self.rank.clear();
+        Ok(())
+    }
+
+    fn named(&self, e: EpisodeError) -> EpisodeError {
+        match &self.path {
+            Some(p) => e.in_file(p),
+            None => e,
+        }
     }
 
     /// The episode header (start, goal, epoch count).
@@ -392,10 +486,21 @@ impl<R: Read + Seek> EpisodeReader<R> {
                 context: format!("epoch {index}"),
                 source,
             })?;
+        let epoch = index as u32;
+        if !raw.time.is_finite() {
+            return Err(EpisodeError::Invalid {
+                epoch: Some(epoch),
+                car: None,
+                problem: format!("time {} is not a number of seconds", raw.time),
+            });
+        }
         let mut cars = Vec::with_capacity(raw.car_info.0.len());
         for (id, rc) in raw.car_info.0 {
-            let car =
-                convert_car(id, rc).map_err(|message| EpisodeError::Format { offset, message })?;
+            let car = convert_car(&id, rc).map_err(|problem| EpisodeError::Invalid {
+                epoch: Some(epoch),
+                car: Some(id.clone()),
+                problem,
+            })?;
             cars.push(car);
         }
         for car in &cars {
@@ -411,7 +516,10 @@ impl<R: Read + Seek> EpisodeReader<R> {
     }
 }
 
-fn convert_car(id: String, rc: RawCar) -> Result<CarInfo, String> {
+/// One car of an epoch, checked: finite positions within the file's range, finite ETAs that
+/// never decrease along the route (in waypoint id order), finite track times.
+fn convert_car(id: &str, rc: RawCar) -> Result<CarInfo, String> {
+    check_pos("position", rc.pos)?;
     let route = match rc.route {
         None => None,
         Some(map) => {
@@ -420,7 +528,11 @@ fn convert_car(id: String, rc: RawCar) -> Result<CarInfo, String> {
                 let wid: u32 = key
                     .trim()
                     .parse()
-                    .map_err(|_| format!("car {id}: waypoint id {key:?} is not a number"))?;
+                    .map_err(|_| format!("waypoint id {key:?} is not a number"))?;
+                check_pos(&format!("waypoint {wid}"), pos)?;
+                if !eta.is_finite() {
+                    return Err(format!("waypoint {wid}: ETA {eta} is not a time"));
+                }
                 wps.push(Waypoint {
                     id: wid,
                     pos: to_metres(pos),
@@ -429,19 +541,30 @@ fn convert_car(id: String, rc: RawCar) -> Result<CarInfo, String> {
             }
             // Numeric order: lexicographic order is wrong for ids >= 10.
             wps.sort_by_key(|w| w.id);
+            for pair in wps.windows(2) {
+                if pair[1].eta < pair[0].eta {
+                    return Err(format!(
+                        "ETAs decrease along the route: waypoint {} at {} s comes after waypoint {} at {} s (a car reaches its waypoints in id order)",
+                        pair[1].id, pair[1].eta, pair[0].id, pair[0].eta
+                    ));
+                }
+            }
             Some(wps)
         }
     };
-    let track = rc
-        .track
-        .into_iter()
-        .map(|(time, pos)| TrackPoint {
+    let mut track = Vec::with_capacity(rc.track.len());
+    for (time, pos) in rc.track {
+        if !time.is_finite() {
+            return Err(format!("track time {time} is not a time"));
+        }
+        check_pos("track point", pos)?;
+        track.push(TrackPoint {
             time,
             pos: to_metres(pos),
-        })
-        .collect();
+        });
+    }
     Ok(CarInfo {
-        id,
+        id: id.to_string(),
         pos: to_metres(rc.pos),
         route,
         track,
@@ -502,7 +625,7 @@ impl<R: Read + Seek> TransitFeed for EpisodeReader<R> {
         if self.next >= self.offsets.len() {
             return Ok(None);
         }
-        let e = self.read_epoch(self.next)?;
+        let e = self.read_epoch(self.next).map_err(|e| self.named(e))?;
         self.next += 1;
         Ok(Some(e))
     }

@@ -193,16 +193,25 @@ pub struct Params {
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
     /// The file could not be read.
-    #[error("parameter file {path}: {source}")]
+    #[error("cannot read the parameter file")]
     Io {
         /// The file.
         path: PathBuf,
         /// The IO error.
         source: std::io::Error,
     },
-    /// The text is not valid TOML for [`Params`].
-    #[error("parameters: {0}")]
-    Toml(#[from] toml::de::Error),
+    /// The text is not valid TOML for [`Params`] (an unknown key, a value of the wrong type).
+    #[error("line {line}, column {column}: {message}")]
+    Toml {
+        /// The file, when read from one.
+        path: Option<PathBuf>,
+        /// 1-based line of the problem.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What toml says, on one line.
+        message: String,
+    },
     /// A value is out of its range.
     #[error("parameter `{field}`: {reason}")]
     Invalid {
@@ -211,6 +220,21 @@ pub enum ParamsError {
         /// What was expected and what was found.
         reason: String,
     },
+}
+
+impl ParamsError {
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            ParamsError::Io { .. } => "give --params the path of a readable TOML file".into(),
+            ParamsError::Toml { line, .. } => format!(
+                "correct line {line} of the parameter file (planner/README.md lists every key and its type)"
+            ),
+            ParamsError::Invalid { field, .. } => {
+                format!("set `{field}` within its range in the parameter file")
+            }
+        }
+    }
 }
 
 impl Default for Params {
@@ -279,9 +303,7 @@ impl Params {
 
     /// Parses TOML (any subset of the keys) and validates it.
     pub fn from_toml_str(text: &str) -> Result<Self, ParamsError> {
-        let params: Params = toml::from_str(text)?;
-        params.validate()?;
-        Ok(params)
+        Self::parse(text, None)
     }
 
     /// Reads and validates a TOML parameter file.
@@ -290,7 +312,24 @@ impl Params {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::from_toml_str(&text)
+        Self::parse(&text, Some(path))
+    }
+
+    fn parse(text: &str, path: Option<&Path>) -> Result<Self, ParamsError> {
+        let params: Params = toml::from_str(text).map_err(|e| {
+            let at = e.span().map_or(0, |s| s.start.min(text.len()));
+            let before = &text[..at];
+            let line = before.matches('\n').count() + 1;
+            let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            ParamsError::Toml {
+                path: path.map(Path::to_path_buf),
+                line,
+                column,
+                message: e.message().trim().replace('\n', " "),
+            }
+        })?;
+        params.validate()?;
+        Ok(params)
     }
 
     /// The parameters as TOML (round-trips through [`Params::from_toml_str`]).

@@ -255,6 +255,6 @@ fn gzip_episodes_read_like_plain_ones() {
     assert_eq!(want.0, got.0);
     assert!(want.1.len() > 10);
     assert_eq!(want.1, got.1);
-    let err = EpisodeReader::open(&cut).unwrap_err().to_string();
+    let err = crate::policy::chain(&EpisodeReader::open(&cut).unwrap_err());
     assert!(err.contains("cut.json.gz") && err.contains("gzip"), "{err}");
 }

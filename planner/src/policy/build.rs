@@ -226,6 +226,17 @@ fn failure_penalty(params: &Params, model: &DroneModel, table: &Transitions, alp
     }
 }
 
+/// What a [`PolicyCache`] holds for one (params, alpha, beta).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Cached {
+    /// No file.
+    Missing,
+    /// A file that cannot be used (truncated, corrupted, solved for something else): why.
+    Damaged(String),
+    /// A whole file of the right set.
+    Valid,
+}
+
 /// A directory of policy files, one per (parameter hash, alpha, beta).
 #[derive(Debug, Clone)]
 pub struct PolicyCache {
@@ -263,9 +274,38 @@ impl PolicyCache {
         ))
     }
 
-    /// Whether the set of (params, alpha, beta) is cached.
+    /// Whether the set of (params, alpha, beta) is cached and whole (checked as [`PolicySet::load`]
+    /// checks it: the checksum over every byte, the parameters, alpha and beta).
     pub fn contains(&self, params: &Params, alpha: f64, beta: f64) -> bool {
-        self.path(params, alpha, beta).is_file()
+        self.check(params, alpha, beta) == Cached::Valid
+    }
+
+    /// What the cache holds for (params, alpha, beta), every byte of the file checked.
+    pub fn check(&self, params: &Params, alpha: f64, beta: f64) -> Cached {
+        let path = self.path(params, alpha, beta);
+        if !path.exists() {
+            return Cached::Missing;
+        }
+        match PolicySet::verify_file(&path, params, alpha, beta) {
+            Ok(()) => Cached::Valid,
+            Err(e) => Cached::Damaged(e.to_string()),
+        }
+    }
+
+    /// The cached set, or `None` when it is missing or damaged (with a warning saying so; the
+    /// next [`PolicyCache::get`] solves it again).
+    pub fn load_cached(&self, params: &Params, alpha: f64, beta: f64) -> Option<PolicySet> {
+        let path = self.path(params, alpha, beta);
+        if !path.exists() {
+            return None;
+        }
+        match PolicySet::load(&path, params, alpha, beta) {
+            Ok(set) => Some(set),
+            Err(e) => {
+                tracing::warn!("{}; solving it again", super::chain(&e));
+                None
+            }
+        }
     }
 
     /// Loads the set, or solves it (with all of `params.betas` that are missing) and stores it.
@@ -279,12 +319,8 @@ impl PolicyCache {
     ) -> Result<PolicySet, PolicyError> {
         check_weight("alpha", alpha)?;
         check_weight("beta", beta)?;
-        let path = self.path(params, alpha, beta);
-        if path.is_file() {
-            match PolicySet::load(&path, params, alpha, beta) {
-                Ok(set) => return Ok(set),
-                Err(e) => tracing::warn!("{e}; solving again"),
-            }
+        if let Some(set) = self.load_cached(params, alpha, beta) {
+            return Ok(set);
         }
         let mut betas = vec![beta];
         betas.extend(

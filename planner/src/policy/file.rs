@@ -51,43 +51,66 @@ impl PolicySet {
         alpha: f64,
         beta: f64,
     ) -> Result<PolicySet, PolicyError> {
-        params.validate()?;
-        let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let file = parse(&bytes).map_err(|reason| PolicyError::Format {
-            path: path.to_path_buf(),
-            reason,
-        })?;
-        let want_hash = params.solver_hash_hex();
-        if file.hash != want_hash {
-            return Err(PolicyError::Mismatch {
-                path: path.to_path_buf(),
-                found: format!("parameters with hash {}", &file.hash[..16]),
-                expected: format!("hash {} (other parameters)", &want_hash[..16]),
-            });
-        }
-        if file.alpha != alpha || file.beta != beta {
-            return Err(PolicyError::Mismatch {
-                path: path.to_path_buf(),
-                found: format!("alpha {} beta {}", file.alpha, file.beta),
-                expected: format!("alpha {alpha} beta {beta}"),
-            });
-        }
-        let grid_n = params.xy_points.pow(2) * params.vel_points.pow(2);
-        if file.n != grid_n || file.k != params.horizon {
-            return Err(PolicyError::Format {
-                path: path.to_path_buf(),
-                reason: format!(
-                    "sizes N {} K {} do not match the parameters (N {grid_n} K {})",
-                    file.n, file.k, params.horizon
-                ),
-            });
-        }
+        let file = read_checked(path, params, alpha, beta)?;
         Ok(PolicySet::from_parts(params, alpha, beta, file.values))
     }
 
+    /// Checks the file at `path` as [`PolicySet::load`] does (the checksum over every byte,
+    /// the version, parameters, alpha, beta and sizes) without assembling the set.
+    pub fn verify_file(
+        path: &Path,
+        params: &Params,
+        alpha: f64,
+        beta: f64,
+    ) -> Result<(), PolicyError> {
+        read_checked(path, params, alpha, beta).map(|_| ())
+    }
+}
+
+fn read_checked(
+    path: &Path,
+    params: &Params,
+    alpha: f64,
+    beta: f64,
+) -> Result<FileContents, PolicyError> {
+    params.validate()?;
+    let bytes = std::fs::read(path).map_err(|source| PolicyError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let file = parse(&bytes).map_err(|reason| PolicyError::Format {
+        path: path.to_path_buf(),
+        reason,
+    })?;
+    let want_hash = params.solver_hash_hex();
+    if file.hash != want_hash {
+        return Err(PolicyError::Mismatch {
+            path: path.to_path_buf(),
+            found: format!("parameters with hash {}", &file.hash[..16]),
+            expected: format!("hash {} (other parameters)", &want_hash[..16]),
+        });
+    }
+    if file.alpha != alpha || file.beta != beta {
+        return Err(PolicyError::Mismatch {
+            path: path.to_path_buf(),
+            found: format!("alpha {} beta {}", file.alpha, file.beta),
+            expected: format!("alpha {alpha} beta {beta}"),
+        });
+    }
+    let grid_n = params.xy_points.pow(2) * params.vel_points.pow(2);
+    if file.n != grid_n || file.k != params.horizon {
+        return Err(PolicyError::Format {
+            path: path.to_path_buf(),
+            reason: format!(
+                "sizes N {} K {} do not match the parameters (N {grid_n} K {})",
+                file.n, file.k, params.horizon
+            ),
+        });
+    }
+    Ok(file)
+}
+
+impl PolicySet {
     /// The file bytes.
     pub fn to_bytes(&self) -> Vec<u8> {
         let n = self.n;

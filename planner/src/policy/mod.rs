@@ -85,7 +85,7 @@ mod online;
 mod reach;
 mod time_dist;
 
-pub use build::PolicyCache;
+pub use build::{Cached, PolicyCache};
 pub use edges::{CfEstimate, min_axis_time};
 pub use forecast::{EtaErrors, EtaForecast, GivenEtas};
 pub use online::{CfAction, RideAction};
@@ -117,7 +117,7 @@ pub enum PolicyError {
         value: f64,
     },
     /// A file could not be read or written.
-    #[error("policy file {path}: {source}")]
+    #[error("policy file {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -133,9 +133,7 @@ pub enum PolicyError {
         reason: String,
     },
     /// A valid file solved for other parameters, alpha or beta.
-    #[error(
-        "policy file {path} was solved for {found}, expected {expected}; rebuild it with `dreamr policies build`"
-    )]
+    #[error("policy file {path} was solved for {found}, expected {expected}")]
     Mismatch {
         /// The file.
         path: PathBuf,
@@ -144,6 +142,34 @@ pub enum PolicyError {
         /// What the caller asked for.
         expected: String,
     },
+}
+
+impl PolicyError {
+    /// What the user can do about it.
+    pub fn fix(&self) -> String {
+        match self {
+            PolicyError::Params(e) => e.fix(),
+            PolicyError::Weight { name, .. } => format!("give {name} a value in [0, 1]"),
+            PolicyError::Io { .. } => "check that the policy cache directory can be written (--cache-dir or DREAMR_CACHE_DIR selects another)".into(),
+            PolicyError::Format { path, .. } => format!(
+                "remove {} or solve it again with `dreamr policies build --force`",
+                path.display()
+            ),
+            PolicyError::Mismatch { .. } => "solve it again with `dreamr policies build`".into(),
+        }
+    }
+}
+
+/// An error and its sources on one line (`a: b: c`), for log lines.
+pub(crate) fn chain(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        text.push_str(": ");
+        text.push_str(&c.to_string());
+        cause = c.source();
+    }
+    text
 }
 
 /// Build stages reported through [`Progress`].
