@@ -4,6 +4,7 @@
 //! this file only dispatches and owns the tracing subscriber and the exit code.
 
 mod cmd;
+mod fix;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -63,7 +64,7 @@ fn main() -> std::process::ExitCode {
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprint!("{}", fix::report(&e));
             std::process::ExitCode::FAILURE
         }
     }

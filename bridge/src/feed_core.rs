@@ -140,7 +140,7 @@ pub enum Next<'a> {
 #[derive(Debug, thiserror::Error)]
 pub enum CoreError {
     /// The reply's bytes do not decode.
-    #[error("sumo's reply to the {query:?} query: {source}")]
+    #[error("sumo's reply to the {query:?} query")]
     Proto {
         /// What was asked.
         query: Query,

@@ -27,7 +27,7 @@ use std::time::Instant;
 #[derive(Debug, thiserror::Error)]
 pub enum SessionError {
     /// An output could not be written.
-    #[error("cannot write {path}: {source}")]
+    #[error("cannot write {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
@@ -218,7 +218,17 @@ pub fn run_session(
         &mut observer,
     )
     .map_err(io(&trace_path))?;
-    let error = outcome.ended_by.as_ref().map(|e| e.to_string());
+    // The whole chain, each cause once: SUMO's end, then what the feed saw.
+    let error = outcome.ended_by.as_ref().map(|e| {
+        let mut text = e.to_string();
+        let mut cause = std::error::Error::source(e);
+        while let Some(c) = cause {
+            text.push_str(": ");
+            text.push_str(&c.to_string());
+            cause = c.source();
+        }
+        text
+    });
     let outcome = outcome.log;
     trace
         .finish(outcome.metrics.success, error.as_deref())

@@ -123,7 +123,7 @@ pub struct PlannerArgs {
     pub(crate) cache_dir: Option<PathBuf>,
     /// Periodic replanning period in seconds (the paper's Delta T); 0 for event-only replanning
     /// [default: 50, or event-only in the dreamrhhp-v0.2 fidelity, as that code].
-    #[arg(long)]
+    #[arg(long, value_parser = super::seconds)]
     pub(crate) replan_period: Option<f64>,
     /// Seed of the simulator's and the agent's RNGs (episode i uses seed + i).
     #[arg(long, default_value_t = 15)]

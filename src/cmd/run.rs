@@ -39,14 +39,14 @@ pub struct TrafficArgs {
     #[arg(long)]
     seed: Option<u64>,
     /// Episode length after the warm-up, minutes (the paper: 30).
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = super::minutes)]
     minutes: f64,
     /// SUMO seconds simulated before the episode starts, so there is traffic (from the
     /// scenario's begin: episode time 0 is begin + warm-up).
-    #[arg(long, default_value_t = 120.0)]
+    #[arg(long, default_value_t = 120.0, value_parser = super::seconds)]
     warmup: f64,
     /// Planner epoch, seconds (the paper: 5).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = super::positive_seconds)]
     epoch: f64,
     /// What the drone may ride: vehicle classes, `vtype:TYPE` and `id:PATTERN` (glob),
     /// comma-separated, or `all` (e.g. `passenger,bus`, `vtype:taxi`, `id:bus_*`). The others
@@ -54,7 +54,7 @@ pub struct TrafficArgs {
     #[arg(long, default_value = "passenger,bus", value_name = "WHAT")]
     ride: dreamr_bridge::ride::RideFilter,
     /// Minimum spacing of a car's waypoints along its route, metres.
-    #[arg(long, default_value_t = 150.0)]
+    #[arg(long, default_value_t = 150.0, value_parser = super::metres)]
     waypoint_spacing: f64,
     /// Drone start "x,y" in the planner frame (metres from the network centre) [default: near the centre].
     #[arg(long, value_parser = parse_xy)]
@@ -98,7 +98,7 @@ pub struct RunArgs {
     #[arg(long)]
     sumo_outputs: bool,
     /// Cooperative pickups: a car the drone waits for stops this many seconds at the waypoint.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = super::positive_seconds)]
     pickup_stop: Option<f64>,
     /// Show the run in sumo-gui, the drone as a POI.
     #[arg(long)]
@@ -123,16 +123,45 @@ impl TrafficArgs {
     }
 }
 
+/// The farthest a start or goal can be from the network's centre before it is absurd (the
+/// bounds check against the network comes after the build; this one is at parse time).
+const MAX_XY: f64 = 1.0e6;
+
+/// `"x,y"` in metres: two finite numbers within [`MAX_XY`].
 fn parse_xy(s: &str) -> Result<Vec2, String> {
     let (x, y) = s
         .split_once(',')
         .ok_or_else(|| format!("expected \"x,y\", found \"{s}\""))?;
-    let num = |v: &str| {
-        v.trim()
-            .parse::<f64>()
-            .map_err(|_| format!("\"{v}\" is not a number"))
+    let num = |v: &str| match v.trim().parse::<f64>() {
+        Ok(n) if n.is_finite() && n.abs() <= MAX_XY => Ok(n),
+        Ok(n) => Err(format!(
+            "\"{}\" is {n}, expected a finite number of metres within +-{MAX_XY}",
+            v.trim()
+        )),
+        Err(_) => Err(format!("\"{}\" is not a number", v.trim())),
     };
     Ok([num(x)?, num(y)?])
+}
+
+/// The start and goal (the flags', else drawn with the seed), checked to lie inside the
+/// network's bounds (its `convBoundary`, centred: the planner frame).
+fn start_goal(t: &TrafficArgs, net: &Network, name: &str) -> anyhow::Result<(Vec2, Vec2)> {
+    let b = net.location.conv_boundary;
+    let (s0, g0) = default_start_goal(b, t.seed());
+    let half = [(b[2] - b[0]) / 2.0, (b[3] - b[1]) / 2.0];
+    for (flag, p) in [("--start", t.start), ("--goal", t.goal)] {
+        let Some(p) = p else { continue };
+        if p[0].abs() > half[0] || p[1].abs() > half[1] {
+            return crate::fix::invalid(
+                format!(
+                    "{flag} {},{} is outside network {name}, which spans x {:.0}..{:.0} m and y {:.0}..{:.0} m in the planner frame (metres from the network's centre)",
+                    p[0], p[1], -half[0], half[0], -half[1], half[1]
+                ),
+                format!("give {flag} inside those bounds, or leave it out for the default"),
+            );
+        }
+    }
+    Ok((t.start.unwrap_or(s0), t.goal.unwrap_or(g0)))
 }
 
 fn spinner(msg: String) -> ProgressBar {
@@ -399,12 +428,17 @@ fn catch_interrupts() {
 /// Runs `dreamr run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
-    // Bad parameters are reported before SUMO is located or the network built.
+    // Every input is checked before SUMO is located, the network built or a policy solved;
+    // start and goal need the network's bounds, so they are checked after its build (a
+    // no-op on a cached network) and before the policy solve and SUMO's start.
     let params = super::load_params(args.params.as_deref())?;
+    super::check_out_dir("--out", &args.out)?;
+    if args.gui {
+        super::check_display()?;
+    }
     let w = world(t)?;
     let mut feed = feed_config(t, &w)?;
-    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed());
-    let (start, goal) = (t.start.unwrap_or(s0), t.goal.unwrap_or(g0));
+    let (start, goal) = start_goal(t, &w.net, &w.name)?;
     let mut agent = make_agent(
         args.agent,
         &params,
@@ -461,9 +495,21 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     summary(&report, &args.out);
     if let Some(e) = &report.error {
         let trace = report.outputs.first().cloned().unwrap_or_default();
-        bail!(
-            "the run ended early (partial trace kept in {}): {e}",
-            trace.display()
+        let fix = if e.starts_with(dreamr_planner::sim::INTERRUPTED) {
+            "none needed: the outputs up to the interrupt are kept; run again for a whole episode"
+                .to_string()
+        } else {
+            format!(
+                "the outputs so far are kept in {}; SUMO's log, named above, says why it stopped; run again",
+                args.out.display()
+            )
+        };
+        return crate::fix::invalid(
+            format!(
+                "the run ended early (partial trace kept in {}): {e}",
+                trace.display()
+            ),
+            fix,
         );
     }
     Ok(())
@@ -521,21 +567,25 @@ fn eta_line(eta: &dreamr_bridge::eta_quality::EtaReport) -> Option<String> {
 /// Runs `dreamr export-episode`.
 pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
+    if let Some(out) = &args.out {
+        super::check_out_file("--out", out)?;
+    }
     let w = world(t)?;
     let cfg = feed_config(t, &w)?;
     let out = args
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(format!("{}-episode.json", w.name)));
+    super::check_out_file("--out", &out)?;
+    let (start, goal) = start_goal(t, &w.net, &w.name)?;
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let (s0, g0) = default_start_goal(w.net.location.conv_boundary, t.seed());
     let horizon = cfg.horizon;
     let header = EpisodeHeader {
         num_epochs: (cfg.horizon / cfg.epoch_duration).round() as u32,
-        start: t.start.unwrap_or(s0),
-        goal: t.goal.unwrap_or(g0),
+        start,
+        goal,
         epoch_duration: cfg.epoch_duration,
     };
     let mut feed =

@@ -157,12 +157,18 @@ fn unreachable_registry_is_a_one_line_error() {
     let out = install_in_empty_cache(&[("DREAMR_PYTHON", py.to_str().expect("utf-8 path"))]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
-    let last = stderr.lines().last().unwrap_or("");
     assert!(
-        last.starts_with("error: installing SUMO: pip could not install eclipse-sumo==1.28.0"),
+        stderr
+            .lines()
+            .any(|l| l
+                .starts_with("error: installing SUMO: pip could not install eclipse-sumo==1.28.0")),
         "{stderr}"
     );
-    assert!(last.contains("registry reachable"), "{last}");
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("fix: ") && last.contains("registry is reachable"),
+        "{last}"
+    );
 }
 
 #[test]
@@ -170,9 +176,15 @@ fn missing_python_is_a_one_line_error() {
     let out = install_in_empty_cache(&[("DREAMR_PYTHON", "/nonexistent/python3")]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "stderr: {stderr}");
+    assert!(
+        stderr.contains("error: ") && stderr.contains("no python 3 found"),
+        "{stderr}"
+    );
     let last = stderr.lines().last().unwrap_or("");
-    assert!(last.contains("no python 3 found"), "{stderr}");
-    assert!(last.contains("python3-venv"), "{last}");
+    assert!(
+        last.starts_with("fix: ") && last.contains("python3-venv"),
+        "{last}"
+    );
 }
 
 #[test]
@@ -221,4 +233,120 @@ fn bad_parameters_are_refused_before_sumo_starts() {
         !dir.path().join("cache").exists(),
         "no cache work: {stderr}"
     );
+}
+
+/// Runs `dreamr args` on an empty cache with no SUMO to be had: any work beyond the
+/// validation step would create the cache or fail on SUMO.
+fn before_any_work(args: &[&str], env: &[(&str, Option<&str>)]) -> (Option<i32>, String) {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let cache = dir.path().join("cache");
+    let mut cmd = dreamr();
+    cmd.args(args)
+        .current_dir(dir.path())
+        .env("DREAMR_CACHE_DIR", &cache)
+        .env("SUMO_HOME", dir.path().join("no-sumo"));
+    for (k, v) in env {
+        match v {
+            Some(v) => cmd.env(k, v),
+            None => cmd.env_remove(k),
+        };
+    }
+    let out = cmd.output().expect("run dreamr");
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    assert!(
+        !cache.exists(),
+        "{args:?} did work before failing: {stderr}"
+    );
+    (out.status.code(), stderr)
+}
+
+#[test]
+fn non_finite_or_absurd_numbers_are_refused_on_the_command_line() {
+    for args in [
+        &["run", "--goal", "nan,nan"][..],
+        &["run", "--start", "nan,0"],
+        &["run", "--goal", "1e309,0"],
+        &["run", "--start", "0,1e300"],
+        &["run", "--minutes", "inf"],
+        &["run", "--minutes", "0"],
+        &["run", "--epoch", "nan"],
+        &["run", "--warmup=-1"],
+        &["run", "--waypoint-spacing", "inf"],
+        &["run", "--pickup-stop", "nan"],
+        &["export-episode", "--goal", "inf,0"],
+        &["simulate", "--replan-period", "nan"],
+    ] {
+        let (code, stderr) = before_any_work(args, &[]);
+        assert_eq!(code, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains("invalid value"), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains("finite") || stderr.contains("not a number"),
+            "{args:?}: {stderr}"
+        );
+    }
+}
+
+/// One `error:` line naming the problem, then the `fix:` as the last line.
+fn assert_error_then_fix(stderr: &str, needle: &str, fix: &str) {
+    let lines: Vec<&str> = stderr.lines().collect();
+    assert_eq!(lines.len(), 2, "{stderr}");
+    assert!(
+        lines[0].starts_with("error: ") && lines[0].contains(needle),
+        "{stderr}"
+    );
+    assert!(
+        lines[1].starts_with("fix: ") && lines[1].contains(fix),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn out_paths_display_and_parameters_are_checked_before_any_work() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("a-file");
+    std::fs::write(&file, "x").expect("write");
+    let file = file.to_str().expect("utf-8");
+    let (code, stderr) = before_any_work(&["run", "--out", file], &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(
+        &stderr,
+        "is a file, not a directory",
+        "give --out a directory",
+    );
+    let under = format!("{file}/out");
+    let (code, stderr) = before_any_work(&["run", "--out", &under], &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(&stderr, "is a file", "give --out a directory");
+    let d = dir.path().to_str().expect("utf-8");
+    let (code, stderr) = before_any_work(&["export-episode", "--out", d], &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(&stderr, "is a directory, not a file", "a file name");
+    let (code, stderr) = before_any_work(
+        &["run", "--gui"],
+        &[("DISPLAY", None), ("WAYLAND_DISPLAY", None)],
+    );
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(&stderr, "--gui needs a display", "without --gui");
+    // A parameter file with an unknown key or a wrong type: the cause once, the fix last.
+    for (text, needle) in [
+        ("betass = [0.5]\n", "unknown field `betass`"),
+        ("timestep = \"x\"\n", "invalid type"),
+        ("timestep = nan\n", "found NaN"),
+    ] {
+        let params = dir.path().join("params.toml");
+        std::fs::write(&params, text).expect("write params");
+        let p = params.to_str().expect("utf-8");
+        for args in [
+            &["run", "--params", p][..],
+            &[
+                "policies", "build", "--alpha", "0.5", "--beta", "0.75", "--params", p,
+            ],
+        ] {
+            let (code, stderr) = before_any_work(args, &[]);
+            assert_eq!(code, Some(1), "{stderr}");
+            assert_error_then_fix(&stderr, needle, "parameter file");
+            assert_eq!(stderr.matches(needle).count(), 1, "said twice: {stderr}");
+        }
+    }
 }

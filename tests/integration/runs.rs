@@ -159,6 +159,34 @@ pub(crate) fn send_signal(signal: &str, pid: &str) {
 }
 
 #[test]
+fn a_start_or_goal_outside_the_network_is_refused_before_the_solve_and_sumo() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    for args in [
+        &["--start", "99999,99999"][..],
+        &["--goal", "0,-2600"],
+        &["--goal", "2500.5,0", "--agent", "rhc"],
+    ] {
+        let run = dreamr_run(&sumo, &out, args).output().expect("run dreamr");
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.code(), Some(1), "{args:?}: {stderr}");
+        let lines: Vec<&str> = stderr.lines().collect();
+        assert!(
+            lines.len() == 2
+                && lines[0].contains("is outside network grid")
+                && lines[0].contains("-2500..2500"),
+            "{args:?}: {stderr}"
+        );
+        assert!(lines[1].starts_with("fix: give --"), "{stderr}");
+        // Neither a policy solve nor SUMO: nothing was written.
+        assert!(!out.exists(), "{args:?}: {stderr}");
+    }
+}
+
+#[test]
 fn ctrl_c_ends_dreamr_run_with_its_outputs_and_a_failing_exit() {
     let Some(sumo) = crate::support::sumo() else {
         return;
@@ -215,6 +243,14 @@ fn dreamr_run_with_sumo_killed_exits_non_zero_with_its_log_and_a_partial_trace()
     assert!(!done.status.success(), "dreamr must fail: {stderr}");
     assert!(
         stderr.contains("sumo died") && stderr.contains("partial trace kept"),
+        "{stderr}"
+    );
+    // The signal is named, the cause said once, the fix last.
+    assert!(stderr.contains("sumo was killed by SIGKILL"), "{stderr}");
+    assert_eq!(stderr.matches("sumo died").count(), 1, "{stderr}");
+    let last = stderr.lines().last().unwrap_or("");
+    assert!(
+        last.starts_with("fix: the outputs so far are kept"),
         "{stderr}"
     );
     let t = json_file(&trace);

@@ -35,7 +35,7 @@ impl Default for ClientOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum ClientError {
     /// The socket failed.
-    #[error("traci io error: {0}")]
+    #[error("traci io error")]
     Io(#[from] std::io::Error),
     /// SUMO did not answer in time.
     #[error("no reply from sumo within {0:?}")]
@@ -47,7 +47,7 @@ pub enum ClientError {
     #[error("connection unusable after an earlier error")]
     Broken,
     /// SUMO's reply could not be decoded.
-    #[error("traci protocol error: {0}")]
+    #[error("traci protocol error")]
     Proto(#[from] ProtoError),
     /// SUMO answered the command with an error.
     #[error("sumo rejected command 0x{cmd:02x}: {message}")]

@@ -96,7 +96,7 @@ impl LaunchOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
     /// The executable could not be started.
-    #[error("cannot start {program}: {source}")]
+    #[error("cannot start {program}")]
     Spawn {
         /// What was started.
         program: String,
@@ -104,7 +104,7 @@ pub enum LaunchError {
         source: std::io::Error,
     },
     /// The log file could not be created or read.
-    #[error("sumo log {path}: {source}")]
+    #[error("sumo log {}", path.display())]
     Log {
         /// The log path.
         path: PathBuf,
@@ -112,7 +112,7 @@ pub enum LaunchError {
         source: std::io::Error,
     },
     /// SUMO exited before accepting the connection.
-    #[error("sumo exited during start-up ({status}): {}", errors.join(" | "))]
+    #[error("sumo exited during start-up ({status}){}", quoted(errors))]
     Exited {
         /// Exit status.
         status: String,
@@ -132,7 +132,7 @@ pub enum LaunchError {
         log: PathBuf,
     },
     /// Connected, but the TraCI handshake failed.
-    #[error("traci handshake failed: {0}")]
+    #[error("traci handshake failed")]
     Client(#[from] ClientError),
 }
 
@@ -352,6 +352,15 @@ pub fn error_lines(log: &str) -> Vec<String> {
         .iter()
         .map(|l| l.trim().to_owned())
         .collect()
+}
+
+/// `": a | b"` for SUMO's lines, nothing when it printed none.
+fn quoted(lines: &[String]) -> String {
+    if lines.is_empty() {
+        String::new()
+    } else {
+        format!(": {}", lines.join(" | "))
+    }
 }
 
 fn port_taken(e: &LaunchError) -> bool {

@@ -17,7 +17,7 @@ const MAGIC: &[u8] = b"DREAMR-FEED-RECORDING-1\n";
 #[derive(Debug, thiserror::Error)]
 pub enum RecordingError {
     /// The file could not be read or written.
-    #[error("recording {}: {source}", path.display())]
+    #[error("recording {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

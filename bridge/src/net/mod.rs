@@ -33,7 +33,7 @@ pub struct EdgeIdx(pub u32);
 #[derive(Debug, thiserror::Error)]
 pub enum NetError {
     /// The file could not be read (or decompressed).
-    #[error("net file {path}: {source}")]
+    #[error("net file {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,
