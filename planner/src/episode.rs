@@ -109,8 +109,18 @@ fn check_pos(what: &str, p: Vec2) -> Result<(), String> {
     } else {
         Err(format!(
             "{what} [{}, {}] is not a position (expected finite coordinates within +-{MAX_ABS_UNITS} units)",
-            p[0], p[1]
+            short(p[0]),
+            short(p[1])
         ))
+    }
+}
+
+/// A number as written, in exponent form when huge (`1e300`, not 301 digits).
+fn short(v: f64) -> String {
+    if v.is_finite() && v.abs() >= 1e6 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 

@@ -258,3 +258,53 @@ fn gzip_episodes_read_like_plain_ones() {
     let err = crate::policy::chain(&EpisodeReader::open(&cut).unwrap_err());
     assert!(err.contains("cut.json.gz") && err.contains("gzip"), "{err}");
 }
+
+fn episode_with(start: &str, route: &str) -> String {
+    format!(
+        "{{\"num_epochs\":1,\"start_pos\":{start},\"goal_pos\":[0.5,0.5],\"epochs\":{{\
+         \"0\":{{\"time\":0,\"car-info\":{{\"c-1\":{{\"pos\":[0,0],\"route\":{route}}}}}}}}}}}"
+    )
+}
+
+#[test]
+fn absurd_positions_and_decreasing_etas_are_refused_naming_file_epoch_and_car() {
+    let good = episode_with(
+        "[0,0]",
+        "{\"1\":[[0.1,0],10.0],\"2\":[[0.2,0],10.0],\"3\":[[0.3,0],12.5]}",
+    );
+    let (_, eps) = read_all(good.as_bytes());
+    assert_eq!(
+        eps[0].cars[0].waypoints().len(),
+        3,
+        "equal ETAs are allowed"
+    );
+    // The start far outside any network: refused with the header.
+    let far = episode_with("[1e300,0]", "null");
+    let e = EpisodeReader::new(Cursor::new(far.into_bytes())).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("start_pos [1e300, 0] is not a position"),
+        "{e}"
+    );
+    // ETAs that decrease along the route (in waypoint id order, 10 after 9).
+    let back = episode_with("[0,0]", "{\"9\":[[0.1,0],30.0],\"10\":[[0.2,0],20.0]}");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("back.json");
+    std::fs::write(&path, back).unwrap();
+    let mut r = EpisodeReader::open(&path).unwrap();
+    let e = crate::policy::chain(&r.validate().unwrap_err());
+    assert!(e.contains("back.json"), "{e}");
+    assert!(e.contains("epoch 0, car c-1: ETAs decrease"), "{e}");
+    assert!(
+        e.contains("waypoint 10 at 20 s comes after waypoint 9 at 30 s"),
+        "{e}"
+    );
+    // A waypoint and a track point off the map, a non-finite-looking epoch length.
+    let off = episode_with("[0,0]", "{\"1\":[[500,0],10.0]}");
+    let mut r = EpisodeReader::new(Cursor::new(off.into_bytes())).unwrap();
+    let e = r.next_epoch().unwrap_err().to_string();
+    assert!(e.contains("waypoint 1 [500, 0] is not a position"), "{e}");
+    let dt = "{\"num_epochs\":0,\"start_pos\":[0,0],\"goal_pos\":[1,1],\"epoch_duration\":0,\"epochs\":{}}";
+    let e = EpisodeReader::new(Cursor::new(dt.as_bytes().to_vec())).unwrap_err();
+    assert!(e.to_string().contains("epoch_duration 0"), "{e}");
+}
