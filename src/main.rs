@@ -5,6 +5,7 @@
 
 mod cmd;
 mod fix;
+mod interrupt;
 mod plot;
 
 use clap::{Parser, Subcommand};
@@ -50,6 +51,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     init_tracing(&cli.log);
+    interrupt::install();
     let result = match cli.command {
         Command::Sumo(c) => cmd::sumo::run(c),
         Command::Networks(c) => cmd::networks::run(c),

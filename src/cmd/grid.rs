@@ -14,7 +14,7 @@ use dreamr_planner::episode::{
 use dreamr_planner::feed::{TransitFeed, Vec2};
 use dreamr_planner::global::HhpBounds;
 use dreamr_planner::params::Params;
-use dreamr_planner::policy::{PolicyCache, PolicySet, Progress};
+use dreamr_planner::policy::{PolicySet, Progress};
 use dreamr_planner::sim::{
     Agent, EpisodeResult, EpisodeSetup, Metrics, SimRules, TraceRow, run_episode,
 };
@@ -205,13 +205,33 @@ struct TraceLine<'a> {
     row: &'a TraceRow,
 }
 
+/// `simulate`'s inputs checked before the policy solve: every episode file read whole (its
+/// errors name the file, epoch and car), the output paths writable.
+fn check_simulate_inputs(args: &SimulateArgs) -> anyhow::Result<()> {
+    for path in &args.episodes {
+        EpisodeReader::open(path)?.validate()?;
+    }
+    for (flag, file) in [("--out", &args.out), ("--trace", &args.trace)] {
+        if let Some(f) = file {
+            super::check_out_file(flag, f)?;
+        }
+    }
+    if let Some(dir) = &args.solver_log {
+        super::check_out_dir("--solver-log", dir)?;
+    }
+    args.scenario.config()?;
+    Ok(())
+}
+
 /// Runs `dreamr simulate`.
 pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
     let params = super::load_params(args.planner.params.as_deref())?;
+    check_simulate_inputs(&args)?;
     if let Some(dir) = &args.solver_log {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating the solver log directory {}", dir.display()))?;
     }
+    crate::interrupt::stage("solving or loading the policies");
     let set = Arc::new(load_policies(&args, &params)?);
     let bounds = Arc::new(HhpBounds::new(&set));
     let mut out: Box<dyn Write> = match &args.out {
@@ -232,6 +252,7 @@ pub fn run_simulate(args: SimulateArgs) -> anyhow::Result<()> {
         args.episodes.len()
     };
     let cfg = args.scenario.config()?;
+    crate::interrupt::stage("running the episodes");
     let pairs = args.pairs;
     let bar = bar(n as u64 * u64::from(pairs), "runs");
     for (i, j) in (0..n).flat_map(|i| (0..pairs).map(move |j| (i, j))) {
@@ -377,13 +398,13 @@ pub(crate) fn policy_set(
     beta: f64,
 ) -> anyhow::Result<PolicySet> {
     let dir = cache_dir.map_or_else(super::policy_cache_dir, Path::to_path_buf);
-    let cache = PolicyCache::new(&dir);
+    let cache = super::policy_cache(&dir);
     let bar = ProgressBar::new(1000);
     bar.set_style(
         ProgressStyle::with_template("policies [{bar:30}] {percent}% {msg}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    if cache.contains(params, alpha, beta) {
+    if cache.path(params, alpha, beta).is_file() {
         bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
     }
     let set = cache.get(params, alpha, beta, &|p: Progress| {
@@ -400,6 +421,7 @@ fn open_episode(args: &SimulateArgs, cfg: &SyntheticConfig, i: usize) -> anyhow:
     match args.episodes.get(i) {
         Some(path) => {
             let reader = EpisodeReader::open(path)?;
+            // Checked whole by `check_episodes` before any work; named in errors.
             Ok((name_of(path), *reader.header(), Box::new(reader)))
         }
         None => {

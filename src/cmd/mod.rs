@@ -18,6 +18,14 @@ pub fn policy_cache_dir() -> std::path::PathBuf {
     dreamr_networks::cache::project_cache_dir().join("policies")
 }
 
+/// The policy cache in `dir`, with the temporaries of saves that were killed (`.tmp<PID>` of
+/// a dead process) removed first.
+pub fn policy_cache(dir: impl Into<std::path::PathBuf>) -> dreamr_planner::policy::PolicyCache {
+    let dir = dir.into();
+    dreamr_networks::cache::remove_stale_temporaries(&dir);
+    dreamr_planner::policy::PolicyCache::new(dir)
+}
+
 /// The planner parameters of `path` (TOML), or the paper's.
 pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
     match path {

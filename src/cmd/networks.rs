@@ -80,6 +80,7 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
     dreamr_networks::check_inputs(&recipe, &opts)?;
     let sumo = dreamr_networks::sumo::locate_or_install(&args.version.options())
         .context("finding SUMO for the network build")?;
+    crate::interrupt::stage("building the network");
     let bar = ProgressBar::new_spinner();
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{pos}/{len}] {msg} {elapsed}")

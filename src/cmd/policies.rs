@@ -3,7 +3,7 @@ use std::path::PathBuf;
 
 use anyhow::Context as _;
 use clap::{Args, Subcommand};
-use dreamr_planner::policy::{PolicyCache, Progress};
+use dreamr_planner::policy::{Cached, Progress};
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Policy subcommands.
@@ -46,13 +46,26 @@ fn build(args: BuildArgs) -> anyhow::Result<()> {
         .cache_dir
         .clone()
         .unwrap_or_else(super::policy_cache_dir);
-    let cache = PolicyCache::new(dir);
+    super::check_out_dir("--cache-dir", &dir)?;
+    let cache = super::policy_cache(dir);
+    // "cached" only for a file whose every byte checks out; a damaged one is solved again.
     let todo: Vec<f64> = args
         .beta
         .iter()
         .copied()
-        .filter(|&b| args.force || !cache.contains(&params, args.alpha, b))
+        .filter(|&b| {
+            args.force
+                || match cache.check(&params, args.alpha, b) {
+                    Cached::Valid => false,
+                    Cached::Missing => true,
+                    Cached::Damaged(why) => {
+                        tracing::warn!("{why}; solving it again");
+                        true
+                    }
+                }
+        })
         .collect();
+    crate::interrupt::stage("solving the policies");
     if !todo.is_empty() {
         let bar = ProgressBar::new(1000);
         let style =

@@ -7,7 +7,7 @@
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::Duration;
 
 use anyhow::{Context as _, bail};
@@ -21,11 +21,15 @@ use dreamr_planner::agent::{AgentConfig, AgentKind, HhpAgent, RhcAgent};
 use dreamr_planner::episode::{EpisodeHeader, EpisodeWriter};
 use dreamr_planner::feed::{TransitFeed, Vec2};
 use dreamr_planner::params::Params;
-use dreamr_planner::policy::PolicyCache;
 use dreamr_planner::sim::Agent;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cmd::sumo::VersionArgs;
+use crate::interrupt::INTERRUPTED;
+
+/// What a Ctrl-C prints once the co-simulation or the export is under way.
+const ON_SIGNAL: &str =
+    "interrupted: finishing the current epoch and writing the outputs (again to quit)";
 
 /// Traffic settings shared by `run` and `export-episode`.
 #[derive(Debug, Args)]
@@ -222,6 +226,7 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
     } else {
         None
     };
+    crate::interrupt::stage("locating SUMO");
     let bar = spinner("locating SUMO (installing it into .dreamr/ if missing)".into());
     let sumo = dreamr_networks::sumo::locate_or_install(&version.options());
     bar.finish_and_clear();
@@ -247,6 +252,7 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
         });
     }
     let recipe = Recipe::load(network).with_context(|| format!("network {network}"))?;
+    crate::interrupt::stage("building the network");
     let bar = spinner(format!("network {}", recipe.name));
     let built = dreamr_networks::build(&sumo, &recipe, &BuildOptions::default(), &mut |p| {
         if let Progress::Started {
@@ -406,25 +412,6 @@ pub(crate) fn apply_scenario(
     Ok(())
 }
 
-/// Set by Ctrl-C (or SIGTERM): the co-simulation ends after its current epoch and writes
-/// everything so far, instead of dying with a trace cut mid-epoch and no metrics.
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-
-/// Route Ctrl-C and SIGTERM to [`INTERRUPTED`]; a second one ends the process at once.
-fn catch_interrupts() {
-    let installed = ctrlc::set_handler(|| {
-        if INTERRUPTED.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!(
-            "interrupted: finishing the current epoch and writing the outputs (again to quit)"
-        );
-    });
-    if let Err(e) = installed {
-        tracing::warn!("Ctrl-C will end the run without its outputs: {e}");
-    }
-}
-
 /// Runs `dreamr run`.
 pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let t = &args.traffic;
@@ -478,7 +465,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     };
     // From here on a Ctrl-C ends the run cleanly; before it (network build, policy solve)
     // there is nothing partial to keep, so it stops the process as usual.
-    catch_interrupts();
+    crate::interrupt::cooperate(ON_SIGNAL);
     let bar = epoch_bar(horizon as u64, "co-simulating");
     let report = run_session(
         &w.sumo,
@@ -641,7 +628,7 @@ fn export_epochs<W: Write>(
     let mut writer = EpisodeWriter::new(out, header).context("writing the episode")?;
     // A Ctrl-C, or SUMO failing, ends the export with the epochs so far as a valid (shorter)
     // episode file and a failing exit, as `run` keeps its partial trace.
-    catch_interrupts();
+    crate::interrupt::cooperate(ON_SIGNAL);
     let mut epochs = 0;
     let failure = loop {
         if INTERRUPTED.load(Ordering::SeqCst) {
@@ -680,8 +667,10 @@ fn make_agent(
     if kind == AgentKind::Rhc {
         return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal)));
     }
-    let cache = PolicyCache::new(super::policy_cache_dir());
-    let cached = cache.contains(params, alpha, beta);
+    crate::interrupt::stage("solving or loading the policies");
+    let cache = super::policy_cache(super::policy_cache_dir());
+    // Only the progress display depends on this; `get` checks every byte of a cached file.
+    let cached = cache.path(params, alpha, beta).is_file();
     let bar = if cached {
         spinner(format!("loading policies (alpha {alpha}, beta {beta})"))
     } else {

@@ -350,3 +350,31 @@ fn out_paths_display_and_parameters_are_checked_before_any_work() {
         }
     }
 }
+
+#[test]
+fn a_bad_episode_file_is_refused_before_the_solve_naming_file_epoch_and_car() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let file = dir.path().join("back.json");
+    std::fs::write(
+        &file,
+        "{\"num_epochs\":1,\"start_pos\":[0,0],\"goal_pos\":[0.5,0.5],\"epochs\":{\"0\":{\"time\":0,\
+         \"car-info\":{\"c-1\":{\"pos\":[0,0],\"route\":{\"9\":[[0.1,0],30.0],\"10\":[[0.2,0],20.0]}}}}}}",
+    )
+    .expect("write episode");
+    let f = file.to_str().expect("utf-8");
+    let (code, stderr) = before_any_work(&["simulate", "--episode", f], &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(
+        &stderr,
+        "back.json: epoch 0, car c-1: ETAs decrease",
+        "episode",
+    );
+    std::fs::write(
+        &file,
+        "{\"num_epochs\":1,\"start_pos\":[1e300,0],\"goal_pos\":[0.5,0.5],\"epochs\":{}}",
+    )
+    .expect("write episode");
+    let (code, stderr) = before_any_work(&["simulate", "--episode", f], &[]);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert_error_then_fix(&stderr, "start_pos [1e300, 0] is not a position", "episode");
+}

@@ -110,18 +110,12 @@ pub(super) enum World {
 
 /// Set by Ctrl-C or SIGTERM: no task starts after it, and co-simulations in flight end after
 /// their epoch (their results are dropped; the rerun runs them again).
-pub(super) static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+pub(super) use crate::interrupt::INTERRUPTED;
 
 fn catch_interrupts() {
-    let installed = ctrlc::set_handler(|| {
-        if INTERRUPTED.swap(true, Ordering::SeqCst) {
-            std::process::exit(130);
-        }
-        eprintln!("interrupted: finishing the episodes in flight (again to quit at once)");
-    });
-    if let Err(e) = installed {
-        tracing::warn!("Ctrl-C will end the sweep without its episodes in flight: {e}");
-    }
+    crate::interrupt::cooperate(
+        "interrupted: finishing the episodes in flight (again to quit at once)",
+    );
 }
 
 /// Runs (or resumes) a sweep's shard; see the module doc.
