@@ -5,6 +5,7 @@
 
 mod bridge;
 mod cli;
+mod faults;
 mod networks;
 mod offline;
 mod runs;
