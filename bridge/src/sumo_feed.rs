@@ -99,7 +99,7 @@ pub enum BridgeError {
         /// SUMO time of the last completed step.
         time: f64,
         /// How SUMO ended, in words (`was killed by SIGKILL`), when it has.
-        exit: Option<String>,
+        exit: Option<Box<str>>,
         /// What the feed saw.
         #[source]
         cause: FeedCause,
@@ -372,7 +372,7 @@ impl SumoFeed {
         let text = std::fs::read_to_string(&log).unwrap_or_default();
         BridgeError::SumoDied {
             time: self.core.clock().now.0,
-            exit: exited.map(dreamr_networks::process::describe_exit),
+            exit: exited.map(|s| dreamr_networks::process::describe_exit(s).into_boxed_str()),
             cause,
             last_lines: traci_client::launcher::error_lines(&text),
             log,
