@@ -40,7 +40,7 @@ pub enum NetworkError {
         name: String,
     },
     /// A SUMO tool failed; `lines` are its own error lines.
-    #[error("{tool} {status} (its log: {}):\n{}", .log.display(), .lines.join("\n"))]
+    #[error("{tool} {status} (its log: {}){}", .log.display(), quoted(.lines))]
     Tool {
         /// The tool (`netconvert`, `randomTrips.py`, ...).
         tool: String,
@@ -107,6 +107,9 @@ impl NetworkError {
             }
             NetworkError::MissingData { .. } => "point DREAMR_OSM_DIR or --data-dir at the directory holding it, or use --download for a recipe with a bbox".into(),
             NetworkError::NoBBox { .. } => "build it without --download".into(),
+            NetworkError::Tool { tool, status, .. } if status.starts_with("was killed") => {
+                format!("{tool} was stopped from outside dreamr (out of memory? killed?); build the network again")
+            }
             NetworkError::Tool { tool, log, .. } => format!(
                 "correct what {tool}'s lines above name (a recipe option, the data file); its whole output is in {}",
                 log.display()
@@ -128,5 +131,34 @@ impl NetworkError {
                 "check that the cache directory can be written (DREAMR_CACHE_DIR selects another)".into()
             }
         }
+    }
+}
+
+/// `":\n<the lines>"`, or nothing when the tool printed none.
+fn quoted(lines: &[String]) -> String {
+    if lines.is_empty() {
+        String::new()
+    } else {
+        format!(":\n{}", lines.join("\n"))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tool_killed_by_a_signal_says_so_and_quotes_nothing_when_it_printed_nothing() {
+        let e = NetworkError::Tool {
+            tool: "netconvert".into(),
+            status: "was killed by SIGKILL".into(),
+            lines: Vec::new(),
+            log: PathBuf::from("logs/network.log"),
+        };
+        assert_eq!(
+            e.to_string(),
+            "netconvert was killed by SIGKILL (its log: logs/network.log)"
+        );
+        assert!(e.fix().contains("build the network again"), "{}", e.fix());
     }
 }

@@ -326,7 +326,7 @@ fn netconvert_failure_shows_its_own_error_lines() {
     assert_clear_failure(
         &out,
         &[
-            "netconvert failed",
+            "netconvert exited with status",
             "Error: invalid document structure",
             "network.log",
         ],
