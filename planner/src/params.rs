@@ -193,7 +193,7 @@ pub struct Params {
 #[derive(Debug, thiserror::Error)]
 pub enum ParamsError {
     /// The file could not be read.
-    #[error("cannot read the parameter file")]
+    #[error("cannot read parameter file {}", path.display())]
     Io {
         /// The file.
         path: PathBuf,

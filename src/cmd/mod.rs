@@ -8,8 +8,7 @@ pub mod sumo;
 pub mod sweep;
 pub mod tradeoff;
 
-use anyhow::Context as _;
-use dreamr_planner::params::Params;
+use dreamr_planner::params::{Params, ParamsError};
 use std::path::Path;
 
 /// Where solved policies are cached: `policies/` in the project cache (see
@@ -29,7 +28,11 @@ pub fn policy_cache(dir: impl Into<std::path::PathBuf>) -> dreamr_planner::polic
 /// The planner parameters of `path` (TOML), or the paper's.
 pub fn load_params(path: Option<&Path>) -> anyhow::Result<Params> {
     match path {
-        Some(p) => Params::load(p).with_context(|| format!("planner parameters {}", p.display())),
+        // A file that cannot be read names itself; the others are named here.
+        Some(p) => Params::load(p).map_err(|e| match e {
+            ParamsError::Io { .. } => anyhow::Error::new(e),
+            e => anyhow::Error::new(e).context(format!("planner parameters {}", p.display())),
+        }),
         None => Ok(Params::paper()),
     }
 }

@@ -43,7 +43,7 @@ fn files_of_other_parameters_are_refused() {
     };
     let err = PolicySet::load(&path, &other, 0.5, 0.75).unwrap_err();
     assert!(matches!(err, PolicyError::Mismatch { .. }), "{err}");
-    assert!(err.to_string().contains("rebuild"), "{err}");
+    assert!(err.fix().contains("dreamr policies build"), "{}", err.fix());
     let err = PolicySet::load(&path, &p, 0.25, 0.75).unwrap_err();
     assert!(err.to_string().contains("alpha 0.5"), "{err}");
     // Online-only parameters may differ.
