@@ -12,6 +12,107 @@ pub const BUCKETS: [(&str, f64, f64); 3] = [
     (">120s", 120.0, f64::INFINITY),
 ];
 
+/// Bins of the time since the episode began at which a prediction was made (minutes): the
+/// first minutes show how warm the model starts.
+pub const START_BINS: [(&str, f64, f64); 8] = [
+    ("0-2min", 0.0, 120.0),
+    ("2-4min", 120.0, 240.0),
+    ("4-6min", 240.0, 360.0),
+    ("6-8min", 360.0, 480.0),
+    ("8-10min", 480.0, 600.0),
+    ("10-20min", 600.0, 1200.0),
+    ("20-30min", 1200.0, 1800.0),
+    (">30min", 1800.0, f64::INFINITY),
+];
+
+/// The [`START_BINS`] index of a prediction made at episode time `made_at`.
+pub fn start_bin(made_at: f64) -> usize {
+    START_BINS
+        .iter()
+        .position(|(_, lo, hi)| made_at >= *lo && made_at < *hi)
+        .unwrap_or(0)
+}
+
+/// The [`BUCKETS`] index of a prediction made at `made_at` for `eta`: its look-ahead, the ETA
+/// minus the time it was made, is known when it is made.
+pub fn lookahead_bin(made_at: f64, eta: f64) -> usize {
+    let look = (eta - made_at).max(0.0);
+    BUCKETS
+        .iter()
+        .position(|(_, lo, hi)| look >= *lo && look < *hi)
+        .unwrap_or(2)
+}
+
+/// Errors (predicted − actual, s) in the order matched, per look-ahead bucket, each with the
+/// [`START_BINS`] index of when its prediction was made.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Errors {
+    values: [Vec<f64>; 3],
+    starts: [Vec<u8>; 3],
+}
+
+impl Errors {
+    /// Appends an error of look-ahead bucket `bucket` made in start bin `start`.
+    pub fn push(&mut self, bucket: usize, start: usize, error: f64) {
+        let b = bucket.min(2);
+        self.values[b].push(error);
+        self.starts[b].push(start.min(START_BINS.len() - 1) as u8);
+    }
+
+    /// Appends `other`'s errors after these.
+    pub fn extend(&mut self, other: &Errors) {
+        for b in 0..3 {
+            self.values[b].extend_from_slice(&other.values[b]);
+            self.starts[b].extend_from_slice(&other.starts[b]);
+        }
+    }
+
+    /// The number of errors.
+    pub fn len(&self) -> usize {
+        self.values.iter().map(Vec::len).sum()
+    }
+
+    /// Whether there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Per look-ahead bucket ([`BUCKETS`] order), the statistics of its errors.
+    pub fn by_lookahead(&self) -> Vec<(String, Stats)> {
+        BUCKETS
+            .iter()
+            .zip(&self.values)
+            .map(|((name, _, _), v)| ((*name).to_owned(), Stats::of(v)))
+            .collect()
+    }
+
+    /// Per start bin with errors ([`START_BINS`] order), the statistics per look-ahead bucket.
+    pub fn by_start(&self) -> Vec<(String, Vec<(String, Stats)>)> {
+        let mut out = Vec::new();
+        for (s, (name, _, _)) in START_BINS.iter().enumerate() {
+            let per: Vec<Vec<f64>> = (0..3)
+                .map(|b| {
+                    let pairs = self.values[b].iter().zip(&self.starts[b]);
+                    pairs
+                        .filter(|&(_, &k)| usize::from(k) == s)
+                        .map(|(&v, _)| v)
+                        .collect()
+                })
+                .collect();
+            if per.iter().all(Vec::is_empty) {
+                continue;
+            }
+            let stats = BUCKETS
+                .iter()
+                .zip(&per)
+                .map(|((b, _, _), v)| ((*b).to_owned(), Stats::of(v)))
+                .collect();
+            out.push(((*name).to_owned(), stats));
+        }
+        out
+    }
+}
+
 /// Summary statistics of a set of values.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Stats {
@@ -56,6 +157,10 @@ impl Stats {
 pub struct EtaReport {
     /// Error (predicted − actual, s) per look-ahead bucket, in [`BUCKETS`] order.
     pub error_by_lookahead: Vec<(String, Stats)>,
+    /// The same per time since the episode began when the prediction was made
+    /// ([`START_BINS`], those with predictions), each per look-ahead bucket.
+    #[serde(default)]
+    pub error_by_start: Vec<(String, Vec<(String, Stats)>)>,
     /// Change of a waypoint's ETA from one epoch to the next (s).
     pub change_between_epochs: Stats,
     /// Predictions whose waypoint was never passed (route replaced, car vanished, run ended).
@@ -68,9 +173,10 @@ struct Prediction {
     /// The car's identity ([`CarSlot`]).
     car: u32,
     wp: u32,
-    /// Index in [`BUCKETS`] (its look-ahead, the ETA minus the time it was made, is known
-    /// when it is made).
-    bucket: u32,
+    /// Index in [`BUCKETS`] (see [`lookahead_bin`]).
+    bucket: u16,
+    /// Index in [`START_BINS`] of the time it was made.
+    start: u16,
     eta: f64,
 }
 
@@ -82,16 +188,6 @@ struct Pass {
     wp: u32,
     made: usize,
     actual: f64,
-}
-
-/// The [`BUCKETS`] index of a prediction made at `made_at` for `eta`.
-fn bucket(made_at: f64, eta: f64) -> u32 {
-    let look = (eta - made_at).max(0.0);
-    let b = BUCKETS
-        .iter()
-        .position(|(_, lo, hi)| look >= *lo && look < *hi)
-        .unwrap_or(2);
-    b as u32
 }
 
 /// A car's identity in an [`EtaTracker`] (from [`EtaTracker::slot`]), so a caller that keeps
@@ -122,8 +218,8 @@ pub struct EtaTracker {
     cars: u32,
     log: Vec<Prediction>,
     passes: Vec<Pass>,
-    /// Errors per bucket and changes matched at earlier settlements, in order.
-    errors: [Vec<f64>; 3],
+    /// Errors and changes matched at earlier settlements, in order.
+    errors: Errors,
     changes: Vec<f64>,
     /// The first `carried` entries of the log are pending predictions carried over from the
     /// last settlement (their changes are in `changes` already).
@@ -142,7 +238,7 @@ pub const SETTLE_AT: usize = 1 << 22;
 
 /// What one matching of the logs gives (see `EtaTracker::resolve`).
 struct Matched {
-    errors: [Vec<f64>; 3],
+    errors: Errors,
     changes: Vec<f64>,
     /// The log indices of the predictions resolved.
     resolved: Vec<u32>,
@@ -210,11 +306,13 @@ impl EtaTracker {
         etas: impl IntoIterator<Item = (u32, f64)>,
     ) {
         let car = slot.0;
+        let start = start_bin(now) as u16;
         self.log
             .extend(etas.into_iter().map(|(wp, eta)| Prediction {
                 car,
                 wp,
-                bucket: bucket(now, eta),
+                bucket: lookahead_bin(now, eta) as u16,
+                start,
                 eta,
             }));
         if self.log.len() >= self.settle_at {
@@ -226,9 +324,7 @@ impl EtaTracker {
     /// log, only the pending predictions of cars not forgotten (the passes are all used).
     fn settle(&mut self) {
         let m = self.resolve();
-        for (acc, new) in self.errors.iter_mut().zip(m.errors) {
-            acc.extend(new);
-        }
+        self.errors.extend(&m.errors);
         self.changes.extend(m.changes);
         let resolved = m.resolved.len();
         let mut done = vec![false; self.log.len()];
@@ -278,12 +374,11 @@ impl EtaTracker {
     pub fn report(&self) -> EtaReport {
         let m = self.resolve();
         let joined = |a: &[f64], b: &[f64]| [a, b].concat();
+        let mut errors = self.errors.clone();
+        errors.extend(&m.errors);
         EtaReport {
-            error_by_lookahead: BUCKETS
-                .iter()
-                .zip(self.errors.iter().zip(&m.errors))
-                .map(|((name, _, _), (a, b))| ((*name).to_owned(), Stats::of(&joined(a, b))))
-                .collect(),
+            error_by_lookahead: errors.by_lookahead(),
+            error_by_start: errors.by_start(),
             change_between_epochs: Stats::of(&joined(&self.changes, &m.changes)),
             unresolved: self.dropped + self.log.len() - m.resolved.len(),
         }
@@ -376,11 +471,11 @@ impl EtaTracker {
             }
             a = end;
         }
-        let mut errors: [Vec<f64>; 3] = Default::default();
+        let mut errors = Errors::default();
         for (pass, &(a, n)) in self.passes.iter().zip(&by_pass) {
             for &r in &resolved[a as usize..(a + n) as usize] {
                 let p = &self.log[r as usize];
-                errors[p.bucket as usize].push(p.eta - pass.actual);
+                errors.push(p.bucket.into(), p.start.into(), p.eta - pass.actual);
             }
         }
         Matched {
@@ -408,6 +503,50 @@ impl EtaReport {
             c.count, c.median_abs, c.p90_abs, c.max_abs
         ));
         s
+    }
+
+    /// The errors by time since the episode began (rows) and look-ahead (columns: median / p90
+    /// and count), as Markdown.
+    pub fn start_table(&self) -> String {
+        start_table(&self.error_by_start)
+    }
+}
+
+/// A table of errors by start bin and look-ahead (see [`EtaReport::start_table`]).
+pub fn start_table(rows: &[(String, Vec<(String, Stats)>)]) -> String {
+    let mut s = String::from("| made at |");
+    let mut rule = String::from("|---|");
+    for (name, _, _) in BUCKETS {
+        s.push_str(&format!(" {name} median / p90 s (n) |"));
+        rule.push_str("---|");
+    }
+    s.push('\n');
+    s.push_str(&rule);
+    s.push('\n');
+    for (bin, per) in rows {
+        s.push_str(&format!("| {bin} |"));
+        for (_, st) in per {
+            if st.count == 0 {
+                s.push_str(" - |");
+            } else {
+                s.push_str(&format!(
+                    " {:.1} / {:.1} ({}) |",
+                    st.median_abs, st.p90_abs, st.count
+                ));
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+impl EtaReport {
+    /// Statistics of look-ahead bucket `name` (`None` if absent).
+    pub fn bucket(&self, name: &str) -> Option<&Stats> {
+        self.error_by_lookahead
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, s)| s)
     }
 }
 
@@ -453,7 +592,7 @@ mod model_tests {
     #[derive(Default)]
     struct Model {
         cars: HashMap<String, ModelCar>,
-        errors: [Vec<f64>; 3],
+        errors: Errors,
         changes: Vec<f64>,
         dropped: usize,
     }
@@ -492,7 +631,11 @@ mod model_tests {
                     .iter()
                     .position(|(_, lo, hi)| look >= *lo && look < *hi)
                     .unwrap_or(2);
-                errors[b].push(eta - actual);
+                let s = START_BINS
+                    .iter()
+                    .position(|(_, lo, hi)| made_at >= *lo && made_at < *hi)
+                    .unwrap_or(0);
+                errors.push(b, s, eta - actual);
                 false
             });
         }
@@ -506,11 +649,8 @@ mod model_tests {
         fn report(&self) -> EtaReport {
             let pending: usize = self.cars.values().map(|c| c.1.len()).sum();
             EtaReport {
-                error_by_lookahead: BUCKETS
-                    .iter()
-                    .zip(&self.errors)
-                    .map(|((name, _, _), e)| ((*name).to_owned(), Stats::of(e)))
-                    .collect(),
+                error_by_lookahead: self.errors.by_lookahead(),
+                error_by_start: self.errors.by_start(),
                 change_between_epochs: Stats::of(&self.changes),
                 unresolved: self.dropped + pending,
             }
@@ -583,16 +723,18 @@ mod model_tests {
                         let etas: Vec<(u32, f64)> = ids
                             .iter()
                             .zip(&etas)
-                            .map(|(&w, &e)| (w, f64::from(e) / 100.0))
+                            .map(|(&w, &e)| (w, f64::from(e) / 30.0))
                             .collect();
                         let car = format!("c{car}");
-                        t.predict_all(&car, f64::from(now), etas.iter().copied());
-                        m.predict_all(&car, f64::from(now), &etas);
+                        // Made over 34 minutes: every start bin.
+                        let now = f64::from(now) * 8.0;
+                        t.predict_all(&car, now, etas.iter().copied());
+                        m.predict_all(&car, now, &etas);
                     }
                     Op::Pass { car, wp, actual } => {
                         let car = format!("c{car}");
-                        t.passed(&car, wp, f64::from(actual) / 50.0);
-                        m.passed(&car, wp, f64::from(actual) / 50.0);
+                        t.passed(&car, wp, f64::from(actual) / 30.0);
+                        m.passed(&car, wp, f64::from(actual) / 30.0);
                     }
                     Op::Forget { car } => {
                         let car = format!("c{car}");
