@@ -43,6 +43,8 @@ enum Command {
     /// Batches of episodes: methods x alphas x episodes, resumable and shardable; merge; report.
     #[command(subcommand)]
     Sweep(cmd::sweep::SweepCommand),
+    /// Check a run's ETAs against SUMO's own FCD output (a `run --sumo-outputs` directory).
+    EtaCheck(cmd::eta_check::EtaCheckArgs),
     /// The paper's energy-time trade-off and hops-vs-beta figures on synthetic episodes (a
     /// preset of `sweep run` and `sweep report`).
     Tradeoff(cmd::tradeoff::TradeoffArgs),
@@ -62,6 +64,7 @@ fn main() -> std::process::ExitCode {
         Command::ExportEpisode(a) => cmd::run::run_export(a),
         Command::Sweep(c) => cmd::sweep::run(c),
         Command::Tradeoff(a) => cmd::tradeoff::run(a),
+        Command::EtaCheck(a) => cmd::eta_check::run(a),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

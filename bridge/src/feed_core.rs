@@ -56,6 +56,11 @@ impl Clock {
     pub fn episode(&self, t: SumoTime) -> f64 {
         t.0 - self.t0.map_or(t.0, |t0| t0.0)
     }
+
+    /// SUMO's time at epoch 0 (`None` before the warm-up step's reply).
+    pub fn start(&self) -> Option<SumoTime> {
+        self.t0
+    }
 }
 
 /// Whether SUMO works while the bridge does (see the module doc). Same outputs either way.

@@ -4,6 +4,7 @@
 //! Pure parts (no SUMO): [`net`] (the `.net.xml` model), [`frames`] (SUMO x/y, planner frame,
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
+pub mod eta_check;
 pub mod eta_quality;
 pub mod fast_hash;
 pub mod feed_core;

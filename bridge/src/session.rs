@@ -96,6 +96,15 @@ pub struct RunTimings {
     pub epochs: u32,
 }
 
+/// The SUMO side of a run: its scenario and clock (SUMO time at episode time 0, step length).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct SumoRun {
+    /// The `.sumocfg` run.
+    pub sumocfg: PathBuf,
+    /// SUMO's clock against the episode's.
+    pub clock: crate::eta_check::SumoClock,
+}
+
 /// The run's report, written as `metrics.json`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SessionReport {
@@ -119,6 +128,8 @@ pub struct SessionReport {
     pub pickups_requested: u32,
     /// ETA quality over the whole run.
     pub eta: EtaReport,
+    /// What `dreamr eta-check` needs of the run: its `.sumocfg` and SUMO's clock.
+    pub sumo: SumoRun,
     /// The feed's events.
     pub events: EventCounts,
     /// Wall-time split.
@@ -237,6 +248,13 @@ pub fn run_session(
     let timings = feed.timings();
     let epochs = feed.counts().epochs;
     let eta = feed.fleet().eta().report();
+    let sumo_run = SumoRun {
+        sumocfg: std::path::absolute(sumocfg).unwrap_or_else(|_| sumocfg.to_path_buf()),
+        clock: crate::eta_check::SumoClock {
+            start: feed.clock().start().map_or(0.0, |t| t.0),
+            step_length: feed.step_length(),
+        },
+    };
     let events = count_events(feed.events());
     let log = feed.log_path().to_path_buf();
     if error.is_none() {
@@ -259,6 +277,7 @@ pub fn run_session(
         cars_lost: outcome.cars_lost,
         pickups_requested: outcome.pickups_requested,
         eta,
+        sumo: sumo_run,
         events,
         timings: RunTimings {
             wall: wall.elapsed().as_secs_f64(),

@@ -330,6 +330,11 @@ impl SumoFeed {
         self.core.step_length()
     }
 
+    /// SUMO's clock.
+    pub fn clock(&self) -> crate::feed_core::Clock {
+        self.core.clock()
+    }
+
     /// Events so far with their episode times.
     pub fn events(&self) -> &[(f64, FleetEvent)] {
         self.core.events()

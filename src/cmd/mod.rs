@@ -1,5 +1,6 @@
 //! One module per subcommand area; each owns its clap arguments and its `run` function.
 
+pub mod eta_check;
 pub mod grid;
 pub mod networks;
 pub mod policies;

@@ -408,3 +408,87 @@ fn run_without_the_data_names_only_what_run_and_networks_build_take() {
     let of_build = last.matches("--data-dir DIR`").count() + last.matches("`--download`").count();
     assert_eq!(flags, of_build, "{last}");
 }
+
+/// The bridge's ETA report agrees with `dreamr eta-check`, which measures every exported ETA
+/// against SUMO's own FCD output without the bridge's pass detection: so the report cannot
+/// drift from what SUMO's cars did.
+#[test]
+fn eta_check_on_a_run_agrees_with_the_bridge_report() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let run = dreamr_run(&sumo, &out, &["--minutes", "3", "--sumo-outputs"])
+        .output()
+        .expect("run dreamr");
+    let _log = crate::support::SumoLogOnFailure::new(&out.join("sumo.log"));
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let json = dir.path().join("check.json");
+    let check = crate::support::dreamr(None)
+        .arg("eta-check")
+        .arg(&out)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .expect("run dreamr eta-check");
+    let stdout = String::from_utf8_lossy(&check.stdout);
+    assert!(
+        check.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&check.stderr)
+    );
+    assert!(stdout.contains("| 30-120s |"), "{stdout}");
+    let doc = json_file(&json);
+    let (c, b) = (&doc["checker"], &doc["bridge"]);
+    assert_eq!(c["unresolved"], b["unresolved"], "{doc}");
+    let agree = |what: &str, x: &serde_json::Value, y: &serde_json::Value| {
+        assert_eq!(x["count"], y["count"], "{what}: {x} against {y}");
+        for k in ["median_abs", "p90_abs", "mean"] {
+            let (u, v) = (x[k].as_f64().unwrap(), y[k].as_f64().unwrap());
+            assert!((u - v).abs() <= 0.1, "{what} {k}: checker {u}, bridge {v}");
+        }
+    };
+    let buckets = |r: &serde_json::Value, key: &str| r[key].as_array().unwrap().clone();
+    let (cl, bl) = (
+        buckets(c, "error_by_lookahead"),
+        buckets(b, "error_by_lookahead"),
+    );
+    assert_eq!(cl.len(), 3);
+    for (x, y) in cl.iter().zip(&bl) {
+        assert_eq!(x[0], y[0]);
+        agree(x[0].as_str().unwrap(), &x[1], &y[1]);
+    }
+    assert!(cl[1][1]["count"].as_u64().unwrap() > 1000, "{cl:?}");
+    let (cs, bs) = (buckets(c, "error_by_start"), buckets(b, "error_by_start"));
+    let names: Vec<&str> = cs.iter().map(|r| r[0].as_str().unwrap()).collect();
+    assert_eq!(names, ["0-2min", "2-4min"]);
+    assert_eq!(cs.len(), bs.len());
+    for (x, y) in cs.iter().zip(&bs) {
+        assert_eq!(x[0], y[0]);
+        for (u, v) in x[1]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(y[1].as_array().unwrap())
+        {
+            agree(&format!("{} {}", x[0], u[0]), &u[1], &v[1]);
+        }
+    }
+    // Without the FCD, it says what to run.
+    std::fs::remove_file(out.join("sumo").join("fcd.xml")).unwrap();
+    let check = crate::support::dreamr(None)
+        .arg("eta-check")
+        .arg(&out)
+        .output()
+        .expect("run dreamr eta-check");
+    let stderr = String::from_utf8_lossy(&check.stderr);
+    assert!(
+        !check.status.success() && stderr.contains("--sumo-outputs"),
+        "{stderr}"
+    );
+}
