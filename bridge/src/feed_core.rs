@@ -42,12 +42,13 @@ use traci_client::{Batch, Handle, StopRequest};
 #[derive(Debug, Clone, Copy, PartialEq, PartialOrd, Default)]
 pub struct SumoTime(pub f64);
 
-/// SUMO's clock against the episode's: epoch 0 is at the end of the warm-up step.
+/// SUMO's clock against the episode's: epoch 0 is at the end of the warm-up, `warmup`
+/// seconds after SUMO's begin.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct Clock {
     /// SUMO's time after the last step.
     pub now: SumoTime,
-    /// SUMO's time at epoch 0 (`None` before the warm-up step's reply).
+    /// SUMO's time at epoch 0 (`None` before the warm-up's first reply).
     t0: Option<SumoTime>,
 }
 
@@ -233,6 +234,8 @@ pub struct FeedCore {
     ended: bool,
     /// The end of the current epoch on SUMO's clock.
     target: SumoTime,
+    /// The end of the warm-up on SUMO's clock (known from the first step's reply).
+    warm_end: Option<SumoTime>,
     /// The episode time of the last step.
     step_time: f64,
     /// The message to send.
@@ -284,6 +287,7 @@ impl FeedCore {
             started: false,
             ended: false,
             target: SumoTime(0.0),
+            warm_end: None,
             step_time: 0.0,
             out: Vec::new(),
             results: SubscriptionResults::new(),
@@ -374,6 +378,7 @@ impl FeedCore {
         if !self.started {
             // Epoch 0 is the warm-up's state; requests made before it wait for epoch 1.
             self.started = true;
+            self.fleet.end_warmup();
             self.phase = Phase::Lights;
             return true;
         }
@@ -401,10 +406,12 @@ impl FeedCore {
             }
             match self.phase {
                 Phase::Setup => return self.send(Query::Setup),
+                // The warm-up steps one step at a time, the fleet watching every car from its
+                // departure on: the span times it learns are there at epoch 0.
                 Phase::Warmup => {
-                    // The warm-up runs from the scenario's begin: epoch 0 is at begin + warm-up.
-                    let warm = self.begin + self.cfg.warmup.max(self.step_length);
-                    queries::step(&mut self.out, warm);
+                    // The warm-up runs from the scenario's begin, one step at a time: epoch 0 is
+                    // at begin + warm-up (see `handle_step`).
+                    queries::step(&mut self.out, 0.0);
                     return self.send(Query::Step);
                 }
                 Phase::Requests => {
@@ -451,10 +458,13 @@ impl FeedCore {
     }
 
     /// What follows a step once its routes are in: another step, the lights after the
-    /// epoch's last, nothing after the warm-up.
+    /// epoch's last, the warm-up's next step, nothing after the warm-up's last.
     fn after_step(&self) -> Phase {
         if !self.started {
-            Phase::Idle
+            match self.warm_end {
+                Some(end) if self.clock.now.0 + 1e-6 < end.0 => Phase::Warmup,
+                _ => Phase::Idle,
+            }
         } else if self.clock.now.0 + 1e-6 < self.target.0 {
             Phase::Step
         } else {
@@ -563,7 +573,11 @@ impl FeedCore {
         })?;
         let ev = queries::step_events(&self.results, &mut self.clock.now, self.step_length);
         if self.clock.t0.is_none() {
-            self.clock.t0 = Some(self.clock.now);
+            // Epoch 0 is `warmup` seconds after SUMO's begin (at least one step): the
+            // warm-up's steps have negative episode times.
+            let end = SumoTime(self.begin + self.cfg.warmup.max(self.step_length));
+            self.warm_end = Some(end);
+            self.clock.t0 = Some(end);
         }
         let t = self.clock.episode(self.clock.now);
         self.step_time = t;

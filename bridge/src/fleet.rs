@@ -228,6 +228,17 @@ impl Fleet {
         &self.frames
     }
 
+    /// Ends the warm-up: what the fleet learned stays (span times, waypoints, passes); the
+    /// sub-step tracks so far and the cars that finished before epoch 0, which no epoch
+    /// showed, are dropped.
+    pub fn end_warmup(&mut self) {
+        for car in &mut self.cars {
+            car.track_n = 0;
+            car.track.clear();
+            car.cold.finished.clear();
+        }
+    }
+
     /// The ETA-quality tracker.
     pub fn eta(&self) -> &EtaTracker {
         &self.eta

@@ -91,6 +91,44 @@ fn departure_and_arrival_on_a_scripted_route() {
     feed.close().unwrap();
 }
 
+/// The bridge watches the cars through the warm-up: the span times they took are learned by
+/// epoch 0 (and the warm-up's end is epoch 0's time, its tracks and arrivals not reported).
+#[test]
+fn spans_crossed_during_the_warmup_are_learned_by_epoch_0() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let routes = format!(
+        "{VTYPE}<vehicle id=\"w\" type=\"car\" depart=\"0\"><route edges=\"A0A1 A1A2 A2B2\"/></vehicle>\
+         <vehicle id=\"v\" type=\"car\" depart=\"20\"><route edges=\"B0B1 B1B2 B2C2 C2C1 C1C0\"/></vehicle>"
+    );
+    let s = scripted(&sumo, &routes, "");
+    let learned = |warmup: f64| {
+        let mut feed = start(&sumo, &s, warmup);
+        let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
+        let e0 = feed.next_epoch().expect("epoch").expect("epoch 0");
+        assert_eq!(e0.time, 0.0);
+        let w_shown = e0.car("w").is_some();
+        if let Some(v) = e0.car("v") {
+            assert!(v.track.len() <= 1, "{:?}", v.track);
+        }
+        let times = feed.fleet().times();
+        let edge = |id: &str| s.net.edge_idx(id).unwrap();
+        let out = (
+            w_shown,
+            times.is_learned(edge("A1A2")),
+            times.is_learned(edge("B1B2")),
+        );
+        feed.close().unwrap();
+        out
+    };
+    // After 60 s, w has arrived (not shown), both have crossed their second edge (a car's
+    // first edge is learned from no one: it was not seen entering it); after 1 s, neither
+    // has (v departs at 20).
+    assert_eq!(learned(60.0), (false, true, true));
+    assert_eq!(learned(1.0), (true, false, false));
+}
+
 fn has_event(feed: &SumoFeed, want: &FleetEvent) -> bool {
     feed.events().iter().any(|(_, e)| e == want)
 }
