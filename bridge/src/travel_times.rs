@@ -60,8 +60,11 @@ impl SpanLink {
 /// SUMO's current travel time is the last step's mean speed over the edge (free flow when the
 /// edge is empty), which knows nothing of the red light at its end. So the bridge measures every
 /// vehicle's entry-to-entry time over each edge (junction and waiting included) and keeps an
-/// exponential average per edge; edges nobody has crossed yet use SUMO's value, scaled by the
-/// mean observed-to-free-flow ratio over all edges.
+/// exponential average per edge; edges nobody has crossed yet use SUMO's value, at least free
+/// flow times the mean observed-to-free-flow ratio of their road class (speed-limit band and
+/// whether a light ends the span; over all edges until the class has a few observations). At
+/// a light with a known phase, a turn nobody made is its free-flow time scaled by its class's
+/// moving ratio plus the exact wait for green.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TravelTimes {
     /// Per edge, everything the ETA of a span over it reads, side by side: an epoch prices
@@ -74,6 +77,40 @@ pub struct TravelTimes {
     programs: Vec<Option<CompiledSignal>>,
     ratio_sum: f64,
     ratio_n: u64,
+    /// Per road class ([`road_class`]), the observed-to-free-flow ratios seen so far: the
+    /// prior of spans of that class nobody has crossed yet.
+    classes: [ClassRatios; CLASSES],
+}
+
+/// Road classes of the prior: the speed limit's band (below 9 m/s, 14, 20, above) times
+/// whether a traffic light controls the span's turn.
+const CLASSES: usize = 8;
+
+/// Observations a class needs before its ratios replace the mean over all spans.
+const CLASS_MIN_SAMPLES: u64 = 5;
+
+/// The road class of a span over an edge in speed band `band` ([`speed_band`]), `signalled`
+/// or not.
+fn road_class(band: u8, signalled: bool) -> usize {
+    usize::from(band.min(3)) * 2 + usize::from(signalled)
+}
+
+/// The speed band of a speed limit (m/s).
+fn speed_band(speed: f64) -> u8 {
+    match speed {
+        s if s < 9.0 => 0,
+        s if s < 14.0 => 1,
+        s if s < 20.0 => 2,
+        _ => 3,
+    }
+}
+
+/// Sums of a road class's observed ratios to free flow: entry-to-entry and moving.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct ClassRatios {
+    total: f64,
+    moving: f64,
+    n: u64,
 }
 
 /// What is known of one edge's travel time.
@@ -81,6 +118,8 @@ pub struct TravelTimes {
 struct EdgeTimes {
     /// SUMO's current travel time; `NaN` = unknown (free flow).
     current: f64,
+    /// The speed band of its speed limit ([`speed_band`]).
+    band: u8,
     /// Learned entry-to-entry time (s), exponential average, and its number of samples.
     learned: f64,
     samples: u32,
@@ -95,19 +134,24 @@ const LEARN_RATE: f64 = 0.3;
 impl TravelTimes {
     /// Nothing known: every edge at free flow.
     pub fn free_flow(net: &Network) -> Self {
-        let n = net.edges.len();
-        let unknown = EdgeTimes {
-            current: f64::NAN,
-            learned: 0.0,
-            samples: 0,
-            turns: Vec::new(),
-        };
+        let edges = net
+            .edges
+            .iter()
+            .map(|e| EdgeTimes {
+                current: f64::NAN,
+                band: speed_band(e.speed()),
+                learned: 0.0,
+                samples: 0,
+                turns: Vec::new(),
+            })
+            .collect();
         TravelTimes {
-            edges: vec![unknown; n],
+            edges,
             signals: vec![None; net.signals.len()],
             programs: net.signals.iter().map(|s| s.compiled()).collect(),
             ratio_sum: 0.0,
             ratio_n: 0,
+            classes: [ClassRatios::default(); CLASSES],
         }
     }
 
@@ -144,7 +188,15 @@ impl TravelTimes {
             return e.learned;
         }
         let ff = span.free_flow + span.crossing;
-        (self.edge_time_ff(edge, span.free_flow) + span.crossing).max(ff * self.ratio())
+        let ratio = self.class_of(span).map_or_else(|| self.ratio(), |c| c.total / c.n as f64);
+        (self.edge_time_ff(edge, span.free_flow) + span.crossing).max(ff * ratio)
+    }
+
+    /// The ratios of `span`'s road class, once it has [`CLASS_MIN_SAMPLES`].
+    fn class_of(&self, span: &SpanLink) -> Option<&ClassRatios> {
+        let band = self.edges.get(span.edge.0 as usize)?.band;
+        let c = &self.classes[road_class(band, span.signal().is_some())];
+        (c.n >= CLASS_MIN_SAMPLES).then_some(c)
     }
 
     /// Whether vehicles were seen crossing `edge` (then SUMO's current time is not needed).
@@ -224,8 +276,15 @@ impl TravelTimes {
         // turn's learned times are a lookup away.
         let (sig, link) = span.signal()?;
         let (phase, switch) = (*self.signals.get(sig)?)?;
-        let turn = self.turn(span.edge, span.next()?)?;
-        let moving = turn.moving * fraction.clamp(0.0, 1.0);
+        // A turn nobody was seen making: its free-flow time scaled by its class's moving ratio.
+        let moving = match self.turn(span.edge, span.next()?) {
+            Some(turn) => turn.moving,
+            None => {
+                let c = self.class_of(span)?;
+                (span.free_flow + span.crossing) * c.moving / c.n as f64
+            }
+        };
+        let moving = moving * fraction.clamp(0.0, 1.0);
         let wait = match self.programs.get(sig) {
             Some(Some(p)) => p.wait(phase, switch, link, now + moving),
             _ => net.signals[sig].wait(phase, switch, link, now + moving),
@@ -275,6 +334,11 @@ impl TravelTimes {
         }
         self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
         self.ratio_n += 1;
+        let class = road_class(self.edges[k].band, net.signal(edge, next).is_some());
+        let c = &mut self.classes[class];
+        c.total += (seconds / ff).clamp(1.0, 10.0);
+        c.moving += (moving / ff).clamp(0.5, 10.0);
+        c.n += 1;
     }
 }
 

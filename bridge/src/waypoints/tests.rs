@@ -250,3 +250,25 @@ fn a_known_red_light_adds_its_exact_wait() {
     );
     assert!(green < unknown && unknown < red, "{green} {unknown} {red}");
 }
+
+#[test]
+fn unseen_spans_take_their_road_class_ratio() {
+    let net = line_net();
+    let (a, b, c) = (
+        net.edge_idx("a").unwrap(),
+        net.edge_idx("b").unwrap(),
+        net.edge_idx("c").unwrap(),
+    );
+    let mut t = TravelTimes::free_flow(&net);
+    // b -> c (20 m/s, a light) crossed at 3x its free flow (15 s + 2 s).
+    t.observe(&net, b, c, 51.0, 30.0);
+    // c (10 m/s, no light, 40 s free flow) is unseen, and so is its class: the mean ratio
+    // over all spans.
+    assert!((t.span_time(&net, c, None) - 40.0 * 3.0).abs() < 1e-9);
+    // a -> b (10 m/s, no light: c's class) crossed five times at 2x (30 s + 1 s).
+    for _ in 0..5 {
+        t.observe(&net, a, b, 62.0, 0.0);
+    }
+    assert!((t.ratio() - 13.0 / 6.0).abs() < 1e-9);
+    assert!((t.span_time(&net, c, None) - 40.0 * 2.0).abs() < 1e-9);
+}
