@@ -188,7 +188,9 @@ impl TravelTimes {
             return e.learned;
         }
         let ff = span.free_flow + span.crossing;
-        let ratio = self.class_of(span).map_or_else(|| self.ratio(), |c| c.total / c.n as f64);
+        let ratio = self
+            .class_of(span)
+            .map_or_else(|| self.ratio(), |c| c.total / c.n as f64);
         (self.edge_time_ff(edge, span.free_flow) + span.crossing).max(ff * ratio)
     }
 
