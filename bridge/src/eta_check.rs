@@ -264,7 +264,7 @@ impl LaneGrid {
         LaneGrid { cells }
     }
 
-    /// The edges with a lane through `p` (within [`ON_LANE`]), sorted.
+    /// The edges with a lane through `p` (within 0.5 m of its centre line), sorted.
     pub fn edges_at(&self, p: XY) -> Vec<u32> {
         let mut out: Vec<u32> = self
             .cells
