@@ -9,8 +9,10 @@
 //!   after it, which is the bridge's clock: a row labelled `t` is the state at `t + step`.
 //! - A car passes a waypoint when its centre crosses the line through the waypoint normal to
 //!   the car's heading (the signed distance ahead changes sign between two consecutive rows,
-//!   the car within [`NEAR`] of it, on the waypoint's edge at one of the rows: the edge whose
-//!   lane shape the waypoint lies on), interpolated linearly in time between the rows.
+//!   the car within [`NEAR`] of it, on the waypoint's edge at one of the rows (the edge whose
+//!   lane shape the waypoint lies on; FCD's lane is the front bumper's, so a car crossing a
+//!   short edge in one step is never seen on it: then heading along the waypoint's lane at both
+//!   rows, within [`ALONG`] of it to the side), interpolated linearly in time between the rows.
 //! - A prediction counts from the epoch it was made; the pass must come while the trace still
 //!   shows the car under that feed id (a reroute or a teleport gives it a new id and fresh
 //!   waypoints; the old id's predictions stay unresolved, as in the bridge).
@@ -31,6 +33,10 @@ use std::path::{Path, PathBuf};
 /// to count (a car at 50 km/h moves 14 m per 1 s step; lanes beside the waypoint's are a few
 /// metres off).
 pub const NEAR: f64 = 30.0;
+
+/// How far to the side of a waypoint (m) a car heading along its lane (within 30 degrees),
+/// seen on none of its edges, may cross it: the lanes of a wide road, not a road beside it.
+pub const ALONG: f64 = 8.0;
 
 /// A failure to read a run's files.
 #[derive(Debug, thiserror::Error)]
@@ -264,6 +270,20 @@ impl LaneGrid {
         LaneGrid { cells }
     }
 
+    /// The direction (a unit vector) of the lane through `p` nearest to it, if any.
+    pub fn direction_at(&self, p: XY) -> Option<[f64; 2]> {
+        let segs = self.cells.get(&cell(p))?;
+        let best = segs
+            .iter()
+            .map(|&(_, a, b)| (segment_distance(p, a, b), a, b))
+            .filter(|(d, _, _)| *d <= ON_LANE)
+            .min_by(|x, y| x.0.total_cmp(&y.0))?;
+        let (_, a, b) = best;
+        let (dx, dy) = (b.0[0] - a.0[0], b.0[1] - a.0[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        (len > 0.0).then(|| [dx / len, dy / len])
+    }
+
     /// The edges with a lane through `p` (within 0.5 m of its centre line), sorted.
     pub fn edges_at(&self, p: XY) -> Vec<u32> {
         let mut out: Vec<u32> = self
@@ -400,6 +420,8 @@ pub struct WaypointPredictions {
     pub pos: XY,
     /// The edges it lies on (see [`LaneGrid::edges_at`]; empty: any).
     pub edges: Vec<u32>,
+    /// The direction of its lane (see [`LaneGrid::direction_at`]).
+    pub dir: Option<[f64; 2]>,
     /// `(made at, eta)` per epoch that exported it, in time order.
     pub etas: Vec<(f64, f64)>,
 }
@@ -482,6 +504,7 @@ pub fn read_trace(
                     .or_insert_with(|| WaypointPredictions {
                         pos: frames.planner_to_sumo([p[0] * metres, p[1] * metres]),
                         edges: Vec::new(),
+                        dir: None,
                         etas: Vec::new(),
                     });
                 w.etas.push((epoch.time, eta));
@@ -503,8 +526,16 @@ fn sumo_id<'a>(feed_id: &'a str, tracks: &Tracks) -> &'a str {
 }
 
 /// The first time at or after `from` (and at most `until`) that a centre on `track` crosses
-/// `w` on one of `edges` (any if empty; see the module doc).
-pub fn crossing(track: &[Sample], w: XY, edges: &[u32], from: f64, until: f64) -> Option<f64> {
+/// the waypoint `w` on one of `edges` (any if empty), or heading along `dir` (see the module
+/// doc).
+pub fn crossing(
+    track: &[Sample],
+    w: XY,
+    edges: &[u32],
+    dir: Option<[f64; 2]>,
+    from: f64,
+    until: f64,
+) -> Option<f64> {
     let first = track.partition_point(|s| s.time < from).saturating_sub(1);
     let ahead = |s: &Sample| {
         (w.0[0] - s.centre.0[0]) * s.heading[0] + (w.0[1] - s.centre.0[1]) * s.heading[1]
@@ -520,7 +551,14 @@ pub fn crossing(track: &[Sample], w: XY, edges: &[u32], from: f64, until: f64) -
         }
         let (da, db) = (ahead(a), ahead(b));
         let on = |s: &Sample| edges.is_empty() || edges.contains(&s.edge);
-        if da > 0.0 && db <= 0.0 && near(a) && near(b) && (on(a) || on(b)) {
+        let along = |s: &Sample| {
+            let side =
+                (w.0[0] - s.centre.0[0]) * s.heading[1] - (w.0[1] - s.centre.0[1]) * s.heading[0];
+            dir.is_some_and(|d| d[0] * s.heading[0] + d[1] * s.heading[1] >= 0.866)
+                && side.abs() <= ALONG
+        };
+        let placed = on(a) || on(b) || (along(a) && along(b));
+        if da > 0.0 && db <= 0.0 && near(a) && near(b) && placed {
             let t = a.time + da / (da - db) * (b.time - a.time);
             if t >= from && t <= until {
                 return Some(t);
@@ -554,7 +592,7 @@ pub fn check(trace: &TracePredictions, tracks: &Tracks) -> CheckReport {
             let Some(&(first, _)) = w.etas.first() else {
                 continue;
             };
-            match crossing(track, w.pos, &w.edges, first, car.until) {
+            match crossing(track, w.pos, &w.edges, w.dir, first, car.until) {
                 Some(actual) => {
                     for &(made, eta) in &w.etas {
                         errors.push(lookahead_bin(made, eta), start_bin(made), eta - actual);
@@ -598,6 +636,7 @@ pub fn check_run(files: &RunFiles) -> Result<CheckReport, CheckError> {
     let grid = LaneGrid::of(&net);
     for w in trace.values_mut().flat_map(|c| c.waypoints.values_mut()) {
         w.edges = grid.edges_at(w.pos);
+        w.dir = grid.direction_at(w.pos);
     }
     let names = EdgeNames::of(&net);
     let fcd = std::fs::File::open(&files.fcd).map_err(io(&files.fcd))?;
@@ -630,16 +669,28 @@ mod tests {
             .map(|i| sample(f64::from(i), 10.0 * f64::from(i)))
             .collect();
         let inf = f64::INFINITY;
-        assert_eq!(crossing(&track, XY([25.0, 2.0]), &[], 0.0, inf), Some(2.5));
+        let w = XY([25.0, 2.0]);
+        assert_eq!(crossing(&track, w, &[], None, 0.0, inf), Some(2.5));
+        assert_eq!(crossing(&track, w, &[0, 1], None, 0.0, inf), Some(2.5));
+        // Not before `from`, not after `until`, not far off to the side, not on another edge
+        // (unless heading along the waypoint's lane, close beside it).
+        assert_eq!(crossing(&track, w, &[], None, 3.0, inf), None);
+        assert_eq!(crossing(&track, w, &[], None, 0.0, 2.0), None);
         assert_eq!(
-            crossing(&track, XY([25.0, 2.0]), &[0, 1], 0.0, inf),
+            crossing(&track, XY([25.0, 40.0]), &[], None, 0.0, inf),
+            None
+        );
+        assert_eq!(crossing(&track, w, &[2], None, 0.0, inf), None);
+        assert_eq!(crossing(&track, w, &[2], Some([0.0, 1.0]), 0.0, inf), None);
+        assert_eq!(
+            crossing(&track, w, &[2], Some([1.0, 0.0]), 0.0, inf),
             Some(2.5)
         );
-        // Not before `from`, not after `until`, not far off to the side, not on another edge.
-        assert_eq!(crossing(&track, XY([25.0, 0.0]), &[], 3.0, inf), None);
-        assert_eq!(crossing(&track, XY([25.0, 0.0]), &[], 0.0, 2.0), None);
-        assert_eq!(crossing(&track, XY([25.0, 40.0]), &[], 0.0, inf), None);
-        assert_eq!(crossing(&track, XY([25.0, 0.0]), &[2], 0.0, inf), None);
+        let beside = XY([25.0, 12.0]);
+        assert_eq!(
+            crossing(&track, beside, &[2], Some([1.0, 0.0]), 0.0, inf),
+            None
+        );
     }
 
     #[test]
@@ -688,6 +739,8 @@ mod tests {
         let names = EdgeNames::of(&net);
         assert_eq!(grid.edges_at(XY([40.0, 0.1])), vec![names.of_lane("a_0")]);
         assert_eq!(grid.edges_at(XY([40.0, 9.6])), vec![names.of_lane("b_0")]);
+        assert_eq!(grid.direction_at(XY([40.0, 9.6])), Some([-1.0, 0.0]));
+        assert_eq!(grid.direction_at(XY([40.0, 6.0])), None);
         assert!(grid.edges_at(XY([40.0, 6.0])).is_empty());
         assert_eq!(names.of_lane(":J1_0_0"), NO_EDGE);
     }
