@@ -229,12 +229,14 @@ impl Fleet {
     }
 
     /// Ends the warm-up: what the fleet learned stays (span times, waypoints, passes); the
-    /// sub-step tracks so far and the cars that finished before epoch 0, which no epoch
-    /// showed, are dropped.
+    /// sub-step tracks keep only their last point (epoch 0's state), and the cars that
+    /// finished before epoch 0, which no epoch showed, are dropped.
     pub fn end_warmup(&mut self) {
-        for car in &mut self.cars {
-            car.track_n = 0;
-            car.track.clear();
+        for (k, car) in self.cars.iter_mut().enumerate() {
+            let last = take_track(&mut self.tracks, k, car).pop();
+            if let Some(p) = last {
+                push_track(&mut self.tracks, k, car, p);
+            }
             car.cold.finished.clear();
         }
     }

@@ -573,7 +573,9 @@ fn a_pickup_request_stops_the_car_at_the_waypoint() {
     let mut feed = SumoFeed::start(&sumo, &cfg, net, feed_cfg).expect("sumo starts");
     let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
     let first = feed.next_epoch().unwrap().unwrap();
-    // The warm-up is before epoch 0: what it saw is at episode time 0, not at 12 s.
+    // The warm-up is before epoch 0: epoch 0's state is at episode time 0, the warm-up's
+    // steps before it (its events) at negative times, its tracks but the last point not
+    // reported.
     assert_eq!(first.time, 0.0);
     let warm_track: Vec<f64> = first
         .cars
@@ -586,7 +588,9 @@ fn a_pickup_request_stops_the_car_at_the_waypoint() {
         "{warm_track:?}"
     );
     assert!(
-        feed.events().iter().all(|&(t, _)| t == 0.0),
+        feed.events()
+            .iter()
+            .all(|&(t, _)| (-12.0..=0.0).contains(&t)),
         "{:?}",
         feed.events()
     );
