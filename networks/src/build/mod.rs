@@ -124,7 +124,7 @@ pub struct BuiltNetwork {
 
 impl BuiltNetwork {
     /// The files of the cache entry that the build key vouches for, checked by their
-    /// checksums on every use (see [`manifest`]).
+    /// checksums on every use (see `manifest`).
     pub fn files(&self) -> Vec<PathBuf> {
         vec![
             self.net_file.clone(),

@@ -7,7 +7,7 @@
 //! (hhp-reference.md section 7.1-7.2).
 //!
 //! The remaining waypoints of the active cars are also filed by position in a
-//! [`WaypointCells`] index, kept up to date by the same updates, for the successor function.
+//! `WaypointCells` index, kept up to date by the same updates, for the successor function.
 
 use std::collections::HashMap;
 

@@ -25,7 +25,7 @@ const NONE: u32 = u32::MAX;
 /// Cell side (metres) of a new graph's index. Only speed depends on it, never a plan: about
 /// the distance a flight covers for the cost of a typical connection on the paper's grid
 /// (250, 750 and 1000 m cost 5 to 13% more at |V| = 30,000 than 500). A search merges cells
-/// where waypoints are sparse (see [`CellView::build`]).
+/// where waypoints are sparse (see `CellView::build`).
 pub const DEFAULT_CELL_SIDE: f64 = 500.0;
 
 /// Most cells the window of cell ids covers. Beyond it the window stays as it is and points
