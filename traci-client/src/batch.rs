@@ -177,14 +177,7 @@ impl Batch {
         let start = self.buf.len();
         let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
         request::subscribe(&mut self.buf, domain, id, vars, b, e);
-        let header = if self.buf[start] == 0 { 6 } else { 2 };
-        let id_at = (start + header + 16 + 4) as u32;
-        self.push(Kind::Subscribe {
-            cmd: domain.subscribe,
-            response: domain.subscribe_response,
-            on: !vars.is_empty(),
-            id: id_at..id_at + id.len() as u32,
-        })
+        self.push_subscription(start, domain.subscribe, domain.subscribe_response, vars, id)
     }
 
     /// Queues a context subscription: `vars` of every `target` object within `range` metres of
@@ -200,11 +193,25 @@ impl Batch {
         let start = self.buf.len();
         let (b, e) = (request::SUBSCRIBE_BEGIN, request::SUBSCRIBE_END);
         request::subscribe_context(&mut self.buf, domain, id, target, range, vars, b, e);
+        self.push_subscription(start, domain.context, domain.context_response, vars, id)
+    }
+
+    /// Records the subscription command just written at `start`: its object id sits after the
+    /// command's header (6 bytes in the extended length form, else 2), the begin and end
+    /// times (16) and the id's length (4).
+    fn push_subscription(
+        &mut self,
+        start: usize,
+        cmd: u8,
+        response: u8,
+        vars: &[u8],
+        id: &str,
+    ) -> Handle<()> {
         let header = if self.buf[start] == 0 { 6 } else { 2 };
         let id_at = (start + header + 16 + 4) as u32;
         self.push(Kind::Subscribe {
-            cmd: domain.context,
-            response: domain.context_response,
+            cmd,
+            response,
             on: !vars.is_empty(),
             id: id_at..id_at + id.len() as u32,
         })
