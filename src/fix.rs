@@ -70,6 +70,9 @@ fn fix_one(c: &(dyn StdError + 'static)) -> Option<String> {
     if let Some(SessionError::Bridge(e)) = c.downcast_ref::<SessionError>() {
         return Some(e.fix());
     }
+    if let Some(e) = c.downcast_ref::<dreamr_bridge::eta_prior::PriorError>() {
+        return Some(e.fix());
+    }
     if let Some(e) = c.downcast_ref::<PolicyError>() {
         return Some(e.fix());
     }

@@ -105,6 +105,8 @@ pub struct CoreConfig {
     pub overlap: Overlap,
     /// The vehicles the drone may ride (the others are traffic only).
     pub ride: RideFilter,
+    /// The travel times the run starts from (see [`crate::eta_prior`]); `None`: free flow.
+    pub prior: Option<Arc<crate::travel_times::TravelTimes>>,
 }
 
 /// What a message the core asks the driver to send is.
@@ -273,7 +275,10 @@ impl FeedCore {
     /// A core for a run on `net` (whose frames are `frames`).
     pub fn new(net: Arc<Network>, frames: Frames, cfg: CoreConfig) -> Self {
         let lights = Lights::new(&net);
-        let fleet = Fleet::new(net, frames, cfg.waypoints);
+        let mut fleet = Fleet::new(net, frames, cfg.waypoints);
+        if let Some(prior) = &cfg.prior {
+            fleet.times_mut().clone_from(prior);
+        }
         FeedCore {
             fleet,
             cfg,

@@ -5,6 +5,7 @@
 //! lon/lat). The planner never sees SUMO; this crate is the only place that does.
 
 pub mod eta_check;
+pub mod eta_prior;
 pub mod eta_quality;
 pub mod fast_hash;
 pub mod feed_core;

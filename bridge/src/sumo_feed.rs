@@ -46,6 +46,8 @@ pub struct FeedConfig {
     pub record: Option<PathBuf>,
     /// The vehicles the drone may ride (default: passenger cars and buses).
     pub ride: crate::ride::RideFilter,
+    /// The travel times the run starts from (see [`crate::eta_prior`]); `None`: free flow.
+    pub prior: Option<Arc<crate::travel_times::TravelTimes>>,
 }
 
 impl Default for FeedConfig {
@@ -64,6 +66,7 @@ impl Default for FeedConfig {
             overlap: Overlap::for_this_machine(),
             record: None,
             ride: crate::ride::RideFilter::default(),
+            prior: None,
         }
     }
 }
@@ -80,6 +83,7 @@ impl FeedConfig {
             show_drone: self.drone_poi || self.gui,
             overlap: self.overlap,
             ride: self.ride.clone(),
+            prior: self.prior.clone(),
         }
     }
 }

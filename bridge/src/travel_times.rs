@@ -3,6 +3,7 @@
 //! the lights' programs and live phases.
 
 use crate::net::{CompiledSignal, EdgeIdx, Network};
+use serde::{Deserialize, Serialize};
 use std::num::NonZeroU32;
 
 /// What the ETA model needs of one span (a route edge and the junction after it), looked up
@@ -123,6 +124,8 @@ struct EdgeTimes {
     /// Learned entry-to-entry time (s), exponential average, and its number of samples.
     learned: f64,
     samples: u32,
+    /// The sum of the observed times (a prior keeps their mean, not the last few).
+    sum: f64,
     /// The same per next edge, a left turn waiting longer than going straight; a handful per
     /// edge, scanned rather than hashed.
     turns: Vec<Turn>,
@@ -142,6 +145,7 @@ impl TravelTimes {
                 band: speed_band(e.speed()),
                 learned: 0.0,
                 samples: 0,
+                sum: 0.0,
                 turns: Vec::new(),
             })
             .collect();
@@ -319,6 +323,7 @@ impl TravelTimes {
         let e = &mut self.edges[k];
         e.learned = ema(e.learned, e.samples);
         e.samples += 1;
+        e.sum += seconds;
         let moving = (seconds - stopped).max(0.0);
         let turns = &mut e.turns;
         match turns.iter_mut().find(|t| t.next == next) {
@@ -326,12 +331,15 @@ impl TravelTimes {
                 t.total = ema(t.total, t.samples);
                 t.moving = (1.0 - LEARN_RATE) * t.moving + LEARN_RATE * moving;
                 t.samples += 1;
+                t.sums.0 += seconds;
+                t.sums.1 += moving;
             }
             None => turns.push(Turn {
                 next,
                 total: seconds,
                 moving,
                 samples: 1,
+                sums: (seconds, moving),
             }),
         }
         self.ratio_sum += (seconds / ff).clamp(1.0, 10.0);
@@ -344,6 +352,137 @@ impl TravelTimes {
     }
 }
 
+/// What [`TravelTimes`] learned, by SUMO edge id: a calibration pass's result, the prior
+/// every run on the same network and demand starts from (see [`crate::eta_prior`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Learned {
+    /// The spans vehicles were seen crossing, in the network's edge order.
+    pub edges: Vec<LearnedEdge>,
+    /// Per road class: the sums of observed-to-free-flow ratios (entry-to-entry and moving) and
+    /// their count.
+    pub classes: Vec<(f64, f64, u64)>,
+    /// The sum of all observed ratios and their count.
+    pub ratio: (f64, u64),
+}
+
+/// One edge's learned times (means over the pass).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LearnedEdge {
+    /// SUMO's edge id.
+    pub id: String,
+    /// Entry-to-entry time (s), the mean of the observations.
+    pub time: f64,
+    /// Observations behind it.
+    pub samples: u32,
+    /// Per next edge (SUMO id): entry-to-entry time, the part spent moving (s), observations.
+    pub turns: Vec<(String, f64, f64, u32)>,
+}
+
+/// The most observations a prior's road-class ratios count for: a run's own observations
+/// outweigh a calibration pass's after a few minutes.
+const PRIOR_CLASS_WEIGHT: u64 = 50;
+
+/// A [`Learned`] that does not fit the network it is loaded on.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the ETA prior names {what}, which the network does not have")]
+pub struct PriorMismatch {
+    /// What is missing.
+    pub what: String,
+}
+
+impl TravelTimes {
+    /// What was learned so far, by edge id: each span's and turn's mean over every
+    /// observation (SUMO's current times are not part of it).
+    pub fn learned(&self, net: &Network) -> Learned {
+        let edges = self
+            .edges
+            .iter()
+            .enumerate()
+            .filter(|(_, e)| e.samples > 0)
+            .map(|(k, e)| LearnedEdge {
+                id: net.edges[k].id.to_string(),
+                time: e.sum / f64::from(e.samples),
+                samples: e.samples,
+                turns: e
+                    .turns
+                    .iter()
+                    .map(|t| {
+                        let next = net.edges[t.next.0 as usize].id.to_string();
+                        let n = f64::from(t.samples);
+                        (next, t.sums.0 / n, t.sums.1 / n, t.samples)
+                    })
+                    .collect(),
+            })
+            .collect();
+        Learned {
+            edges,
+            classes: self
+                .classes
+                .iter()
+                .map(|c| (c.total, c.moving, c.n))
+                .collect(),
+            ratio: (self.ratio_sum, self.ratio_n),
+        }
+    }
+
+    /// Free flow, with what `prior` learned on `net`: its spans' times, and its road-class
+    /// ratios weighted as at most [`PRIOR_CLASS_WEIGHT`] observations each.
+    pub fn with_prior(net: &Network, prior: &Learned) -> Result<Self, PriorMismatch> {
+        let mut t = TravelTimes::free_flow(net);
+        let edge = |id: &str| {
+            net.edge_idx(id).ok_or_else(|| PriorMismatch {
+                what: format!("edge {id}"),
+            })
+        };
+        for e in &prior.edges {
+            let k = edge(&e.id)?;
+            let turns = e
+                .turns
+                .iter()
+                .map(|(next, total, moving, samples)| {
+                    Ok(Turn {
+                        next: edge(next)?,
+                        total: *total,
+                        moving: *moving,
+                        samples: *samples,
+                        sums: (total * f64::from(*samples), moving * f64::from(*samples)),
+                    })
+                })
+                .collect::<Result<Vec<_>, PriorMismatch>>()?;
+            let times = &mut t.edges[k.0 as usize];
+            times.learned = e.time;
+            times.samples = e.samples;
+            times.sum = e.time * f64::from(e.samples);
+            times.turns = turns;
+        }
+        if prior.classes.len() != CLASSES {
+            return Err(PriorMismatch {
+                what: format!(
+                    "{} road classes (the model has {CLASSES})",
+                    prior.classes.len()
+                ),
+            });
+        }
+        let weigh = |sum: f64, n: u64| {
+            if n > PRIOR_CLASS_WEIGHT {
+                (
+                    sum * PRIOR_CLASS_WEIGHT as f64 / n as f64,
+                    PRIOR_CLASS_WEIGHT,
+                )
+            } else {
+                (sum, n)
+            }
+        };
+        for (c, &(total, moving, n)) in t.classes.iter_mut().zip(&prior.classes) {
+            let (total, _) = weigh(total, n);
+            let (moving, n) = weigh(moving, n);
+            *c = ClassRatios { total, moving, n };
+        }
+        (t.ratio_sum, t.ratio_n) = weigh(prior.ratio.0, prior.ratio.1);
+        Ok(t)
+    }
+}
+
 /// Learned times of one turn (edge -> next edge).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Turn {
@@ -353,4 +492,6 @@ struct Turn {
     /// The part of it spent moving (s).
     moving: f64,
     samples: u32,
+    /// The sums of the observed totals and moving times.
+    sums: (f64, f64),
 }

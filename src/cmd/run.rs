@@ -70,6 +70,10 @@ pub struct TrafficArgs {
     /// less bridge cost per epoch; threads started later share CPU 0 (see bridge/README.md).
     #[arg(long)]
     pin_cpus: bool,
+    /// Start the ETA model from free flow instead of the network's calibrated prior (20
+    /// minutes of its own demand with a seed of its own, made once per network and cached).
+    #[arg(long)]
+    no_eta_prior: bool,
     #[command(flatten)]
     version: VersionArgs,
 }
@@ -79,7 +83,9 @@ pub struct TrafficArgs {
 pub struct RunArgs {
     #[command(flatten)]
     traffic: TrafficArgs,
-    /// The agent: hhp, rhc (the receding-horizon control baseline) or direct.
+    /// The agent: hhp, rhc (the receding-horizon control baseline), direct, or hover (the
+    /// drone holds its start for the whole episode: a traffic-only run, e.g. to measure ETAs
+    /// with `--sumo-outputs` and `dreamr eta-check`).
     #[arg(long, default_value = "hhp")]
     agent: AgentKind,
     /// Energy weight alpha of the cost (paper eq. 3).
@@ -202,6 +208,8 @@ pub(crate) struct World {
     /// Set for a user's SUMO scenario (a .sumocfg, or a recipe of kind sumocfg).
     pub(crate) scenario: Option<Scenario>,
     pub(crate) net: Arc<Network>,
+    /// The travel times every run on it starts from (see [`eta_prior`]); `None`: free flow.
+    pub(crate) eta_prior: Option<Arc<dreamr_bridge::travel_times::TravelTimes>>,
 }
 
 /// Whether `--network` names a file rather than a built-in network.
@@ -212,8 +220,13 @@ fn is_path(network: &str) -> bool {
             .any(|e| network.to_ascii_lowercase().ends_with(e))
 }
 
-fn world(t: &TrafficArgs) -> anyhow::Result<World> {
-    world_of(&t.network, &t.version)
+/// The world of `t`, with its ETA prior unless `--no-eta-prior`.
+fn world_with_prior(t: &TrafficArgs) -> anyhow::Result<World> {
+    let mut w = world_of(&t.network, &t.version)?;
+    if !t.no_eta_prior {
+        w.eta_prior = Some(eta_prior(&w, t.epoch)?);
+    }
+    Ok(w)
 }
 
 /// SUMO found (or installed) and `network` (a built-in name, a recipe .toml, or a SUMO
@@ -249,6 +262,7 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
             attribution: s.attribution.clone(),
             net: Arc::new(net),
             scenario: Some(s),
+            eta_prior: None,
         });
     }
     let recipe = Recipe::load(network).with_context(|| format!("network {network}"))?;
@@ -289,7 +303,69 @@ pub(crate) fn world_of(network: &str, version: &VersionArgs) -> anyhow::Result<W
         attribution: built.recipe.attribution.clone(),
         scenario: None,
         net: Arc::new(net),
+        eta_prior: None,
     })
+}
+
+/// The ETA prior of `w`'s network and demand for runs with epochs of `epoch` seconds, read
+/// from the project cache or made there by a calibration pass (see
+/// `dreamr_bridge::eta_prior`): 20 minutes of the scenario's own demand from its begin, with
+/// a SUMO seed of its own, every vehicle watched.
+pub(crate) fn eta_prior(
+    w: &World,
+    epoch: f64,
+) -> anyhow::Result<Arc<dreamr_bridge::travel_times::TravelTimes>> {
+    use dreamr_bridge::eta_prior::{Calibration, calibration_config, load_or_calibrate};
+    let cal = Calibration::for_epoch(epoch);
+    let mut base = FeedConfig {
+        epoch_duration: epoch,
+        warmup: 0.0,
+        horizon: cal.window,
+        ride: "all".parse().map_err(|e| anyhow::anyhow!("{e}"))?,
+        ..FeedConfig::default()
+    };
+    let mut left = None;
+    if let Some(s) = &w.scenario {
+        if let Some(end) = s.config.end {
+            let l = end - s.config.begin;
+            base.horizon = base.horizon.min(l);
+            left = Some(l);
+        }
+        apply_scenario(s, (epoch, 0.0), Some(cal.seed), &mut base)?;
+    }
+    let cfg = calibration_config(&base, &cal, left);
+    crate::interrupt::stage("calibrating the ETA prior");
+    let dir = dreamr_networks::cache::project_cache_dir().join("eta-priors");
+    let bar = std::cell::OnceCell::new();
+    let prior = load_or_calibrate(
+        &dir,
+        &w.key,
+        &w.name,
+        &w.sumo,
+        &w.sumocfg,
+        w.net.clone(),
+        &cal,
+        cfg,
+        &mut || {
+            bar.get_or_init(|| {
+                spinner(format!(
+                    "calibrating the ETA prior of {} ({:.0} min of its own demand, once per network)",
+                    w.name,
+                    cal.window / 60.0
+                ))
+            });
+        },
+    );
+    if let Some(b) = bar.get() {
+        b.finish_and_clear();
+    }
+    let prior = prior.map_err(|e| {
+        let fix = e.fix();
+        anyhow::Error::new(e)
+            .context(format!("the ETA prior of {}", w.name))
+            .context(fix)
+    })?;
+    Ok(prior)
 }
 
 /// A scenario's key: SHA-256 over its options and the bytes of its configuration, net, route
@@ -327,6 +403,7 @@ fn feed_config(t: &TrafficArgs, w: &World) -> anyhow::Result<FeedConfig> {
     cfg.waypoints.min_spacing = t.waypoint_spacing;
     cfg.pin_cpus = t.pin_cpus;
     cfg.ride = t.ride.clone();
+    cfg.prior = w.eta_prior.clone();
     match &w.scenario {
         None => cfg.sumo_args = vec!["--seed".into(), t.seed().to_string().into()],
         Some(s) => apply_scenario(s, (t.epoch, t.warmup), t.seed, &mut cfg)?,
@@ -423,7 +500,7 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if args.gui {
         super::check_display()?;
     }
-    let w = world(t)?;
+    let w = world_with_prior(t)?;
     let mut feed = feed_config(t, &w)?;
     let (start, goal) = start_goal(t, &w.net, &w.name)?;
     let mut agent = make_agent(
@@ -557,7 +634,7 @@ pub fn run_export(args: ExportArgs) -> anyhow::Result<()> {
     if let Some(out) = &args.out {
         super::check_out_file("--out", out)?;
     }
-    let w = world(t)?;
+    let w = world_with_prior(t)?;
     let cfg = feed_config(t, &w)?;
     let out = args
         .out
@@ -664,8 +741,10 @@ fn make_agent(
         seed,
         ..AgentConfig::for_params(params)
     };
-    if kind == AgentKind::Rhc {
-        return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal)));
+    match kind {
+        AgentKind::Rhc => return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal))),
+        AgentKind::Hover => return Ok(Box::new(dreamr_planner::agent::HoverAgent)),
+        _ => {}
     }
     crate::interrupt::stage("solving or loading the policies");
     let cache = super::policy_cache(super::policy_cache_dir());
@@ -690,6 +769,7 @@ fn make_agent(
     Ok(match kind {
         AgentKind::Hhp | AgentKind::Rhc => Box::new(HhpAgent::new(set, config, start, goal)),
         AgentKind::Direct => Box::new(dreamr_planner::agent::DirectAgent::new(set, goal, seed)),
+        AgentKind::Hover => Box::new(dreamr_planner::agent::HoverAgent),
     })
 }
 

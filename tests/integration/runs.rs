@@ -492,3 +492,64 @@ fn eta_check_on_a_run_agrees_with_the_bridge_report() {
         "{stderr}"
     );
 }
+
+/// The ETA prior is made once per network and demand, and a run's results do not depend on
+/// whether it made the prior or read it (nor on a damaged file, which is made again).
+#[test]
+fn the_eta_prior_is_made_once_and_runs_do_not_depend_on_which_came_first() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let cache = tempfile::tempdir().unwrap();
+    let priors = cache.path().join("eta-priors");
+    // The project's built networks, shared (their builds take turns under their own locks);
+    // the priors of this cache alone.
+    let networks = dreamr_networks::cache::project_cache_dir().join("networks");
+    std::fs::create_dir_all(&networks).unwrap();
+    std::os::unix::fs::symlink(&networks, cache.path().join("networks")).unwrap();
+    let run = |name: &str, extra: &[&str]| {
+        let out = cache.path().join(name);
+        let args = [
+            &["--agent", "hover", "--seed", "4", "--minutes", "1"][..],
+            extra,
+        ]
+        .concat();
+        let done = dreamr_run(&sumo, &out, &args)
+            .env("DREAMR_CACHE_DIR", cache.path())
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&done.stderr);
+        assert!(done.status.success(), "dreamr run {args:?}: {stderr}");
+        let m = json_file(&out.join("metrics.json"));
+        (
+            m["eta"].to_string(),
+            std::fs::read(out.join("trace.json")).unwrap(),
+        )
+    };
+    let files = || -> Vec<std::path::PathBuf> {
+        let mut f: Vec<_> = std::fs::read_dir(&priors)
+            .map(|d| d.flatten().map(|e| e.path()).collect())
+            .unwrap_or_default();
+        f.sort();
+        f
+    };
+    let first = run("a", &[]);
+    let made = files();
+    assert_eq!(made.len(), 1, "one prior file: {made:?}");
+    let bytes = std::fs::read(&made[0]).unwrap();
+    assert_eq!(
+        run("b", &[]),
+        first,
+        "a run that reads the prior differs from one that made it"
+    );
+    // Damaged (cut short): made again, to the same bytes, and the run is the same.
+    std::fs::write(&made[0], &bytes[..bytes.len() / 2]).unwrap();
+    assert_eq!(run("c", &[]), first);
+    assert_eq!(files(), made);
+    assert!(
+        std::fs::read(&made[0]).unwrap() == bytes,
+        "the prior was made again differently"
+    );
+    // Without it the ETAs start from free flow: another report.
+    assert_ne!(run("d", &["--no-eta-prior"]).0, first.0);
+}

@@ -1,4 +1,5 @@
-//! The direct-flight baseline: fly straight to the goal with the UF policy, never ride.
+//! The direct-flight baseline (fly straight to the goal with the UF policy, never ride), and
+//! the hover agent of traffic-only runs.
 
 use std::sync::Arc;
 
@@ -45,5 +46,26 @@ impl Agent for DirectAgent {
 
     fn mode(&self) -> &'static str {
         "uf"
+    }
+}
+
+/// Holds its start (zero commanded acceleration: the drone drifts with the dynamics' noise),
+/// never rides: a traffic-only run, whose episode lasts its whole horizon, for measuring what
+/// the co-simulation does without a drone's plans (ETAs, the bridge's cost).
+#[derive(Debug, Default)]
+pub struct HoverAgent;
+
+impl Agent for HoverAgent {
+    fn observe(&mut self, _epoch: &Epoch) {}
+
+    fn act(&mut self, _drone: &DroneState, riding: Option<&str>) -> Action {
+        if riding.is_some() {
+            return Action::Alight;
+        }
+        Action::HOLD
+    }
+
+    fn mode(&self) -> &'static str {
+        "hover"
     }
 }

@@ -43,7 +43,7 @@ mod direct;
 mod hhp;
 mod rhc;
 
-pub use direct::DirectAgent;
+pub use direct::{DirectAgent, HoverAgent};
 pub use hhp::{AgentConfig, HhpAgent, HhpLocal, LocalLayer, PlanningAgent, SearchRecord, Target};
 pub use rhc::{RhcAgent, RhcLocal};
 
@@ -64,6 +64,9 @@ pub enum AgentKind {
     Rhc,
     /// Fly straight to the goal with the unconstrained-flight policy.
     Direct,
+    /// Hold the start for the whole episode (a traffic-only run; not one of the paper's
+    /// methods, so not in [`AgentKind::ALL`]).
+    Hover,
 }
 
 impl AgentKind {
@@ -76,6 +79,7 @@ impl AgentKind {
             AgentKind::Hhp => "hhp",
             AgentKind::Rhc => "rhc",
             AgentKind::Direct => "direct",
+            AgentKind::Hover => "hover",
         }
     }
 
@@ -97,8 +101,9 @@ impl std::str::FromStr for AgentKind {
     fn from_str(s: &str) -> Result<Self, String> {
         Self::ALL
             .into_iter()
+            .chain([AgentKind::Hover])
             .find(|k| k.name() == s)
-            .ok_or_else(|| format!("unknown agent \"{s}\": expected hhp, rhc or direct"))
+            .ok_or_else(|| format!("unknown agent \"{s}\": expected hhp, rhc, direct or hover"))
     }
 }
 
@@ -123,6 +128,7 @@ pub fn build(
         )),
         AgentKind::Rhc => Box::new(RhcAgent::new(set.params(), set.alpha(), cfg, start, goal)),
         AgentKind::Direct => Box::new(DirectAgent::new(set.clone(), goal, cfg.seed)),
+        AgentKind::Hover => Box::new(HoverAgent),
     }
 }
 

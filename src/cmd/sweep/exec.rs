@@ -303,7 +303,7 @@ fn resolve_source(
                     "--minutes, --epoch and --waypoint-spacing must be positive and --warmup not negative"
                 );
             }
-            let w = crate::cmd::run::world_of(network, version)?;
+            let mut w = crate::cmd::run::world_of(network, version)?;
             if let Some(s) = &w.scenario {
                 // Checked once here (the epoch against the step, the warm-up against the end)
                 // rather than failing every task.
@@ -313,6 +313,8 @@ fn resolve_source(
                 };
                 crate::cmd::run::apply_scenario(s, (*epoch, *warmup), Some(*seed), &mut probe)?;
             }
+            // Made once, before the workers start: every episode starts from the same prior.
+            w.eta_prior = Some(crate::cmd::run::eta_prior(&w, *epoch)?);
             let source = Source::Network {
                 network: w.name.clone(),
                 build_key: w.key.clone(),

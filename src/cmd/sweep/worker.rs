@@ -293,6 +293,7 @@ fn feed_config(
         ..FeedConfig::default()
     };
     cfg.waypoints.min_spacing = spacing;
+    cfg.prior = w.eta_prior.clone();
     match &w.scenario {
         None => cfg.sumo_args = vec!["--seed".into(), seed.to_string().into()],
         Some(s) => crate::cmd::run::apply_scenario(s, (epoch, warmup), Some(seed), &mut cfg)?,
