@@ -3,9 +3,14 @@
 //! about 100, 500 and 2000 running vehicles. Prints a table with medians, ratios and peak memory.
 //!
 //! Run: `cargo bench -p traci-client --bench compare` (options: `--sizes 100,500 --steps 40
-//! --repeat 2`).
+//! --repeat 2`). `cargo bench -p traci-client --bench compare -- costs ...` prints the cost
+//! table instead: SUMO's CPU per step for each kind of request and variable (see
+//! `support/costs.rs`).
 //! Every mode runs in its own process (this binary re-executed with `--child`, or Python) so peak
 //! memory is per mode; all modes start from the same warmed-up state of the same scenario.
+
+#[path = "support/costs.rs"]
+mod costs;
 
 use dreamr_networks::scenario::GridScenario;
 use dreamr_networks::sumo::{LocateOptions, Sumo, locate};
@@ -62,8 +67,10 @@ fn main() -> Result<(), BoxErr> {
         .skip(1)
         .filter(|a| a != "--bench")
         .collect();
-    if args.first().map(String::as_str) == Some("--child") {
-        return child(&args[1..]);
+    match args.first().map(String::as_str) {
+        Some("--child") => return child(&args[1..]),
+        Some("costs") => return costs::main(&args[1..]),
+        _ => {}
     }
     let mut sizes = vec![100usize, 500, 2000];
     let mut steps = 40usize;
