@@ -16,7 +16,13 @@
 //!   [rounds] [flush MB] [warm-up s]` (default 5 rounds, 64 MB, the recording's 1500 s): the
 //!   feed core's work per epoch on recorded SUMO traffic, without SUMO (see
 //!   `support/replay.rs`).
+//! - `... -- ratio <network | scenario.sumocfg> [minutes] [rounds] [dreamr binary]` (default
+//!   10 minutes, 3 rounds, `target/release/dreamr`): `dreamr run` and the feed side by side
+//!   with SUMO alone on the same configuration, alternated: wall and CPU times and their ratios
+//!   (see `support/ratio.rs`).
 
+#[path = "support/ratio.rs"]
+mod ratio;
 #[path = "support/replay.rs"]
 mod replay;
 
@@ -416,13 +422,18 @@ fn main() {
                 pin,
             );
         }
+        Some("ratio") if args.len() >= 2 => {
+            let minutes = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(10.0);
+            let rounds = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(3);
+            ratio::ratio(&args[1], minutes, rounds, args.get(4).map(Path::new));
+        }
         Some("fleet") if args.len() >= 2 => {
             let n = args.get(2).and_then(|m| m.parse().ok()).unwrap_or(500);
             let flush = args.get(3).and_then(|m| m.parse().ok()).unwrap_or(0);
             bench_fleet(Path::new(&args[1]), n, flush);
         }
         _ => eprintln!(
-            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB] | record <cfg.sumocfg> <net.xml> <out> [minutes] [warm-up s] | replay <net.xml> <recording> [rounds] [flush MB] [warm-up s]"
+            "usage: bridge net <file.net.xml>... | feed <cfg.sumocfg> <net.xml> [minutes] [warm-up s] [pin] | fleet <net.xml> [vehicles] [flush MB] | record <cfg.sumocfg> <net.xml> <out> [minutes] [warm-up s] | replay <net.xml> <recording> [rounds] [flush MB] [warm-up s] | ratio <network | scenario.sumocfg> [minutes] [rounds] [dreamr binary]"
         ),
     }
 }
