@@ -3,7 +3,7 @@
 //! `cargo bench -p traci-client --bench compare -- costs [--config X.sumocfg --warmup S]
 //! [--sizes 500,2000] [--block N] [--rounds R] [--modes a,b,...]`
 //!
-//! One SUMO per scenario, stepped to the warm-up time in one `simulationStep` (nothing asked
+//! One SUMO per scenario, stepped to the warm-up time in 10 s `simulationStep`s (nothing asked
 //! on the way); then rounds: in each round every mode in turn subscribes what it reads, takes
 //! one step unmeasured (its subscriptions' first results), then `block` measured steps, and
 //! unsubscribes. The modes of a round see the same minutes of traffic, and the rounds
@@ -23,6 +23,9 @@
 //!   centre (what a drone's surroundings cost).
 //! - `one:V`: one vehicle's variable subscription.
 //! - `events`: the simulation's departed, arrived and teleport-start lists (a subscription).
+//! - `every:N:V`: a feed that reads every vehicle once in N steps: batched GETs of V after
+//!   every N-th step, and at every step the event lists and V of the vehicles within 300 m of
+//!   the POI.
 
 use dreamr_networks::sumo::{LocateOptions, Sumo, locate};
 use std::path::Path;
@@ -167,7 +170,12 @@ fn measure(
     let mut sim = launch(&opts)?;
     let pid = sim.process.pid();
     let cl = sim.client();
-    cl.simulation_step(warm)?;
+    // In 10 s steps: one long step can outlast the client's timeout on a loaded machine.
+    let mut t = cl.get(simulation::TIME, "")?;
+    while t + 1e-6 < warm {
+        t = (t + 10.0).min(warm);
+        cl.simulation_step(t)?;
+    }
     let centre = {
         let b = cl.get(simulation::NET_BOUNDARY, "")?;
         let (Some(lo), Some(hi)) = (b.first().copied(), b.last().copied()) else {
@@ -308,6 +316,7 @@ enum Mode {
     Get(Vec<u8>),
     Near(f64, Vec<u8>),
     One(Vec<u8>),
+    Every(usize, Vec<u8>),
 }
 
 impl Mode {
@@ -323,6 +332,7 @@ impl Mode {
             ("get", [v]) => Mode::Get(vars_of(v)?),
             ("one", [v]) => Mode::One(vars_of(v)?),
             ("near", [r, v]) => Mode::Near(r.parse()?, vars_of(v)?),
+            ("every", [n, v]) => Mode::Every(n.parse::<usize>()?.max(1), vars_of(v)?),
             _ => return Err(format!("unknown mode {s}").into()),
         })
     }
@@ -330,7 +340,12 @@ impl Mode {
     fn vars(&self) -> &[u8] {
         match self {
             Mode::Alone | Mode::Events => &[],
-            Mode::Ctx(v) | Mode::Sub(v) | Mode::Get(v) | Mode::Near(_, v) | Mode::One(v) => v,
+            Mode::Ctx(v)
+            | Mode::Sub(v)
+            | Mode::Get(v)
+            | Mode::Near(_, v)
+            | Mode::One(v)
+            | Mode::Every(_, v) => v,
         }
     }
 }
@@ -360,6 +375,8 @@ struct State {
     batch: Batch,
     /// `sub`: the vehicles subscribed.
     subscribed: std::collections::BTreeSet<String>,
+    /// `every`: steps taken.
+    steps: usize,
 }
 
 impl State {
@@ -389,6 +406,15 @@ impl State {
             Mode::Near(range, v) => {
                 Some(cl.subscribe_context(Domain::POI, "probe", Domain::VEHICLE, *range, v)?)
             }
+            Mode::Every(_, v) => {
+                let vars = [
+                    c::VAR_DEPARTED_VEHICLES_IDS,
+                    c::VAR_ARRIVED_VEHICLES_IDS,
+                    c::VAR_TELEPORT_STARTING_VEHICLES_IDS,
+                ];
+                cl.subscribe(Domain::SIMULATION, "", &vars)?;
+                Some(cl.subscribe_context(Domain::POI, "probe", Domain::VEHICLE, 300.0, v)?)
+            }
             Mode::One(v) => {
                 // The vehicle that departed last: it stays longest.
                 let ids = cl.get(vehicle::ID_LIST, "")?;
@@ -400,6 +426,7 @@ impl State {
             key,
             batch,
             subscribed,
+            steps: 0,
         })
     }
 
@@ -424,6 +451,10 @@ impl State {
             }
             Mode::Near(range, _) => {
                 cl.subscribe_context(Domain::POI, "probe", Domain::VEHICLE, *range, &[])?;
+            }
+            Mode::Every(..) => {
+                cl.subscribe(Domain::SIMULATION, "", &[])?;
+                cl.subscribe_context(Domain::POI, "probe", Domain::VEHICLE, 300.0, &[])?;
             }
             Mode::Sub(_) => {
                 cl.subscribe(Domain::SIMULATION, "", &[])?;
@@ -484,19 +515,32 @@ impl State {
                 }
                 Ok(n)
             }
+            Mode::Every(n, v) => {
+                cl.simulation_step(0.0)?;
+                self.steps += 1;
+                if self.steps % n != 0 {
+                    return Ok(0);
+                }
+                self.get_all(cl, v)
+            }
             Mode::Get(v) => {
                 cl.simulation_step(0.0)?;
-                let ids = cl.get(vehicle::ID_LIST, "")?;
-                self.batch.clear();
-                for id in &ids {
-                    for &var in v {
-                        self.batch
-                            .get(Var::<OwnedValue>::new(Domain::VEHICLE, var), id);
-                    }
-                }
-                cl.execute(&mut self.batch)?;
-                Ok(ids.len())
+                self.get_all(cl, v)
             }
         }
+    }
+
+    /// Every vehicle's `vars` as batched GETs (after the id list); the number of vehicles.
+    fn get_all(&mut self, cl: &mut Client, v: &[u8]) -> Result<usize, BoxErr> {
+        let ids = cl.get(vehicle::ID_LIST, "")?;
+        self.batch.clear();
+        for id in &ids {
+            for &var in v {
+                self.batch
+                    .get(Var::<OwnedValue>::new(Domain::VEHICLE, var), id);
+            }
+        }
+        cl.execute(&mut self.batch)?;
+        Ok(ids.len())
     }
 }
