@@ -4,13 +4,14 @@
 //! [--sizes 500,2000] [--block N] [--rounds R] [--modes a,b,...]`
 //!
 //! One SUMO per scenario, stepped to the warm-up time in 10 s `simulationStep`s (nothing asked
-//! on the way); then rounds: in each round every mode in turn subscribes what it reads, takes
-//! one step unmeasured (its subscriptions' first results), then `block` measured steps, and
-//! unsubscribes. The modes of a round see the same minutes of traffic, and the rounds
-//! alternate them, so the machine's load falls on all alike. What counts is SUMO's CPU time
-//! over a block (the sum of its threads' `/proc/<pid>/task/*/schedstat`: the time it waits
-//! for a core on a loaded machine is not in it) per step, minus that of the `alone` block
-//! (the step and nothing else) of the same round; the table gives medians over the rounds.
+//! on the way); then rounds: in each round every mode in turn, right after a block of
+//! `alone` (the step and nothing else), subscribes what it reads, takes one step unmeasured
+//! (its subscriptions' first results), then `block` measured steps, and unsubscribes. The
+//! modes of a round see the same minutes of traffic, and the rounds alternate them, so the
+//! machine's load falls on all alike. What counts is SUMO's CPU time over a block (the sum of
+//! its threads' `/proc/<pid>/task/*/schedstat`: the time it waits for a core on a loaded
+//! machine is not in it) per step, minus that of the `alone` block just before; the table
+//! gives medians over the rounds.
 //!
 //! Modes (`kind:vars`, vars a `+`-list of `pos angle speed road lanepos rindex routeid edges`,
 //! or `feed7` for the bridge's seven columns `pos+angle+speed+road+lanepos+rindex+routeid`):
