@@ -256,6 +256,27 @@ fn ratio_inner(
         "== {network}: {minutes} minutes after a {WARMUP} s warm-up, {rounds} rounds, load average {}",
         load_average()
     );
+    // The network's ETA prior is made (once per network, cached) before anything is timed.
+    let prep = Command::new(&s.dreamr)
+        .args([
+            "run",
+            "--network",
+            network,
+            "--agent",
+            "hover",
+            "--minutes",
+            "0.1",
+        ])
+        .arg("--out")
+        .arg(s.out.path().join("prior"))
+        .output()
+        .map_err(|e| e.to_string())?;
+    if !prep.status.success() {
+        return Err(format!(
+            "making the ETA prior: {}",
+            String::from_utf8_lossy(&prep.stderr)
+        ));
+    }
     // Round 0 starts with the run, which tells how far SUMO runs (the drone may reach its goal
     // early); the order rotates from round to round.
     let mut end = 0.0;
