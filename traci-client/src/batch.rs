@@ -5,7 +5,7 @@
 use crate::proto::constants as c;
 use crate::proto::frame::{self, read_command};
 use crate::proto::response::{expect_end, read_status};
-use crate::proto::typed::{Domain, LonLat, RoadPosition, Stage, Var, VarError, VarType};
+use crate::proto::typed::{Domain, LonLat, NextStops, RoadPosition, Stage, Var, VarError, VarType};
 use crate::proto::value::{Color, Pos2D, Value};
 use crate::proto::{ProtoError, Reader, request, writer as w};
 use std::marker::PhantomData;
@@ -23,6 +23,9 @@ pub(crate) enum Kind {
         response: u8,
         var: u8,
         id: Range<u32>,
+        /// The value's own decoder, for a type whose value is not self-describing (see
+        /// [`VarType::SELF_DESCRIBING`]); `None`: any TraCI value.
+        check: Option<ValueCheck>,
     },
     /// Status, then (if OK and `on`) the immediate subscription result with id `response`.
     Subscribe {
@@ -31,6 +34,13 @@ pub(crate) enum Kind {
         on: bool,
         id: Range<u32>,
     },
+}
+
+/// Checks that a value of one type is at the reader, leaving it after the value.
+pub(crate) type ValueCheck = fn(&mut Reader<'_>) -> Result<(), ProtoError>;
+
+fn check_value<T: VarType>(r: &mut Reader<'_>) -> Result<(), ProtoError> {
+    T::decode(r).map(drop)
 }
 
 impl Kind {
@@ -168,6 +178,7 @@ impl Batch {
             response: d.get_response,
             var: var.var,
             id: id_at..id_at + id.len() as u32,
+            check: (!T::SELF_DESCRIBING).then_some(check_value::<T> as ValueCheck),
         })
     }
 
@@ -303,6 +314,13 @@ impl Batch {
             w::put_typed_f64(o, 0.0);
             w::put_typed_f64(o, c::INVALID_DOUBLE_VALUE);
         })
+    }
+
+    /// Queues `vehicle.getStops(id, limit)`: the planned stops, the one the vehicle is at
+    /// first (`limit` 0: all of them; n > 0: the next n; n < 0: up to n past ones).
+    pub fn vehicle_stops(&mut self, id: &str, limit: i32) -> Handle<NextStops> {
+        let var = crate::vars::vehicle::NEXT_STOPS2;
+        self.get_with(var, id, |o| w::put_typed_i32(o, limit))
     }
 
     /// Queues `vehicle.setStop`.
@@ -471,17 +489,24 @@ pub(crate) fn decode_commands<'a>(
     for kind in &batch.kinds {
         // Nearly every answer starts with the same 7 bytes: an OK status, no description.
         if r.rest().get(..7) == Some(&[7, kind.cmd(), c::RTYPE_OK, 0, 0, 0, 0][..])
-            && let Kind::Get { response, var, .. } = kind
+            && let Kind::Get {
+                response,
+                var,
+                check,
+                ..
+            } = kind
         {
             r.bytes(7)?;
             let c = read_command(&mut r)?;
             let end = r.position();
             let mut cr = Reader::at(&reply[..end], end - c.content.len());
             let id = batch.object_of(kind).as_bytes();
-            entries.push(match check_get(c.id, *response, *var, id, &mut cr) {
-                Ok(at) => Entry::Value(at),
-                Err(e) => Entry::Proto(e),
-            });
+            entries.push(
+                match check_get(c.id, (*response, *var, *check), id, &mut cr) {
+                    Ok(at) => Entry::Value(at),
+                    Err(e) => Entry::Proto(e),
+                },
+            );
             continue;
         }
         let status = read_status(&mut r, kind.cmd())?;
@@ -504,12 +529,17 @@ pub(crate) fn decode_commands<'a>(
                     })
                 }
             }
-            Kind::Get { response, var, .. } => {
+            Kind::Get {
+                response,
+                var,
+                check,
+                ..
+            } => {
                 let c = read_command(&mut r)?;
                 let end = r.position();
                 let mut cr = Reader::at(&reply[..end], end - c.content.len());
                 let id = batch.object_of(kind).as_bytes();
-                match check_get(c.id, *response, *var, id, &mut cr) {
+                match check_get(c.id, (*response, *var, *check), id, &mut cr) {
                     Ok(at) => Entry::Value(at),
                     Err(e) => Entry::Proto(e),
                 }
@@ -521,8 +551,7 @@ pub(crate) fn decode_commands<'a>(
 
 fn check_get(
     found: u8,
-    response: u8,
-    var: u8,
+    (response, var, check): (u8, u8, Option<ValueCheck>),
     id: &[u8],
     r: &mut Reader<'_>,
 ) -> Result<u32, ProtoError> {
@@ -545,7 +574,10 @@ fn check_get(
         });
     }
     let at = r.position() as u32;
-    Value::decode(r)?;
+    match check {
+        Some(check) => check(r)?,
+        None => drop(Value::decode(r)?),
+    }
     expect_end(r, found)?;
     Ok(at)
 }
@@ -586,6 +618,12 @@ impl<'c> BatchReply<'c> {
 
     /// The typed (borrowed) result of a GET.
     pub fn get<T: VarType>(&self, h: Handle<T>) -> Result<T::Ref<'c>, VarError> {
+        if let Some(Entry::Value(at)) = self.entries.get(h.index())
+            && !T::SELF_DESCRIBING
+        {
+            let mut r = Reader::at(self.buf, *at as usize);
+            return T::decode(&mut r).map_err(VarError::Proto);
+        }
         match self.value(h.index())? {
             Some(v) => T::from_value(v).map_err(VarError::Proto),
             None => Err(VarError::Missing(0)),

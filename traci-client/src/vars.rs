@@ -3,7 +3,7 @@
 //! decodes it typed. Adding a variable is one line here.
 
 use crate::proto::constants as c;
-use crate::proto::{Domain, Pos2D, Var};
+use crate::proto::{Domain, NextStops, Pos2D, Var};
 
 macro_rules! vars {
     ($domain:expr; $($(#[$doc:meta])* $name:ident: $t:ty = $id:ident;)*) => {
@@ -49,6 +49,15 @@ pub mod vehicle {
         DISTANCE: f64 = VAR_DISTANCE;
         /// Acceleration in m/s².
         ACCELERATION: f64 = VAR_ACCELERATION;
+        /// Maximum acceleration of its type, m/s².
+        ACCEL: f64 = VAR_ACCEL;
+        /// Comfortable deceleration of its type, m/s².
+        DECEL: f64 = VAR_DECEL;
+        /// Its maximum speed, m/s.
+        MAX_SPEED: f64 = VAR_MAXSPEED;
+        /// Its planned stops (`getStops`; a GET takes the limit as an int parameter, see
+        /// [`crate::Batch::vehicle_stops`]).
+        NEXT_STOPS2: NextStops = VAR_NEXT_STOPS2;
         /// Waiting time in seconds.
         WAITING_TIME: f64 = VAR_WAITING_TIME;
     }

@@ -20,7 +20,7 @@ pub use reader::Reader;
 pub use response::Status;
 pub use subscription::{ObjectView, SubscriptionResults, SubscriptionView};
 pub use table::{Column, ColumnType, ColumnValue, StrColumn, Table, TableView};
-pub use typed::{Domain, LonLat, RoadPosition, Stage, Var, VarError, VarType};
+pub use typed::{Domain, LonLat, NextStop, NextStops, RoadPosition, Stage, Var, VarError, VarType};
 pub use value::{Color, Compound, DoubleList, OwnedValue, Pos2D, Pos3D, Shape, StrList, Value};
 
 /// A decoding failure. The enclosing message is still framed correctly, so callers can skip it.

@@ -1,9 +1,9 @@
 //! Typed variable descriptors: a [`Var<T>`] names a domain, a variable id and the Rust type of
 //! its value, so adding a variable to the client is one `const` line (see `crate::vars`).
 
-use super::ProtoError;
 use super::constants as c;
 use super::value::{Color, DoubleList, OwnedValue, Pos2D, Pos3D, Shape, StrList, Value};
+use super::{ProtoError, Reader};
 use std::marker::PhantomData;
 
 /// The command ids of one TraCI domain (vehicle, edge, simulation…).
@@ -190,10 +190,17 @@ pub trait VarType {
     type Ref<'a>;
     /// The owned form.
     type Owned;
+    /// Whether the value decodes as any TraCI value does (its type byte and, for a compound,
+    /// its item count say where it ends); `false` for a value only [`Self::decode`] reads.
+    const SELF_DESCRIBING: bool = true;
     /// Converts a decoded value, checking its type.
     fn from_value(v: Value<'_>) -> Result<Self::Ref<'_>, ProtoError>;
     /// Copies the borrowed form.
     fn to_owned(r: Self::Ref<'_>) -> Self::Owned;
+    /// Reads a typed value at `r` (type byte and body).
+    fn decode<'a>(r: &mut Reader<'a>) -> Result<Self::Ref<'a>, ProtoError> {
+        Self::from_value(Value::decode(r)?)
+    }
 }
 
 fn mismatch(expected: u8, v: &Value<'_>) -> ProtoError {
@@ -331,6 +338,129 @@ impl VarType for RoadPosition {
     }
 }
 
+/// One planned stop of a vehicle (`TraCINextStopData`), as `vehicle.getStops` returns it.
+/// Times are SUMO seconds; [`c::INVALID_DOUBLE_VALUE`] (-2^30) marks one not set (`until`
+/// without an until-time, `arrival` of a stop not reached yet).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NextStop {
+    /// Lane id.
+    pub lane: String,
+    /// Start position on the lane (m).
+    pub start_pos: f64,
+    /// End position on the lane (m): where the front halts on a free stop.
+    pub end_pos: f64,
+    /// Stopping place id (bus stop, parking area, ...; empty for a plain lane stop).
+    pub stopping_place: String,
+    /// `getStops` flags: 1 parking, 2 person-triggered, 4 container-triggered, 8 bus stop,
+    /// 16 container stop, 32 charging station, 64 parking area.
+    pub flags: i32,
+    /// Stop duration (s); the remaining duration once the stop is reached.
+    pub duration: f64,
+    /// Earliest departure (SUMO time).
+    pub until: f64,
+    /// Intended arrival (SUMO time).
+    pub intended_arrival: f64,
+    /// Actual arrival (SUMO time) once reached.
+    pub arrival: f64,
+    /// Actual departure (SUMO time) of a past stop.
+    pub depart: f64,
+    /// Vehicle split off at the stop.
+    pub split: String,
+    /// Vehicle joined at the stop.
+    pub join: String,
+    /// Activity description.
+    pub act_type: String,
+    /// Trip id.
+    pub trip_id: String,
+    /// Line.
+    pub line: String,
+    /// Speed of a waypoint stop passed without halting (m/s; 0 for a real stop).
+    pub speed: f64,
+}
+
+/// A vehicle's stop list (`VAR_NEXT_STOPS2`): a compound of the stop count, then sixteen
+/// items per stop. SUMO 1.28's compound header does not count the items (it says 9 for two
+/// stops), so the list is read by the stop count, as SUMO's Python client reads it, and only
+/// through a batch ([`crate::Batch::vehicle_stops`]).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NextStops(pub Vec<NextStop>);
+
+/// Items per stop in a [`NextStops`] compound.
+const STOP_ITEMS: usize = 16;
+
+impl NextStops {
+    /// The stops of the compound items `it` (the count, then sixteen items per stop).
+    fn read<'a>(
+        mut next: impl FnMut() -> Result<Value<'a>, ProtoError>,
+    ) -> Result<NextStops, ProtoError> {
+        let n = i32::from_value(next()?)?;
+        if !(0..=1 << 16).contains(&n) {
+            return Err(ProtoError::BadLength {
+                what: "stop list",
+                len: i64::from(n),
+            });
+        }
+        let mut stops = Vec::with_capacity(n as usize);
+        for _ in 0..n {
+            stops.push(NextStop {
+                lane: String::from_value(next()?)?.to_owned(),
+                end_pos: f64::from_value(next()?)?,
+                stopping_place: String::from_value(next()?)?.to_owned(),
+                flags: i32::from_value(next()?)?,
+                duration: f64::from_value(next()?)?,
+                until: f64::from_value(next()?)?,
+                start_pos: f64::from_value(next()?)?,
+                intended_arrival: f64::from_value(next()?)?,
+                arrival: f64::from_value(next()?)?,
+                depart: f64::from_value(next()?)?,
+                split: String::from_value(next()?)?.to_owned(),
+                join: String::from_value(next()?)?.to_owned(),
+                act_type: String::from_value(next()?)?.to_owned(),
+                trip_id: String::from_value(next()?)?.to_owned(),
+                line: String::from_value(next()?)?.to_owned(),
+                speed: f64::from_value(next()?)?,
+            });
+        }
+        Ok(NextStops(stops))
+    }
+}
+
+impl VarType for NextStops {
+    type Ref<'a> = NextStops;
+    type Owned = NextStops;
+    const SELF_DESCRIBING: bool = false;
+    fn decode<'a>(r: &mut Reader<'a>) -> Result<NextStops, ProtoError> {
+        let ty = r.u8()?;
+        if ty != c::TYPE_COMPOUND {
+            return Err(ProtoError::UnexpectedType {
+                expected: c::TYPE_COMPOUND,
+                found: ty,
+            });
+        }
+        // The header's count, not the items' (see the type's doc).
+        r.bytes(4)?;
+        NextStops::read(|| Value::decode(r))
+    }
+    /// A compound whose header counts its items (as the codec's own encoder writes it).
+    fn from_value(v: Value<'_>) -> Result<NextStops, ProtoError> {
+        let Value::Compound(cp) = v else {
+            return Err(mismatch(c::TYPE_COMPOUND, &v));
+        };
+        let mut it = cp.iter();
+        let stops = NextStops::read(|| it.next().ok_or(ProtoError::TooShort("stop list")))?;
+        if cp.len() != 1 + stops.0.len() * STOP_ITEMS {
+            return Err(ProtoError::BadLength {
+                what: "stop list compound",
+                len: cp.len() as i64,
+            });
+        }
+        Ok(stops)
+    }
+    fn to_owned(r: NextStops) -> NextStops {
+        r
+    }
+}
+
 /// A routing result (`TraCIStage`), as returned by `simulation.findRoute`.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Stage {
@@ -395,5 +525,79 @@ impl VarType for Stage {
     }
     fn to_owned(r: Stage) -> Stage {
         r
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::proto::{Reader, writer as w};
+
+    fn stop_items(o: &mut Vec<u8>, lane: &str, end: f64, duration: f64, arrival: f64) {
+        w::put_typed_string(o, lane);
+        w::put_typed_f64(o, end);
+        w::put_typed_string(o, "stop_b");
+        w::put_typed_i32(o, 8);
+        w::put_typed_f64(o, duration);
+        w::put_typed_f64(o, c::INVALID_DOUBLE_VALUE);
+        w::put_typed_f64(o, 150.0);
+        for t in [c::INVALID_DOUBLE_VALUE, arrival, c::INVALID_DOUBLE_VALUE] {
+            w::put_typed_f64(o, t);
+        }
+        for s in ["", "", "", "", "L1"] {
+            w::put_typed_string(o, s);
+        }
+        w::put_typed_f64(o, 0.0);
+    }
+
+    #[test]
+    fn a_stop_list_decodes_in_sumos_field_order() {
+        // The layout SUMO 1.28 answers `getStops` with (what traci's `_readStopData` reads),
+        // its compound header saying 9 for two stops.
+        let mut o = Vec::new();
+        w::put_compound(&mut o, 9);
+        w::put_typed_i32(&mut o, 2);
+        stop_items(&mut o, "B0C0_0", 170.0, 19.75, 158.25);
+        stop_items(&mut o, "D0E0_0", 165.0, 20.0, c::INVALID_DOUBLE_VALUE);
+        let mut r = Reader::new(&o);
+        let NextStops(stops) = NextStops::decode(&mut r).unwrap();
+        assert!(r.rest().is_empty());
+        // Every truncation is an error, never a panic.
+        for n in 0..o.len() {
+            assert!(
+                NextStops::decode(&mut Reader::new(&o[..n])).is_err(),
+                "{n} bytes"
+            );
+        }
+        // A compound counting its items decodes as a value too.
+        let mut counted = Vec::new();
+        w::put_compound(&mut counted, 1 + 2 * 16);
+        counted.extend_from_slice(&o[5..]);
+        let v = Value::decode(&mut Reader::new(&counted)).unwrap();
+        assert_eq!(NextStops::from_value(v).unwrap().0, stops);
+        assert_eq!(stops.len(), 2);
+        let s = &stops[0];
+        assert_eq!(
+            (s.lane.as_str(), s.stopping_place.as_str()),
+            ("B0C0_0", "stop_b")
+        );
+        assert_eq!((s.start_pos, s.end_pos, s.duration), (150.0, 170.0, 19.75));
+        assert_eq!((s.flags, s.arrival, s.line.as_str()), (8, 158.25, "L1"));
+        assert_eq!(s.until, c::INVALID_DOUBLE_VALUE);
+        assert_eq!(
+            (stops[1].end_pos, stops[1].arrival),
+            (165.0, c::INVALID_DOUBLE_VALUE)
+        );
+        // An empty list, and a count that disagrees with the items, are told apart.
+        let mut o = Vec::new();
+        w::put_compound(&mut o, 1);
+        w::put_typed_i32(&mut o, 0);
+        let v = Value::decode(&mut Reader::new(&o)).unwrap();
+        assert_eq!(NextStops::from_value(v).unwrap(), NextStops(Vec::new()));
+        let mut o = Vec::new();
+        w::put_compound(&mut o, 1);
+        w::put_typed_i32(&mut o, 1);
+        let v = Value::decode(&mut Reader::new(&o)).unwrap();
+        assert!(NextStops::from_value(v).is_err());
     }
 }
