@@ -24,6 +24,7 @@
 
 mod queries;
 pub mod recording;
+mod stops;
 
 use crate::fleet::{Fleet, FleetEvent, RouteNeeded};
 use crate::frames::Frames;
@@ -213,8 +214,16 @@ enum Phase {
 }
 
 /// A vehicle's route as fetched: (SUMO id, (edge ids, length) or SUMO's error, whether the
-/// drone may ride it when it is new).
-type FetchedRoute = (String, Result<(Vec<String>, f64), String>, Option<bool>);
+/// drone may ride it when it is new, its planned stops and motion).
+type FetchedRoute = (
+    String,
+    Result<(Vec<String>, f64), String>,
+    Option<bool>,
+    (
+        Vec<crate::waypoints::Stop>,
+        Option<crate::waypoints::Motion>,
+    ),
+);
 
 /// The core (see the module doc).
 #[derive(Debug)]
@@ -250,6 +259,8 @@ pub struct FeedCore {
     route_handles: Vec<(Handle<Vec<String>>, Handle<f64>)>,
     /// Per route asked: the class and type queries of a new vehicle.
     kind_handles: Vec<Option<(Handle<String>, Handle<String>)>>,
+    /// Per route asked: the planned stops (and a new vehicle's motion).
+    stop_queries: stops::StopQueries,
     fetched: Vec<FetchedRoute>,
     times: Batch,
     time_handles: Vec<(EdgeIdx, Handle<f64>)>,
@@ -302,6 +313,7 @@ impl FeedCore {
             route_ids: Vec::new(),
             route_handles: Vec::new(),
             kind_handles: Vec::new(),
+            stop_queries: stops::StopQueries::default(),
             fetched: Vec::new(),
             times: Batch::new(),
             time_handles: Vec::new(),
@@ -507,12 +519,13 @@ impl FeedCore {
                     .decode(reply, &mut self.entries)
                     .map_err(proto)?;
                 let ids = std::mem::take(&mut self.route_ids);
-                let ride = &self.cfg.ride;
+                let (ride, clock) = (&self.cfg.ride, &self.clock);
                 self.fetched = ids
                     .into_iter()
                     .zip(&self.route_handles)
                     .zip(&self.kind_handles)
-                    .map(|((n, &(r, l)), kind)| {
+                    .enumerate()
+                    .map(|(k, ((n, &(r, l)), kind))| {
                         let route = match (reply.get(r), reply.get(l)) {
                             (Ok(list), Ok(len)) => {
                                 Ok((list.iter().map(str::to_owned).collect(), len))
@@ -526,7 +539,8 @@ impl FeedCore {
                             }
                             None => ride.matches(&n.id, None, None),
                         });
-                        (n.id, route, rideable)
+                        let stops = self.stop_queries.read(&reply, k, &n.id, clock);
+                        (n.id, route, rideable, stops)
                     })
                     .collect();
                 self.work_due = true;
@@ -605,6 +619,7 @@ impl FeedCore {
                 .iter()
                 .map(|n| (n.new && kinds).then(|| queries::kind(b, &n.id)))
                 .collect();
+            self.stop_queries.queue(b, &needed);
             self.route_ids = needed;
             self.phase = Phase::Routes;
         }
@@ -622,13 +637,15 @@ impl FeedCore {
         self.fleet
             .advance_step(|k| table.as_ref().and_then(|t| t.obs(k)));
         let t = self.step_time;
-        for (id, route, rideable) in std::mem::take(&mut self.fetched) {
+        for (id, route, rideable, (stops, motion)) in std::mem::take(&mut self.fetched) {
             if let Some(r) = rideable {
                 self.fleet.set_rideable(&id, r);
             }
             match route {
                 Ok((edges, len)) => {
-                    if let Err(e) = self.fleet.set_route(&id, &edges, len, t) {
+                    let fleet = &mut self.fleet;
+                    if let Err(e) = fleet.set_route_with_stops(&id, &edges, len, &stops, motion, t)
+                    {
                         tracing::warn!("{e}");
                     }
                 }

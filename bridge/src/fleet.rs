@@ -15,7 +15,7 @@ use crate::eta_quality::EtaTracker;
 use crate::fast_hash::FastMap;
 use crate::frames::Frames;
 use crate::net::{EdgeIdx, Network};
-use crate::waypoints::{Obs, RoutePlan, TravelTimes, WaypointConfig};
+use crate::waypoints::{Motion, Obs, RoutePlan, Stop, TravelTimes, WaypointConfig};
 use car::{Car, Life};
 use dreamr_planner::feed::{CarInfo, TrackPoint, Vec2};
 pub use epoch::EpochDraft;
@@ -323,6 +323,22 @@ impl Fleet {
         length: f64,
         time: f64,
     ) -> Result<(), RouteError> {
+        self.set_route_with_stops(id, edges, length, &[], None, time)
+    }
+
+    /// [`Self::set_route`] with the vehicle's planned stops (SUMO's list at `time`, see
+    /// [`crate::waypoints::Stop`]) and, for a new vehicle, how it accelerates and brakes
+    /// (`None`: as it was known, else SUMO's passenger-car defaults): the ETAs past a stop
+    /// include its dwell.
+    pub fn set_route_with_stops<S: AsRef<str>>(
+        &mut self,
+        id: &str,
+        edges: &[S],
+        length: f64,
+        stops: &[Stop],
+        motion: Option<Motion>,
+        time: f64,
+    ) -> Result<(), RouteError> {
         let idx = edges
             .iter()
             .map(|e| {
@@ -354,14 +370,20 @@ impl Fleet {
         let car = &mut self.cars[k];
         let probe = RoutePlan::bare(&net, idx, length);
         let front = probe.front_dist(&net, &obs);
-        let plan = RoutePlan::new(
+        if let Some(m) = motion {
+            car.cold.motion = m;
+        }
+        let plan = RoutePlan::with_stops(
             &net,
             probe.edges,
             length,
             front,
             car.cold.next_wp_id,
             &self.cfg,
+            stops,
+            car.cold.motion,
         );
+        car.stops = plan.has_stops();
         car.cold.next_wp_id += plan.waypoints.len() as u32;
         car.cold.plan = Some(plan);
         car.cold.route_id = std::mem::take(&mut car.cold.pending_route_id);

@@ -12,6 +12,10 @@
 use crate::net::{EdgeIdx, Network, XY};
 use crate::travel_times::SpanLink;
 pub use crate::travel_times::TravelTimes;
+use stops::RouteStops;
+pub use stops::{Motion, RouteStop, Stop};
+
+mod stops;
 
 /// How waypoints are placed along a route.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -87,6 +91,8 @@ pub struct RoutePlan {
     pub waypoints: Vec<PlannedWaypoint>,
     /// Per route edge, its span's junction, light and free-flow time (for the ETAs).
     links: Vec<SpanLink>,
+    /// Its planned stops (`None`: it has none).
+    stops: Option<RouteStops>,
 }
 
 impl RoutePlan {
@@ -115,6 +121,32 @@ impl RoutePlan {
         first_id: u32,
         cfg: &WaypointConfig,
     ) -> Self {
+        Self::with_stops(
+            net,
+            edges,
+            length,
+            front_now,
+            first_id,
+            cfg,
+            &[],
+            Motion::default(),
+        )
+    }
+
+    /// [`Self::new`] for a vehicle with planned `stops` (SUMO's list, in order; those on the
+    /// rest of the route are kept) moving as `motion` says: a waypoint sits at each stop where
+    /// the spacing allows, and the ETAs past a stop include its dwell (see [`RouteStop`]).
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_stops(
+        net: &Network,
+        edges: Vec<EdgeIdx>,
+        length: f64,
+        front_now: f64,
+        first_id: u32,
+        cfg: &WaypointConfig,
+        stops: &[Stop],
+        motion: Motion,
+    ) -> Self {
         let starts = route_starts(net, &edges);
         let links = (0..edges.len())
             .map(|k| SpanLink::new(net, edges[k], edges.get(k + 1).copied()))
@@ -125,7 +157,12 @@ impl RoutePlan {
             length,
             waypoints: Vec::new(),
             links,
+            stops: None,
         };
+        if !stops.is_empty() {
+            let placed = RouteStops::place(&plan, net, stops, motion, front_now);
+            plan.stops = (!placed.stops.is_empty()).then_some(placed);
+        }
         plan.waypoints = plan.place(net, front_now, first_id, cfg);
         plan
     }
@@ -139,6 +176,7 @@ impl RoutePlan {
             length,
             waypoints: Vec::new(),
             links: Vec::new(),
+            stops: None,
         }
     }
 
@@ -157,6 +195,9 @@ impl RoutePlan {
         let half = self.length / 2.0;
         let c0 = front_now - half;
         let c_end = self.total() - cfg.edge_margin - half;
+        if self.stops.is_some() {
+            return self.place_with_stops(net, c0, c_end, first_id, cfg);
+        }
         let span = c_end - c0;
         let spacing = cfg.min_spacing.max(1.0);
         let n = ((span / spacing).floor().max(0.0) as usize).min(cfg.max_waypoints);
@@ -179,6 +220,105 @@ impl RoutePlan {
                 pos,
             });
             last = centre_dist;
+        }
+        out
+    }
+
+    /// [`Self::place`] on a route with stops: a waypoint at each stop (just behind where the
+    /// centre halts: passed as the vehicle arrives, its ETA the arrival) where the spacing
+    /// allows, the others spread evenly between them as on a route without stops. Past
+    /// `max_waypoints`, the spacing grows until they fit.
+    fn place_with_stops(
+        &self,
+        net: &Network,
+        c0: f64,
+        c_end: f64,
+        first_id: u32,
+        cfg: &WaypointConfig,
+    ) -> Vec<PlannedWaypoint> {
+        /// How far (m) behind the centre's halting point the waypoint sits.
+        const BEHIND: f64 = 1.0;
+        let half = self.length / 2.0;
+        let at_stops: Vec<(usize, f64, XY)> = self
+            .stops_ahead()
+            .iter()
+            .filter_map(|stop| {
+                let d = (stop.front_end - half - BEHIND).max(stop.front_start - half);
+                let (i, c, pos) = self.boardable(net, d, cfg)?;
+                ((c - d).abs() <= BEHIND && c <= c_end).then_some((i, c, pos))
+            })
+            .collect();
+        let mut spacing = cfg.min_spacing.max(1.0);
+        loop {
+            let out = self.place_between_stops(net, c0, c_end, &at_stops, spacing, cfg);
+            if out.len() <= cfg.max_waypoints {
+                return out
+                    .into_iter()
+                    .enumerate()
+                    .map(|(n, w)| PlannedWaypoint {
+                        id: first_id + n as u32,
+                        ..w
+                    })
+                    .collect();
+            }
+            spacing *= 1.25;
+        }
+    }
+
+    /// The waypoints of [`Self::place_with_stops`] at `spacing` (ids not set).
+    fn place_between_stops(
+        &self,
+        net: &Network,
+        c0: f64,
+        c_end: f64,
+        at_stops: &[(usize, f64, XY)],
+        spacing: f64,
+        cfg: &WaypointConfig,
+    ) -> Vec<PlannedWaypoint> {
+        let wp = |(route_index, centre_dist, pos): (usize, f64, XY)| PlannedWaypoint {
+            id: 0,
+            route_index,
+            centre_dist,
+            pos,
+        };
+        // The stops' waypoints that keep the spacing from the vehicle and each other.
+        let mut anchors: Vec<PlannedWaypoint> = Vec::new();
+        for &a in at_stops {
+            let behind = anchors.last().map_or(c0, |w| w.centre_dist);
+            if a.1 - behind >= spacing * 0.999 {
+                anchors.push(wp(a));
+            }
+        }
+        let mut out: Vec<PlannedWaypoint> = Vec::new();
+        let mut from = c0;
+        for k in 0..=anchors.len() {
+            let (to, anchor) = match anchors.get(k) {
+                Some(a) => (a.centre_dist, Some(*a)),
+                None => (c_end, None),
+            };
+            let span = to - from;
+            let n = (span / spacing).floor().max(0.0) as usize;
+            // Up to the anchor (which is the gap's last point), or to the route's end.
+            let regular = if anchor.is_some() {
+                n.saturating_sub(1)
+            } else {
+                n
+            };
+            let mut last = out.last().map_or(c0, |w| w.centre_dist);
+            for j in 1..=regular {
+                let nominal = from + span * j as f64 / n as f64;
+                let Some(p) = self.boardable(net, nominal, cfg) else {
+                    continue;
+                };
+                let clear_ahead = anchor.is_none_or(|a| a.centre_dist - p.1 >= spacing * 0.999);
+                if p.1 - last < spacing * 0.999 || p.1 <= c0 || !clear_ahead {
+                    continue;
+                }
+                out.push(wp(p));
+                last = p.1;
+            }
+            out.extend(anchor);
+            from = to;
         }
         out
     }
@@ -432,6 +572,9 @@ struct TimeAlong<'a> {
     speed: f64,
     /// The clock of `elapsed == 0` (for traffic-light phases).
     now: f64,
+    /// The stops ahead not accounted yet, and how the vehicle brakes and accelerates.
+    stops: &'a [RouteStop],
+    motion: Motion,
 }
 
 impl<'a> TimeAlong<'a> {
@@ -445,6 +588,10 @@ impl<'a> TimeAlong<'a> {
         now: f64,
     ) -> Self {
         let i = route_index.min(plan.edges.len().saturating_sub(1));
+        let (stops, motion) = plan
+            .stops
+            .as_ref()
+            .map_or((&[][..], Motion::default()), |s| (s.ahead(), s.motion));
         let mut t = TimeAlong {
             plan,
             net,
@@ -454,15 +601,26 @@ impl<'a> TimeAlong<'a> {
             elapsed: 0.0,
             speed: 1.0,
             now,
+            stops,
+            motion,
         };
         t.speed = t.span_speed(i);
         t.next = i + 1;
+        // At a stop: the rest of its dwell first, then the start. The time stood at stops on
+        // this span is not time spent driving it (below).
+        let mut stood = plan.stops.as_ref().map_or(0.0, |s| s.span_dwell);
+        if let Some((s, at)) = stops.first().and_then(|s| Some((s, s.arrived?))) {
+            t.elapsed = s.remaining(at, now) + motion.start_loss(t.speed);
+            t.stops = &stops[1..];
+            stood += (now - at).max(0.0);
+        }
         if t.signal_remainder(i, front) {
             return t;
         }
         // Time already spent on the span tells more than the distance left: a car that queued
         // fast to a red light is near the end but still has to wait.
         if let (Some(spent), Some(&end)) = (span_elapsed, plan.starts.get(i + 1)) {
+            let spent = if stood > 0.0 { spent - stood } else { spent };
             let left = (end - front).max(0.0);
             let by_time = t.span_duration(i) - spent;
             if left > 1.0 && by_time > left / t.speed {
@@ -486,7 +644,7 @@ impl<'a> TimeAlong<'a> {
         let fraction = if b > a { left / (b - a) } else { 0.0 };
         match self
             .times
-            .signal_wait_of(self.net, span, fraction, self.now)
+            .signal_wait_of(self.net, span, fraction, self.now + self.elapsed)
         {
             Some(t) if left > 1.0 && t > 0.0 => {
                 self.speed = left / t;
@@ -526,8 +684,23 @@ impl<'a> TimeAlong<'a> {
         }
     }
 
-    /// Seconds until the front reaches route distance `target` (targets must not decrease).
+    /// Seconds until the front reaches route distance `target` (targets must not decrease),
+    /// the dwell at each stop before it included.
     fn time_to(&mut self, target: f64) -> f64 {
+        while let Some(&s) = self.stops.first().filter(|s| s.front_end < target) {
+            self.stops = &self.stops[1..];
+            self.cross_to(s.front_end);
+            self.elapsed += (s.front_end - self.at).max(0.0) / self.speed;
+            self.at = self.at.max(s.front_end);
+            let arrival = self.now + self.elapsed;
+            self.elapsed += s.dwell(arrival) + self.motion.stop_loss(self.speed);
+        }
+        self.cross_to(target);
+        self.elapsed + (target - self.at).max(0.0) / self.speed
+    }
+
+    /// Accounts the spans entered before route distance `target`.
+    fn cross_to(&mut self, target: f64) {
         while self.next < self.plan.edges.len() && self.plan.starts[self.next] <= target {
             let boundary = self.plan.starts[self.next];
             self.elapsed += (boundary - self.at).max(0.0) / self.speed;
@@ -535,7 +708,6 @@ impl<'a> TimeAlong<'a> {
             self.speed = self.span_speed(self.next);
             self.next += 1;
         }
-        self.elapsed + (target - self.at).max(0.0) / self.speed
     }
 }
 

@@ -203,6 +203,109 @@ fn ride_chooses_by_vehicle_type_and_id_pattern() {
     assert!(all.is_superset(&classes) && all.iter().any(|i| i.starts_with("cars.")));
 }
 
+/// The first time (episode s) the track of car `id` in `eps` has its centre at or past
+/// planner x `x` (the corridor runs east along y = const), interpolated between sub-steps.
+fn pass_time(eps: &[Epoch], id: &str, x: f64) -> Option<f64> {
+    let track = eps
+        .iter()
+        .filter_map(|e| e.car(id))
+        .flat_map(|c| c.track.iter());
+    let mut last: Option<(f64, f64)> = None;
+    for p in track {
+        if p.pos[0] >= x {
+            return Some(match last {
+                Some((t0, x0)) if p.pos[0] > x0 => t0 + (x - x0) / (p.pos[0] - x0) * (p.time - t0),
+                _ => p.time,
+            });
+        }
+        last = Some((p.time, p.pos[0]));
+    }
+    None
+}
+
+#[test]
+fn a_buss_eta_past_a_stop_includes_its_dwell() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let (_dir, cfg) = fixture(&sumo);
+    let mut feed = feed(&sumo, &cfg, 2.0);
+    let _log = crate::support::SumoLogOnFailure::new(feed.log_path());
+    let eps = epochs(&mut feed, 25);
+    let net = feed.fleet().net();
+    // stop_b: 150-170 m on B0C0 (20 s); the corridor's speed limit.
+    let b0c0 = net.edge(net.edge_idx("B0C0").unwrap());
+    let stop_end = b0c0.lanes[0].point_at(170.0);
+    let stop_x = feed.fleet().frames().sumo_to_planner(stop_end)[0];
+    let limit = b0c0.speed();
+    let bus = "bus_L1.0";
+    // The bus halts there (its centre 6 m behind the stop's end) and stands 20 s.
+    let standing: Vec<f64> = eps
+        .iter()
+        .filter_map(|e| Some((e.time, e.car(bus)?.pos[0])))
+        .filter(|&(_, x)| (x - (stop_x - 6.0)).abs() < 1.5)
+        .map(|(t, _)| t)
+        .collect();
+    assert!(
+        standing.len() >= 3,
+        "the bus does not stand at stop_b: {standing:?}"
+    );
+    // A waypoint at the stop, where the bus waits.
+    let first = eps.iter().find_map(|e| e.car(bus)).unwrap();
+    let route = first.route.as_ref().unwrap();
+    assert!(
+        route
+            .iter()
+            .any(|w| (w.pos[0] - (stop_x - 7.0)).abs() < 0.5),
+        "no waypoint at stop_b ({stop_x}): {route:?}"
+    );
+    // The predictions made before the bus reaches the stop, and while it stands there, of the
+    // first waypoint well past it; against its pass.
+    let wp = route.iter().find(|w| w.pos[0] > stop_x + 20.0).unwrap();
+    let passed = pass_time(&eps, bus, wp.pos[0]).expect("the bus passes the waypoint");
+    let before: Vec<&Epoch> = eps
+        .iter()
+        .filter(|e| e.car(bus).is_some_and(|c| c.pos[0] < stop_x - 40.0))
+        .collect();
+    let (last_before, at_stop) = (before.last().unwrap(), standing[1]);
+    for e in [
+        *last_before,
+        eps.iter().find(|e| e.time == at_stop).unwrap(),
+    ] {
+        let car = e.car(bus).unwrap();
+        let eta = car
+            .route
+            .as_ref()
+            .unwrap()
+            .iter()
+            .find(|w| w.id == wp.id)
+            .unwrap()
+            .eta;
+        assert!(
+            (eta - passed).abs() < 3.0,
+            "at {} s (bus at x {}): eta {eta} s, passed {passed} s",
+            e.time,
+            car.pos[0]
+        );
+    }
+    let car = last_before.car(bus).unwrap();
+    let eta = car
+        .route
+        .as_ref()
+        .unwrap()
+        .iter()
+        .find(|w| w.id == wp.id)
+        .unwrap()
+        .eta;
+    let free_flow = (wp.pos[0] - car.pos[0]) / limit;
+    assert!(
+        eta - last_before.time >= free_flow + 20.0,
+        "eta {eta} s at {} s: free flow {free_flow} s + 20 s",
+        last_before.time
+    );
+    feed.close().unwrap();
+}
+
 fn run(sumo: &Sumo, cfg: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     crate::support::dreamr(Some(sumo))
         .arg("run")

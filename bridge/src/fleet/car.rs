@@ -8,7 +8,7 @@
 
 use crate::eta_quality::CarSlot;
 use crate::net::XY;
-use crate::waypoints::{Bounds, Obs, RoutePlan, Segment};
+use crate::waypoints::{Bounds, Motion, Obs, RoutePlan, Segment};
 use dreamr_planner::feed::{CarInfo, TrackPoint};
 
 /// Where a vehicle is in its life in the fleet.
@@ -70,6 +70,8 @@ pub(super) struct Car {
     /// Sub-step centre positions since the last epoch: the first `track_n` in the fleet's
     /// track arena (`Fleet::tracks`), any further ones here.
     pub(super) track_n: u8,
+    /// Whether its plan has planned stops (each step tells the plan where the car is).
+    pub(super) stops: bool,
     pub(super) track: Vec<TrackPoint>,
     /// The route index after which the plan's edges are counted in `Fleet::ahead_count`
     /// (`None`: none are).
@@ -94,6 +96,8 @@ pub(super) struct Cold {
     pub(super) eta_slot: Option<CarSlot>,
     /// Whether the drone may ride it (else it is traffic only, never in an epoch).
     pub(super) rideable: bool,
+    /// How it accelerates and brakes (the time it loses at a stop).
+    pub(super) motion: Motion,
 }
 
 impl Car {
@@ -116,6 +120,7 @@ impl Car {
             wp_bounds: None,
             seg: None,
             track_n: 0,
+            stops: false,
             track: Vec::new(),
             ahead_from: None,
             cold: Box::new(Cold {
@@ -129,6 +134,7 @@ impl Car {
                 next_wp_id: 1,
                 eta_slot: None,
                 rideable: true,
+                motion: Motion::default(),
             }),
         }
     }

@@ -212,8 +212,18 @@ impl Fleet {
             }
         }
         car.last_centre_dist = Some((c, time));
+        if car.stops
+            && let Some(plan) = car.cold.plan.as_mut()
+        {
+            plan.observe_stops(c + half, o.speed, time);
+        }
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
+                // Time stood at planned stops is the stops', not the span's.
+                let stood = match car.cold.plan.as_mut() {
+                    Some(plan) if car.stops => plan.take_span_dwell(),
+                    _ => 0.0,
+                };
                 // A route index past the plan's end (SUMO's route and the fetched one out of
                 // step) learns nothing.
                 if seen
@@ -221,8 +231,12 @@ impl Fleet {
                     && let Some(plan) = car.cold.plan.as_ref()
                     && let (Some(&from), Some(&to)) = (plan.edges.get(ei), plan.edges.get(ri))
                 {
-                    self.times
-                        .observe(&self.net, from, to, time - et, car.span_stopped);
+                    let (spent, still) = if stood > 0.0 {
+                        (time - et - stood, (car.span_stopped - stood).max(0.0))
+                    } else {
+                        (time - et, car.span_stopped)
+                    };
+                    self.times.observe(&self.net, from, to, spent, still);
                 }
                 car.entered = Some((ri, time, true));
                 car.span_stopped = 0.0;
