@@ -85,3 +85,48 @@ fn stop(s: traci_client::proto::NextStop, clock: &Clock) -> Stop {
         arrived,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use traci_client::proto::NextStop;
+    use traci_client::proto::constants::INVALID_DOUBLE_VALUE;
+
+    #[test]
+    fn sumos_stops_are_read_on_the_episode_clock() {
+        // Epoch 0 at SUMO's 102 s; read at 160 s.
+        let clock = Clock {
+            now: SumoTime(160.0),
+            t0: Some(SumoTime(102.0)),
+        };
+        let sumo = |duration, until, arrival| NextStop {
+            lane: "B0C0_0".into(),
+            start_pos: 150.0,
+            end_pos: 170.0,
+            duration,
+            until,
+            arrival,
+            ..NextStop::default()
+        };
+        // Not reached, no until-time.
+        let s = stop(
+            sumo(20.0, INVALID_DOUBLE_VALUE, INVALID_DOUBLE_VALUE),
+            &clock,
+        );
+        assert_eq!((s.duration, s.until, s.arrived), (20.0, None, None));
+        assert_eq!(
+            (s.lane.as_str(), s.start_pos, s.end_pos),
+            ("B0C0_0", 150.0, 170.0)
+        );
+        // Until 200 s: episode 98 s.
+        let s = stop(sumo(20.0, 200.0, INVALID_DOUBLE_VALUE), &clock);
+        assert_eq!(s.until, Some(98.0));
+        // Reached at 158.25 s with 18.25 s left (SUMO counts the duration down): 20 s from
+        // the arrival, at episode 56.25 s.
+        let s = stop(sumo(18.25, INVALID_DOUBLE_VALUE, 158.25), &clock);
+        assert_eq!((s.arrived, s.duration), (Some(56.25), 20.0));
+        // No duration given (SUMO's -1): none.
+        let s = stop(sumo(-1.0, 200.0, INVALID_DOUBLE_VALUE), &clock);
+        assert_eq!(s.duration, 0.0);
+    }
+}

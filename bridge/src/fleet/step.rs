@@ -220,9 +220,10 @@ impl Fleet {
         match car.entered {
             Some((ei, et, seen)) if ri > ei => {
                 // Time stood at planned stops is the stops', not the span's.
-                let stood = match car.cold.plan.as_mut() {
-                    Some(plan) if car.stops => plan.take_span_dwell(),
-                    _ => 0.0,
+                let stood = if car.stops {
+                    car.cold.plan.as_mut().map_or(0.0, |p| p.take_span_dwell())
+                } else {
+                    0.0
                 };
                 // A route index past the plan's end (SUMO's route and the fetched one out of
                 // step) learns nothing.
