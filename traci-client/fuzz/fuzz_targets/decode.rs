@@ -6,7 +6,7 @@ use libfuzzer_sys::fuzz_target;
 use traci_client::Batch;
 use traci_client::proto::constants as c;
 use traci_client::proto::frame::{Decoder, read_command};
-use traci_client::proto::{Column, Reader, SubscriptionResults, Value};
+use traci_client::proto::{Column, NextStops, Reader, SubscriptionResults, Value, VarType};
 use traci_client::vars::vehicle;
 
 fuzz_target!(|data: &[u8]| {
@@ -50,12 +50,16 @@ fuzz_target!(|data: &[u8]| {
         }
     }
 
+    // A stop list, read by its stop count rather than its compound header.
+    let _ = NextStops::decode(&mut Reader::new(data));
+
     let mut b = Batch::new();
     let route = b.get(vehicle::ROUTE, "v");
     let pos = b.get(vehicle::POSITION, "v");
+    let stops = b.vehicle_stops("v", 0);
     let mut entries = Vec::new();
     if let Ok(reply) = b.decode(data, &mut entries) {
-        let _ = (reply.owned(route), reply.get(pos));
+        let _ = (reply.owned(route), reply.get(pos), reply.get(stops));
     }
 
     let mut d = Decoder::new(1 << 20);
