@@ -9,7 +9,7 @@
 //! Each epoch: the queued requests (pickup stops, the drone's POI), then every SUMO step to the
 //! epoch boundary (one round trip each: every vehicle's state and the step's arrivals and
 //! teleports come as subscription results), the routes of the vehicles that appeared or
-//! changed route (at that step's state, before the next step), the traffic lights' phases and
+//! changed route, with their planned stops (at that step's state, before the next step), the traffic lights' phases and
 //! the travel times of the unlearned edges ahead; then the epoch (the pure [`Fleet`]).
 //!
 //! [`Overlap`] decides only *when* the work is done, never what is sent: with it on, SUMO gets

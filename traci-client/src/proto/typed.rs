@@ -380,8 +380,8 @@ pub struct NextStop {
 
 /// A vehicle's stop list (`VAR_NEXT_STOPS2`): a compound of the stop count, then sixteen
 /// items per stop. SUMO 1.28's compound header does not count the items (it says 9 for two
-/// stops), so the list is read by the stop count, as SUMO's Python client reads it, and only
-/// through a batch ([`crate::Batch::vehicle_stops`]).
+/// stops), so the list is read by the stop count, as SUMO's Python client reads it. Ask it with
+/// [`crate::Batch::vehicle_stops`], which sends the limit SUMO requires.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct NextStops(pub Vec<NextStop>);
 
