@@ -419,3 +419,71 @@ fn a_car_the_drone_may_not_ride_drives_but_is_never_in_an_epoch() {
             .contains(&FleetEvent::Arrived("truck".into()))
     );
 }
+
+#[test]
+fn a_stop_is_tracked_from_the_steps_and_its_dwell_kept_out_of_the_learned_span() {
+    let mut f = fleet();
+    // A 20 s stop halting the front at 120 m on b (route distance 430).
+    let stop = crate::waypoints::Stop {
+        lane: "b_0".into(),
+        start_pos: 100.0,
+        end_pos: 120.0,
+        duration: 20.0,
+        until: None,
+        arrived: None,
+    };
+    let motion = crate::waypoints::Motion {
+        accel: 2.0,
+        decel: 4.0,
+        max_speed: 10.0,
+    };
+    // 10 m/s to 425 m at 42 s, standing at 430 m from 43 s to 63 s, 10 m/s again from 64 s.
+    let front = |t: u32| match t {
+        0..=42 => (5.0 + 10.0 * f64::from(t), 10.0),
+        43..=63 => (430.0, 0.0),
+        _ => (430.0 + 10.0 * f64::from(t - 63), 10.0),
+    };
+    let mut etas = Vec::new();
+    for t in 0..=82 {
+        let (d, speed) = front(t);
+        let mut o = obs("bus", d, "r0");
+        o.obs.speed = speed;
+        for need in f.observe_step(f64::from(t), vec![o], &StepEvents::default()) {
+            let stops = std::slice::from_ref(&stop);
+            f.set_route_with_stops(&need.id, &route(), 4.0, stops, Some(motion), f64::from(t))
+                .unwrap();
+        }
+        if t % 5 == 0 {
+            let e = f.epoch(f64::from(t));
+            let route = e.cars[0].route.clone().unwrap_or_default();
+            if t == 0 {
+                // A waypoint where the centre halts, a metre behind (planner x = route
+                // distance - 510).
+                assert!(
+                    route
+                        .iter()
+                        .any(|w| (w.pos[0] - (427.0 - 510.0)).abs() < 1e-9),
+                    "{route:?}"
+                );
+            }
+            // The first waypoint past the stop.
+            etas.push((
+                t,
+                route
+                    .iter()
+                    .find(|w| w.pos[0] > 430.0 - 510.0)
+                    .map(|w| w.eta),
+            ));
+        }
+    }
+    let eta = |t: u32| etas.iter().find(|e| e.0 == t).and_then(|e| e.1).unwrap();
+    // Standing since 43 s: 13 s left at 50 s, and the start (10 m/s at 2 m/s²: 2.5 s); the
+    // prediction holds while the dwell counts down.
+    assert!(eta(50) - 50.0 > 13.0 + 2.5, "{etas:?}");
+    assert!((eta(55) - eta(50)).abs() < 1e-9, "{etas:?}");
+    // b entered at 31 s and c at 81 s (610 m), 21 s of it standing at the stop (seen
+    // standing from 43 s, moving at 64 s): b -> c is learned as 29 s.
+    let net = f.net();
+    let (b, c) = (net.edge_idx("b").unwrap(), net.edge_idx("c").unwrap());
+    assert_eq!(f.times().span_time(net, b, Some(c)), 29.0);
+}
