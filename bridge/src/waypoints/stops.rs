@@ -387,6 +387,44 @@ mod tests {
     }
 
     #[test]
+    fn waypoints_at_stops_keep_the_spacing_and_the_cap() {
+        let net = net();
+        // Stops halting at 430 m (b) and 740 m (c); a third 20 m after the second.
+        let on_c = |end: f64| Stop {
+            lane: "c_0".into(),
+            start_pos: end - 20.0,
+            end_pos: end,
+            ..stop(None)
+        };
+        let stops = [stop(None), on_c(120.0), on_c(140.0)];
+        for (spacing, cap) in [(150.0, 15), (150.0, 3), (100.0, 2), (20.0, 15)] {
+            let cfg = WaypointConfig {
+                min_spacing: spacing,
+                max_waypoints: cap,
+                edge_margin: 8.0,
+            };
+            let p = RoutePlan::with_stops(&net, edges(&net), 4.0, 4.0, 1, &cfg, &stops, NO_LOSS);
+            let w = &p.waypoints;
+            assert!(!w.is_empty() && w.len() <= cap, "{spacing} {cap}: {w:?}");
+            assert!(w[0].centre_dist - 2.0 >= spacing * 0.999, "{w:?}");
+            for pair in w.windows(2) {
+                assert!(
+                    pair[1].centre_dist - pair[0].centre_dist >= spacing * 0.999,
+                    "{w:?}"
+                );
+                assert_eq!(pair[1].id, pair[0].id + 1);
+            }
+            // Room for both: at each of the first two stops (the third is 20 m on).
+            if cap == 15 && spacing == 150.0 {
+                for c in [427.0, 737.0] {
+                    assert!(w.iter().any(|w| w.centre_dist == c), "{c}: {w:?}");
+                }
+                assert!(!w.iter().any(|w| w.centre_dist == 757.0), "{w:?}");
+            }
+        }
+    }
+
+    #[test]
     fn an_until_time_past_the_arrival_sets_the_dwell() {
         let net = net();
         let o = obs(4.0, 0.0, 0, 10.0);
