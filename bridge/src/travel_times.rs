@@ -426,7 +426,7 @@ impl TravelTimes {
     }
 
     /// Free flow, with what `prior` learned on `net`: its spans' times, and its road-class
-    /// ratios weighted as at most [`PRIOR_CLASS_WEIGHT`] observations each.
+    /// ratios weighted as at most `PRIOR_CLASS_WEIGHT` observations each.
     pub fn with_prior(net: &Network, prior: &Learned) -> Result<Self, PriorMismatch> {
         let mut t = TravelTimes::free_flow(net);
         let edge = |id: &str| {
