@@ -400,6 +400,20 @@ impl Batch {
         poi_type: &str,
         layer: i32,
     ) -> Handle<()> {
+        self.poi_add_sized(id, pos, color, poi_type, layer, [1.0, 1.0])
+    }
+
+    /// Queues `poi.add(id, x, y, color, poi_type, layer, width=size[0], height=size[1])` (no
+    /// image, angle 0): sumo-gui draws it as a disc of that diameter, metres.
+    pub fn poi_add_sized(
+        &mut self,
+        id: &str,
+        pos: Pos2D,
+        color: Color,
+        poi_type: &str,
+        layer: i32,
+        size: [f64; 2],
+    ) -> Handle<()> {
         self.set_raw(Domain::POI, c::ADD, id, |o| {
             w::put_compound(o, 9);
             w::put_typed_string(o, poi_type);
@@ -407,10 +421,94 @@ impl Batch {
             w::put_typed_i32(o, layer);
             w::put_pos2d(o, pos.x, pos.y);
             w::put_typed_string(o, "");
-            w::put_typed_f64(o, 1.0);
-            w::put_typed_f64(o, 1.0);
+            w::put_typed_f64(o, size[0]);
+            w::put_typed_f64(o, size[1]);
             w::put_typed_f64(o, 0.0);
             w::put_typed_string(o, "");
+        })
+    }
+
+    /// Queues `polygon.add(id, shape, color, fill, poly_type, layer, line_width)`; an
+    /// unfilled polygon is drawn as the line through its points.
+    #[allow(clippy::too_many_arguments)]
+    pub fn polygon_add(
+        &mut self,
+        id: &str,
+        shape: &[(f64, f64)],
+        color: Color,
+        fill: bool,
+        poly_type: &str,
+        layer: i32,
+        line_width: f64,
+    ) -> Handle<()> {
+        self.set_raw(Domain::POLYGON, c::ADD, id, |o| {
+            w::put_compound(o, 6);
+            w::put_typed_string(o, poly_type);
+            w::put_color(o, [color.r, color.g, color.b, color.a]);
+            w::put_typed_ubyte(o, u8::from(fill));
+            w::put_typed_i32(o, layer);
+            w::put_polygon(o, shape);
+            w::put_typed_f64(o, line_width);
+        })
+    }
+
+    /// Queues `polygon.remove(id, layer)`.
+    pub fn polygon_remove(&mut self, id: &str, layer: i32) -> Handle<()> {
+        self.set_raw(Domain::POLYGON, c::REMOVE, id, |o| {
+            w::put_typed_i32(o, layer)
+        })
+    }
+
+    /// Queues `vehicle.setColor(id, color)`.
+    pub fn vehicle_set_color(&mut self, id: &str, color: Color) -> Handle<()> {
+        self.set_raw(Domain::VEHICLE, c::VAR_COLOR, id, |o| {
+            w::put_color(o, [color.r, color.g, color.b, color.a])
+        })
+    }
+
+    /// Queues `gui.setBoundary(view, xmin, ymin, xmax, ymax)`: the view shows at least this
+    /// box, centred on it (widened along one axis to the window's aspect ratio).
+    pub fn gui_set_boundary(&mut self, view: &str, b: [f64; 4]) -> Handle<()> {
+        self.set_raw(Domain::GUI, c::VAR_VIEW_BOUNDARY, view, |o| {
+            w::put_polygon(o, &[(b[0], b[1]), (b[2], b[3])])
+        })
+    }
+
+    /// Queues `gui.setOffset(view, x, y)`: the view's centre.
+    pub fn gui_set_offset(&mut self, view: &str, pos: Pos2D) -> Handle<()> {
+        self.set_raw(Domain::GUI, c::VAR_VIEW_OFFSET, view, |o| {
+            w::put_pos2d(o, pos.x, pos.y)
+        })
+    }
+
+    /// Queues `gui.setZoom(view, zoom)` (percent).
+    pub fn gui_set_zoom(&mut self, view: &str, zoom: f64) -> Handle<()> {
+        self.set_raw(Domain::GUI, c::VAR_VIEW_ZOOM, view, |o| {
+            w::put_typed_f64(o, zoom)
+        })
+    }
+
+    /// Queues `gui.screenshot(view, file, width, height)`, taken at the next simulation step
+    /// (-1: the view's own size).
+    pub fn gui_screenshot(
+        &mut self,
+        view: &str,
+        file: &str,
+        width: i32,
+        height: i32,
+    ) -> Handle<()> {
+        self.set_raw(Domain::GUI, c::VAR_SCREENSHOT, view, |o| {
+            w::put_compound(o, 3);
+            w::put_typed_string(o, file);
+            w::put_typed_i32(o, width);
+            w::put_typed_i32(o, height);
+        })
+    }
+
+    /// Queues `gui.trackVehicle(view, vehicle)` (`""` stops tracking).
+    pub fn gui_track_vehicle(&mut self, view: &str, vehicle: &str) -> Handle<()> {
+        self.set_raw(Domain::GUI, c::VAR_TRACK_VEHICLE, view, |o| {
+            w::put_typed_string(o, vehicle)
         })
     }
 

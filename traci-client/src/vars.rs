@@ -3,7 +3,7 @@
 //! decodes it typed. Adding a variable is one line here.
 
 use crate::proto::constants as c;
-use crate::proto::{Domain, NextStops, Pos2D, Var};
+use crate::proto::{Color, Domain, NextStops, Pos2D, Var};
 
 macro_rules! vars {
     ($domain:expr; $($(#[$doc:meta])* $name:ident: $t:ty = $id:ident;)*) => {
@@ -60,6 +60,8 @@ pub mod vehicle {
         NEXT_STOPS2: NextStops = VAR_NEXT_STOPS2;
         /// Waiting time in seconds.
         WAITING_TIME: f64 = VAR_WAITING_TIME;
+        /// Colour (r, g, b, a) as drawn in sumo-gui.
+        COLOR: Color = VAR_COLOR;
     }
 }
 
@@ -139,5 +141,31 @@ pub mod poi {
         ID_LIST: Vec<String> = TRACI_ID_LIST;
         /// Position, metres.
         POSITION: Pos2D = VAR_POSITION;
+    }
+}
+
+/// Polygon variables.
+pub mod polygon {
+    use super::*;
+    vars! { Domain::POLYGON;
+        /// Ids of all polygons.
+        ID_LIST: Vec<String> = TRACI_ID_LIST;
+        /// Shape, metres.
+        SHAPE: Vec<Pos2D> = VAR_SHAPE;
+        /// Colour (r, g, b, a).
+        COLOR: Color = VAR_COLOR;
+    }
+}
+
+/// sumo-gui view variables (object id: the view's, `View #0` for the first).
+pub mod gui {
+    use super::*;
+    vars! { Domain::GUI;
+        /// The network position at the view's centre, metres.
+        OFFSET: Pos2D = VAR_VIEW_OFFSET;
+        /// The view's zoom, percent.
+        ZOOM: f64 = VAR_VIEW_ZOOM;
+        /// The view's visible boundary as two corners (lower left, upper right).
+        BOUNDARY: Vec<Pos2D> = VAR_VIEW_BOUNDARY;
     }
 }

@@ -130,6 +130,17 @@ impl Domain {
         RESPONSE_SUBSCRIBE_JUNCTION_CONTEXT
     );
     domain!(
+        POLYGON,
+        "Polygons (shapes drawn in sumo-gui).",
+        CMD_GET_POLYGON_VARIABLE,
+        RESPONSE_GET_POLYGON_VARIABLE,
+        CMD_SET_POLYGON_VARIABLE,
+        CMD_SUBSCRIBE_POLYGON_VARIABLE,
+        RESPONSE_SUBSCRIBE_POLYGON_VARIABLE,
+        CMD_SUBSCRIBE_POLYGON_CONTEXT,
+        RESPONSE_SUBSCRIBE_POLYGON_CONTEXT
+    );
+    domain!(
         GUI,
         "The sumo-gui view.",
         CMD_GET_GUI_VARIABLE,
