@@ -83,6 +83,30 @@ pub enum FeedRequest {
     },
     /// Where the drone is now, for visualisation (a POI in sumo-gui).
     DronePosition(Vec2),
+    /// The agent's current plan as legs, for visualisation; sent when the plan changes (an
+    /// empty list: no plan).
+    Plan(Vec<PlanLeg>),
+    /// The car the drone is flying to board or riding, for visualisation; sent when it
+    /// changes (`None`: neither).
+    Focus(Option<Focus>),
+}
+
+/// One leg of a plan as drawn: a flight or a ride, through the points it passes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlanLeg {
+    /// A ride on a car (else a flight).
+    pub ride: bool,
+    /// The leg's points in the planner frame, in order (at least two).
+    pub points: Vec<Vec2>,
+}
+
+/// The car a drone is about: the one it flies to board or the one it rides.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Focus {
+    /// The car's feed id.
+    pub car: String,
+    /// Riding it (else flying to board it).
+    pub riding: bool,
 }
 
 /// A source of epochs. Implementations never reveal the future: `next_epoch` is the only way

@@ -284,6 +284,10 @@ pub trait Agent {
     fn boarding_target(&self) -> Option<BoardingTarget> {
         None
     }
+    /// The current plan's legs, for visualisation (empty: no plan, or an agent without one).
+    fn plan_legs(&self) -> Vec<crate::feed::PlanLeg> {
+        Vec::new()
+    }
 }
 
 /// Where an agent means to board: a car's feed id and one of its waypoint ids.

@@ -10,10 +10,10 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use crate::dynamics::{DroneModel, DroneState};
-use crate::feed::{Epoch, Vec2};
+use crate::feed::{Epoch, PlanLeg, Vec2};
 use crate::global::astar::Counts;
 use crate::global::{
-    Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig,
+    Graph, HhpBounds, HhpWeights, MacroAction, MacroKind, Plan, Planner, SearchConfig, VertexId,
 };
 use crate::params::Params;
 use crate::policy::{CfAction, PolicySet, RideAction};
@@ -552,6 +552,35 @@ impl<L: LocalLayer> Agent for PlanningAgent<L> {
 
     fn mode(&self) -> &'static str {
         self.mode
+    }
+
+    fn plan_legs(&self) -> Vec<PlanLeg> {
+        let Some(plan) = &self.plan else {
+            return Vec::new();
+        };
+        plan.macros
+            .iter()
+            .map(|m| {
+                let mut points = vec![self.graph.pos(m.from)];
+                if m.kind == MacroKind::Ride
+                    && let Some(c) = m.car
+                {
+                    // The waypoints ridden past, so the line follows the car's roads.
+                    let r = self.graph.car_route(c);
+                    let after = if (r.first..r.end).contains(&m.from.0) {
+                        m.from.0 + 1
+                    } else {
+                        r.remaining
+                    };
+                    points.extend((after..m.to.0).map(|v| self.graph.pos(VertexId(v))));
+                }
+                points.push(self.graph.pos(m.to));
+                PlanLeg {
+                    ride: m.kind == MacroKind::Ride,
+                    points,
+                }
+            })
+            .collect()
     }
 
     fn boarding_target(&self) -> Option<BoardingTarget> {

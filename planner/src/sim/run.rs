@@ -13,7 +13,7 @@
 use super::{Action, Agent, Drone, Metrics, SimRules, StepEvent, StepOutcome, StepView, TraceRow};
 use super::{step, trace_row};
 use crate::dynamics::{DroneModel, distance};
-use crate::feed::{Epoch, FeedError, FeedRequest, TransitFeed, Vec2};
+use crate::feed::{Epoch, FeedError, FeedRequest, Focus, TransitFeed, Vec2};
 use rand::Rng;
 use std::collections::HashSet;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -228,6 +228,7 @@ where
         log: EpisodeLog::new(setup.start, rules.goal),
         ended_by: None,
         asked: HashSet::new(),
+        shown: (None, None),
     };
     lp.run(model, rules, rng, observer)?;
     let c = lp.agent.counters();
@@ -247,6 +248,9 @@ struct Loop<'a, A: ?Sized, F: ?Sized> {
     log: EpisodeLog,
     ended_by: Option<EpisodeEnd>,
     asked: HashSet<(String, u32)>,
+    /// What the feed was last told to show: the plan (by the agent's replan count) and the
+    /// focus car.
+    shown: (Option<u32>, Option<Focus>),
 }
 
 impl<A: Agent + ?Sized, F: TransitFeed + ?Sized> Loop<'_, A, F> {
@@ -296,8 +300,7 @@ impl<A: Agent + ?Sized, F: TransitFeed + ?Sized> Loop<'_, A, F> {
             let action = self.agent.act(&drone.state, drone.riding.as_deref());
             let mode = self.agent.mode();
             if self.live.show_drone {
-                self.feed
-                    .request(FeedRequest::DronePosition(drone.state.pos));
+                self.show(&drone);
             }
             if self.live.pickup && drone.riding.is_none() {
                 self.ask_pickups(&prev, &drone, model);
@@ -354,6 +357,32 @@ impl<A: Agent + ?Sized, F: TransitFeed + ?Sized> Loop<'_, A, F> {
             r.alight_time = Some(time);
         }
         Ok(())
+    }
+
+    /// The drone's position every epoch; its plan after each replan and its focus car when
+    /// it changes (for a GUI: the plan changes only when the agent replans).
+    fn show(&mut self, drone: &Drone) {
+        self.feed
+            .request(FeedRequest::DronePosition(drone.state.pos));
+        let replans = Some(self.agent.counters().replans);
+        if self.shown.0 != replans {
+            self.shown.0 = replans;
+            self.feed.request(FeedRequest::Plan(self.agent.plan_legs()));
+        }
+        let focus = match &drone.riding {
+            Some(car) => Some(Focus {
+                car: car.clone(),
+                riding: true,
+            }),
+            None => self.agent.boarding_target().map(|t| Focus {
+                car: t.car,
+                riding: false,
+            }),
+        };
+        if self.shown.1 != focus {
+            self.shown.1.clone_from(&focus);
+            self.feed.request(FeedRequest::Focus(focus));
+        }
     }
 
     /// Cooperative pickup: when the drone hovers within boarding range of the waypoint the

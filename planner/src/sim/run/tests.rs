@@ -242,3 +242,102 @@ fn a_ridden_car_renamed_by_the_feed_keeps_its_drone() {
     assert_eq!(log.rides[0].distance, 100.0);
     assert_eq!(log.trace.last().and_then(|r| r.car.as_deref()), Some("a~1"));
 }
+
+/// Replans every second step and flies to board car `a`, then `b` from the third step.
+struct Replanning(u32);
+
+impl Agent for Replanning {
+    fn observe(&mut self, _epoch: &Epoch) {}
+    fn act(&mut self, _drone: &DroneState, _riding: Option<&str>) -> Action {
+        self.0 += 1;
+        Action::Accel([0.0, 0.0])
+    }
+    fn counters(&self) -> crate::sim::AgentCounters {
+        crate::sim::AgentCounters {
+            replans: self.0.div_ceil(2),
+            ..Default::default()
+        }
+    }
+    fn plan_legs(&self) -> Vec<crate::feed::PlanLeg> {
+        let x = f64::from(self.counters().replans);
+        vec![crate::feed::PlanLeg {
+            ride: false,
+            points: vec![[0.0, 0.0], [x, 0.0]],
+        }]
+    }
+    fn boarding_target(&self) -> Option<BoardingTarget> {
+        let car = if self.0 < 3 { "a" } else { "b" };
+        Some(BoardingTarget {
+            car: car.into(),
+            waypoint: 2,
+        })
+    }
+}
+
+#[test]
+fn a_shown_drone_sends_its_position_every_epoch_and_its_plan_and_focus_when_they_change() {
+    let p = Params::paper();
+    let epochs = (0..6).map(|k| two_cars(5.0 * f64::from(k))).collect();
+    let mut feed = Recording {
+        inner: VecFeed::new(epochs, 5.0),
+        requests: Vec::new(),
+    };
+    let setup = EpisodeSetup {
+        start: [0.0, 0.0],
+        max_steps: 4,
+        trace: false,
+    };
+    let live = LiveSetup {
+        show_drone: true,
+        ..LiveSetup::default()
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+    let (model, rules) = (DroneModel::new(&p), SimRules::new(&p));
+    let rules = rules.with_goal([2000.0, 0.0]);
+    let mut agent = Replanning(0);
+    run_loop(
+        &mut agent,
+        &mut feed,
+        &setup,
+        &live,
+        &model,
+        &rules,
+        &mut rng,
+        &mut NoObserver,
+    )
+    .unwrap();
+    let plan = |x: f64| {
+        FeedRequest::Plan(vec![crate::feed::PlanLeg {
+            ride: false,
+            points: vec![[0.0, 0.0], [x, 0.0]],
+        }])
+    };
+    let focus = |car: &str| {
+        FeedRequest::Focus(Some(crate::feed::Focus {
+            car: car.into(),
+            riding: false,
+        }))
+    };
+    let here = FeedRequest::DronePosition([0.0, 0.0]);
+    // Steps 1..4 have replan counts 1, 1, 2, 2 and targets a, a, b, b.
+    let expected = [
+        here.clone(),
+        plan(1.0),
+        focus("a"),
+        here.clone(),
+        here.clone(),
+        plan(2.0),
+        focus("b"),
+        here,
+    ];
+    // The drone drifts with the noise: its positions are compared by kind only.
+    let got: Vec<FeedRequest> = feed
+        .requests
+        .into_iter()
+        .map(|r| match r {
+            FeedRequest::DronePosition(_) => FeedRequest::DronePosition([0.0, 0.0]),
+            r => r,
+        })
+        .collect();
+    assert_eq!(got, expected);
+}
