@@ -108,6 +108,9 @@ pub struct CoreConfig {
     pub ride: RideFilter,
     /// The travel times the run starts from (see [`crate::eta_prior`]); `None`: free flow.
     pub prior: Option<Arc<crate::travel_times::TravelTimes>>,
+    /// Drive sumo-gui's view (the drone, its plan, its car; see [`crate::gui`]); `None`
+    /// headless.
+    pub gui: Option<crate::gui::GuiConfig>,
 }
 
 /// What a message the core asks the driver to send is.
@@ -272,6 +275,7 @@ pub struct FeedCore {
     request_batch: Batch,
     pickups: Vec<(Handle<()>, String)>,
     poi: bool,
+    gui: Option<crate::gui::GuiView>,
     events: Vec<(f64, FleetEvent)>,
     renames_seen: usize,
     entries: Vec<Entry>,
@@ -290,6 +294,7 @@ impl FeedCore {
         if let Some(prior) = &cfg.prior {
             fleet.times_mut().clone_from(prior);
         }
+        let gui = cfg.gui.map(crate::gui::GuiView::new);
         FeedCore {
             fleet,
             cfg,
@@ -324,6 +329,7 @@ impl FeedCore {
             request_batch: Batch::new(),
             pickups: Vec::new(),
             poi: false,
+            gui,
             events: Vec::new(),
             renames_seen: 0,
             entries: Vec::new(),
@@ -576,6 +582,9 @@ impl FeedCore {
                         tracing::warn!("pickup stop for {car} refused: {e}");
                     }
                 }
+                if let Some(g) = self.gui.as_mut() {
+                    g.reply(&reply);
+                }
                 self.phase = self.after_step();
             }
         }
@@ -719,6 +728,13 @@ impl FeedCore {
         self.request_batch.clear();
         self.pickups.clear();
         for r in std::mem::take(&mut self.requests) {
+            let r = match self.gui.as_mut() {
+                Some(g) => match g.note(r) {
+                    Some(r) => r,
+                    None => continue,
+                },
+                None => r,
+            };
             match r {
                 FeedRequest::Pickup { car, waypoint } => {
                     let (Some(dur), Some((veh, edge, pos, lane))) =
@@ -731,8 +747,11 @@ impl FeedCore {
                     self.pickups.push((h, car));
                 }
                 FeedRequest::DronePosition(p) if self.cfg.show_drone => self.drone_poi(p),
-                FeedRequest::DronePosition(_) => {}
+                FeedRequest::DronePosition(_) | FeedRequest::Plan(_) | FeedRequest::Focus(_) => {}
             }
+        }
+        if let Some(g) = self.gui.as_mut() {
+            g.commands(&self.fleet, &mut self.request_batch);
         }
         !self.request_batch.is_empty()
     }

@@ -503,6 +503,15 @@ impl Fleet {
         Some((car.cold.sumo_id.clone(), edge.id.clone(), pos, lane))
     }
 
+    /// The SUMO vehicle id of active car `feed_id`.
+    pub fn sumo_id(&self, feed_id: &str) -> Option<&str> {
+        let car = self
+            .cars
+            .iter()
+            .find(|c| c.life == Life::Active && c.cold.feed_id == feed_id)?;
+        Some(&car.cold.sumo_id)
+    }
+
     /// The centre of car `feed_id` at its last observation (planner frame), if it is active.
     pub fn position(&self, feed_id: &str) -> Option<Vec2> {
         let car = self

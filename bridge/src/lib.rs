@@ -11,6 +11,7 @@ pub mod fast_hash;
 pub mod feed_core;
 pub mod fleet;
 pub mod frames;
+pub mod gui;
 pub mod net;
 pub mod ride;
 pub mod session;

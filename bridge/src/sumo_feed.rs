@@ -33,6 +33,10 @@ pub struct FeedConfig {
     pub gui: bool,
     /// Keep a POI named `drone` at the drone's position (sumo-gui shows it; set with `gui`).
     pub drone_poi: bool,
+    /// How `gui` drives sumo-gui: the view, the pace, the window.
+    pub gui_options: GuiOptions,
+    /// Extra environment for SUMO (e.g. `DISPLAY` for a sumo-gui on a given X server).
+    pub sumo_env: Vec<(OsString, OsString)>,
     /// Extra SUMO arguments (its own outputs on request, `--seed`, ...).
     pub sumo_args: Vec<OsString>,
     /// Where SUMO's log goes (default: a temp file).
@@ -60,6 +64,8 @@ impl Default for FeedConfig {
             pickup_stop: None,
             gui: false,
             drone_poi: false,
+            gui_options: GuiOptions::default(),
+            sumo_env: Vec::new(),
             sumo_args: Vec::new(),
             log_path: None,
             pin_cpus: false,
@@ -84,6 +90,29 @@ impl FeedConfig {
             overlap: self.overlap,
             ride: self.ride.clone(),
             prior: self.prior.clone(),
+            gui: self.gui.then_some(self.gui_options.view),
+        }
+    }
+}
+
+/// How sumo-gui runs with [`FeedConfig::gui`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct GuiOptions {
+    /// The view (follow the drone or not).
+    pub view: crate::gui::GuiConfig,
+    /// sumo-gui's `--delay`: wall milliseconds per simulation step (the step length in ms
+    /// is real time; 0 as fast as it can).
+    pub delay_ms: f64,
+    /// sumo-gui's `--window-size` (pixels).
+    pub window: [u32; 2],
+}
+
+impl Default for GuiOptions {
+    fn default() -> Self {
+        GuiOptions {
+            view: crate::gui::GuiConfig::default(),
+            delay_ms: 1000.0,
+            window: [1280, 960],
         }
     }
 }
@@ -218,7 +247,31 @@ impl SumoFeed {
             .config(sumocfg)
             .arg("--no-step-log")
             .arg("--duration-log.disable");
+        for (k, v) in &cfg.sumo_env {
+            opts = opts.env(k, v);
+        }
         opts.gui = cfg.gui;
+        if cfg.gui {
+            let g = &cfg.gui_options;
+            opts = opts
+                .arg("--delay")
+                .arg(format!("{}", g.delay_ms))
+                .arg("--window-size")
+                .arg(format!("{},{}", g.window[0], g.window[1]));
+            // Next to SUMO's log (the run's output directory), else in the temp directory.
+            let settings = match &cfg.log_path {
+                Some(log) => log.with_file_name("sumo-gui-settings.xml"),
+                None => std::env::temp_dir()
+                    .join(format!("dreamr-gui-settings-{}.xml", std::process::id())),
+            };
+            match std::fs::write(&settings, crate::gui::SETTINGS) {
+                Ok(()) => opts = opts.arg("--gui-settings-file").arg(&settings),
+                Err(e) => tracing::warn!(
+                    "cannot write {}: {e}; sumo-gui uses its own view settings",
+                    settings.display()
+                ),
+            }
+        }
         opts.log_path = cfg.log_path.clone();
         opts.args.extend(cfg.sumo_args.iter().cloned());
         // SUMO in a process group of its own, killed with this process however it ends (see

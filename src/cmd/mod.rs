@@ -88,6 +88,11 @@ pub fn seconds(s: &str) -> Result<f64, String> {
     number_in(s, 0.0, 7.0 * 86_400.0, false, "seconds")
 }
 
+/// A wall-clock delay in milliseconds, 0 to 1 minute.
+pub fn millis(s: &str) -> Result<f64, String> {
+    number_in(s, 0.0, 60_000.0, false, "milliseconds")
+}
+
 /// A length in metres, more than 0, at most 100 km.
 pub fn metres(s: &str) -> Result<f64, String> {
     number_in(s, 0.0, 100_000.0, true, "metres")
@@ -159,8 +164,8 @@ pub fn check_display() -> anyhow::Result<()> {
         return Ok(());
     }
     crate::fix::invalid(
-        "--gui needs a display, but neither DISPLAY nor WAYLAND_DISPLAY is set",
-        "run without --gui (headless), or on a display (e.g. `xvfb-run dreamr run --gui`)",
+        "--gui needs a display: set DISPLAY or run under xvfb-run (neither DISPLAY nor WAYLAND_DISPLAY is set)",
+        "set DISPLAY to your X display (e.g. DISPLAY=:0), or run under a virtual one: `xvfb-run -a -s \"-screen 0 1280x1024x24\" dreamr run --gui`; or leave out --gui (headless)",
     )
 }
 

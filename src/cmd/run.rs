@@ -110,9 +110,21 @@ pub struct RunArgs {
     /// Cooperative pickups: a car the drone waits for stops this many seconds at the waypoint.
     #[arg(long, value_name = "SECONDS", value_parser = super::positive_seconds)]
     pickup_stop: Option<f64>,
-    /// Show the run in sumo-gui, the drone as a POI.
+    /// Watch the run in sumo-gui: the view follows the drone (a red disc), its planned path
+    /// drawn (flights blue, rides orange, as in map.svg) and the car it flies to or rides
+    /// painted in the same colours. Needs a display (DISPLAY, or `xvfb-run`).
     #[arg(long)]
     gui: bool,
+    /// With --gui: wall milliseconds per SUMO step (sumo-gui's --delay) [default: the step
+    /// length, i.e. real time; 0: as fast as it can].
+    #[arg(long, value_name = "MS", value_parser = super::millis, requires = "gui")]
+    gui_delay: Option<f64>,
+    /// With --gui: move and zoom the view to the drone every epoch (the default).
+    #[arg(long, overrides_with = "no_gui_follow")]
+    gui_follow: bool,
+    /// With --gui: leave the view where the user puts it.
+    #[arg(long, overrides_with = "gui_follow")]
+    no_gui_follow: bool,
 }
 
 /// Arguments of `dreamr export-episode`.
@@ -514,6 +526,11 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     let model = dreamr_planner::dynamics::DroneModel::new(&params);
     let rules = dreamr_planner::sim::SimRules::new(&params);
     feed.gui = args.gui;
+    if args.gui {
+        let step = w.scenario.as_ref().map_or(1.0, |s| s.config.step_length);
+        feed.gui_options.delay_ms = args.gui_delay.unwrap_or(step * 1000.0);
+        feed.gui_options.view.follow = !args.no_gui_follow;
+    }
     feed.pickup_stop = args.pickup_stop;
     if args.sumo_outputs {
         let dir = args.out.join("sumo");

@@ -327,7 +327,11 @@ fn out_paths_display_and_parameters_are_checked_before_any_work() {
         &[("DISPLAY", None), ("WAYLAND_DISPLAY", None)],
     );
     assert_eq!(code, Some(1), "{stderr}");
-    assert_error_then_fix(&stderr, "--gui needs a display", "without --gui");
+    assert_error_then_fix(
+        &stderr,
+        "--gui needs a display: set DISPLAY or run under xvfb-run",
+        "xvfb-run -a",
+    );
     // A parameter file with an unknown key or a wrong type: the cause once, the fix last.
     for (text, needle) in [
         ("betass = [0.5]\n", "unknown field `betass`"),

@@ -6,6 +6,7 @@
 mod bridge;
 mod cli;
 mod faults;
+mod gui;
 mod networks;
 mod offline;
 mod runs;
