@@ -294,7 +294,7 @@ impl FeedCore {
         if let Some(prior) = &cfg.prior {
             fleet.times_mut().clone_from(prior);
         }
-        let gui = cfg.gui.map(crate::gui::GuiView::new);
+        let gui = cfg.gui.clone().map(crate::gui::GuiView::new);
         FeedCore {
             fleet,
             cfg,

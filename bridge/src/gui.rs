@@ -74,24 +74,28 @@ const RIDE_WIDTH: f64 = 5.0;
 const LEG_LAYER: i32 = 100;
 const DRONE_LAYER: i32 = 110;
 
-/// Half the side of the view's box around the drone, metres: with no car in focus, enough for
-/// the cars on the roads around it; with one, at least this much room around the car.
-const HALF_DEFAULT: f64 = 250.0;
-const HALF_MIN: f64 = 150.0;
-const HALF_MAX: f64 = 2000.0;
+/// Half the side of the view's box around the drone, metres: at least enough for the cars on
+/// the roads around it, widened to hold the focus car, at most what still shows a car.
+const HALF_MIN: f64 = 250.0;
+const HALF_MAX: f64 = 500.0;
 /// Room kept around the focus car beyond its distance from the drone.
 const MARGIN: f64 = 1.25;
 
 /// How sumo-gui's view is driven.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct GuiConfig {
     /// Move and zoom the view to the drone every epoch (else the user's view is left alone).
     pub follow: bool,
+    /// Save the view every epoch as `epoch-NNNNN.png` in this directory (frames for a video).
+    pub screenshots: Option<std::path::PathBuf>,
 }
 
 impl Default for GuiConfig {
     fn default() -> Self {
-        GuiConfig { follow: true }
+        GuiConfig {
+            follow: true,
+            screenshots: None,
+        }
     }
 }
 
@@ -117,6 +121,8 @@ pub struct GuiView {
     colour: Option<Handle<Color>>,
     /// The view box's half side last sent, metres.
     half: Option<f64>,
+    /// Calls of [`Self::commands`] so far (the screenshots' numbers).
+    epochs: u32,
 }
 
 impl GuiView {
@@ -132,6 +138,7 @@ impl GuiView {
             new_focus: None,
             colour: None,
             half: None,
+            epochs: 0,
         }
     }
 
@@ -198,6 +205,11 @@ impl GuiView {
             let c = xy(p);
             b.gui_set_boundary(VIEW, [c[0] - half, c[1] - half, c[0] + half, c[1] + half]);
         }
+        if let Some(dir) = &self.cfg.screenshots {
+            let file = dir.join(format!("epoch-{:05}.png", self.epochs));
+            b.gui_screenshot(VIEW, &file.to_string_lossy(), -1, -1);
+        }
+        self.epochs += 1;
     }
 
     /// The focus car changes to `f`: the old one gets its colour back, the new one is read
@@ -255,13 +267,13 @@ fn pos2d(p: XY) -> Pos2D {
 /// ```
 /// use dreamr_bridge::gui::view_half;
 /// assert_eq!(view_half([0.0, 0.0], None), 250.0);
-/// assert_eq!(view_half([0.0, 0.0], Some([10.0, 0.0])), 150.0);
-/// assert_eq!(view_half([0.0, 0.0], Some([0.0, 400.0])), 500.0);
-/// assert_eq!(view_half([0.0, 0.0], Some([0.0, 1e5])), 2000.0);
+/// assert_eq!(view_half([0.0, 0.0], Some([10.0, 0.0])), 250.0);
+/// assert_eq!(view_half([0.0, 0.0], Some([0.0, 300.0])), 375.0);
+/// assert_eq!(view_half([0.0, 0.0], Some([0.0, 1e5])), 500.0);
 /// ```
 pub fn view_half(p: Vec2, car: Option<Vec2>) -> f64 {
     match car {
-        None => HALF_DEFAULT,
+        None => HALF_MIN,
         Some(c) => {
             let d = (c[0] - p[0]).abs().max((c[1] - p[1]).abs());
             (d * MARGIN).clamp(HALF_MIN, HALF_MAX)

@@ -90,7 +90,7 @@ impl FeedConfig {
             overlap: self.overlap,
             ride: self.ride.clone(),
             prior: self.prior.clone(),
-            gui: self.gui.then_some(self.gui_options.view),
+            gui: self.gui.then(|| self.gui_options.view.clone()),
         }
     }
 }

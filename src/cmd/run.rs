@@ -125,6 +125,9 @@ pub struct RunArgs {
     /// With --gui: leave the view where the user puts it.
     #[arg(long, overrides_with = "gui_follow")]
     no_gui_follow: bool,
+    /// With --gui: save the view every epoch as DIR/epoch-NNNNN.png (frames for a video).
+    #[arg(long, value_name = "DIR", requires = "gui")]
+    gui_screenshots: Option<PathBuf>,
 }
 
 /// Arguments of `dreamr export-episode`.
@@ -512,6 +515,9 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
     if args.gui {
         super::check_display()?;
     }
+    if let Some(dir) = &args.gui_screenshots {
+        super::check_out_dir("--gui-screenshots", dir)?;
+    }
     let w = world_with_prior(t)?;
     let mut feed = feed_config(t, &w)?;
     let (start, goal) = start_goal(t, &w.net, &w.name)?;
@@ -530,6 +536,12 @@ pub fn run(args: RunArgs) -> anyhow::Result<()> {
         let step = w.scenario.as_ref().map_or(1.0, |s| s.config.step_length);
         feed.gui_options.delay_ms = args.gui_delay.unwrap_or(step * 1000.0);
         feed.gui_options.view.follow = !args.no_gui_follow;
+        if let Some(dir) = &args.gui_screenshots {
+            std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+            // sumo-gui resolves a relative name against its own working directory.
+            let dir = std::path::absolute(dir).unwrap_or_else(|_| dir.clone());
+            feed.gui_options.view.screenshots = Some(dir);
+        }
     }
     feed.pickup_stop = args.pickup_stop;
     if args.sumo_outputs {

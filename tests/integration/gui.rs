@@ -133,8 +133,10 @@ fn sumo_gui_follows_the_drone_draws_its_plan_and_paints_its_car() {
     let files = grid.generate(&sumo, dir.path()).expect("scenario");
     let net = Arc::new(read_net(&files.net).expect("net parses"));
     let frames = dreamr_bridge::frames::Frames::new(&net.location).unwrap();
-    let mut options = GuiOptions::default();
-    options.delay_ms = 0.0;
+    let options = GuiOptions {
+        delay_ms: 0.0,
+        ..GuiOptions::default()
+    };
     let cfg = FeedConfig {
         warmup: 60.0,
         horizon: 100.0,
