@@ -503,6 +503,42 @@ impl Fleet {
         Some((car.cold.sumo_id.clone(), edge.id.clone(), pos, lane))
     }
 
+    /// The line along the roads active car `feed_id` is to drive through its waypoints `wps`
+    /// (ids in route order): each waypoint, and between two the ends of the route's edges
+    /// (their first lane's shape) in between. `None` when the car or a waypoint is unknown.
+    pub fn road_line(&self, feed_id: &str, wps: &[u32]) -> Option<Vec<crate::net::XY>> {
+        let car = self
+            .cars
+            .iter()
+            .find(|c| c.life == Life::Active && c.cold.feed_id == feed_id)?;
+        let plan = car.cold.plan.as_ref()?;
+        let shape = |k: usize| -> Option<&[crate::net::XY]> {
+            let e = self.net.edge(*plan.edges.get(k)?);
+            Some(&e.lanes.first()?.shape.0)
+        };
+        let mut line = Vec::new();
+        let mut prev: Option<usize> = None;
+        for &id in wps {
+            let w = plan.waypoints.iter().find(|w| w.id == id)?;
+            if let Some(from) = prev {
+                for k in from..w.route_index {
+                    let s = shape(k)?;
+                    if k == from {
+                        line.extend(s.last());
+                    } else {
+                        line.extend_from_slice(s);
+                    }
+                }
+                if w.route_index > from {
+                    line.extend(shape(w.route_index)?.first());
+                }
+            }
+            line.push(w.pos);
+            prev = Some(w.route_index);
+        }
+        Some(line)
+    }
+
     /// The SUMO vehicle id of active car `feed_id`.
     pub fn sumo_id(&self, feed_id: &str) -> Option<&str> {
         let car = self

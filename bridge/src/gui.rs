@@ -178,7 +178,8 @@ impl GuiView {
             }
             let legs: Vec<&PlanLeg> = legs.iter().filter(|l| l.points.len() >= 2).collect();
             for (i, leg) in legs.iter().enumerate() {
-                let shape: Vec<(f64, f64)> = leg.points.iter().map(|&p| xy(p).0.into()).collect();
+                let shape = leg_shape(leg, fleet);
+                let shape: Vec<(f64, f64)> = shape.iter().map(|p| p.0.into()).collect();
                 let (colour, width) = if leg.ride {
                     (RIDE, RIDE_WIDTH)
                 } else {
@@ -255,6 +256,31 @@ impl GuiView {
         {
             f.saved = Some(c);
         }
+    }
+}
+
+/// A leg's line in SUMO x/y: a ride along the car's roads when the fleet knows them (from
+/// the leg's start), else through the leg's points.
+fn leg_shape(leg: &PlanLeg, fleet: &Fleet) -> Vec<XY> {
+    let frames = fleet.frames();
+    let start = frames.planner_to_sumo(leg.points[0]);
+    let road = leg
+        .along
+        .as_ref()
+        .and_then(|(car, wps)| fleet.road_line(car, wps))
+        .filter(|l| !l.is_empty());
+    match road {
+        Some(mut line) => {
+            if line[0] != start {
+                line.insert(0, start);
+            }
+            line
+        }
+        None => leg
+            .points
+            .iter()
+            .map(|&p| frames.planner_to_sumo(p))
+            .collect(),
     }
 }
 

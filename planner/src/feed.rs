@@ -98,6 +98,9 @@ pub struct PlanLeg {
     pub ride: bool,
     /// The leg's points in the planner frame, in order (at least two).
     pub points: Vec<Vec2>,
+    /// For a ride: the car ridden and the ids of its waypoints the leg passes, in order (the
+    /// last is where the drone alights), so a feed can draw the roads between them.
+    pub along: Option<(String, Vec<u32>)>,
 }
 
 /// The car a drone is about: the one it flies to board or the one it rides.

@@ -54,6 +54,9 @@ impl Xvfb {
                 .spawn();
             let mut child = match child {
                 Ok(c) => c,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    return missing("Xvfb is not installed (not on PATH)".into());
+                }
                 Err(e) => return missing(format!("Xvfb cannot be started: {e}")),
             };
             let deadline = Instant::now() + Duration::from_secs(10);
@@ -161,10 +164,12 @@ fn sumo_gui_follows_the_drone_draws_its_plan_and_paints_its_car() {
         PlanLeg {
             ride: false,
             points: vec![p1, wps[0].pos],
+            along: None,
         },
         PlanLeg {
             ride: true,
             points: wps[..3].iter().map(|w| w.pos).collect(),
+            along: Some((id.clone(), wps[..3].iter().map(|w| w.id).collect())),
         },
     ];
     feed.request(FeedRequest::DronePosition(p1));
@@ -189,6 +194,16 @@ fn sumo_gui_follows_the_drone_draws_its_plan_and_paints_its_car() {
         "{shapes:?}"
     );
     assert_eq!(c.get(polygon::COLOR, &leg_id(1)).unwrap(), RIDE);
+    // The ride's line runs along the car's roads: from its first waypoint to its third
+    // through the points between (edge ends), never one chord per waypoint pair only.
+    let ride = c.get(polygon::SHAPE, &leg_id(1)).unwrap();
+    let ends = [wps[0].pos, wps[2].pos].map(|p| frames.planner_to_sumo(p));
+    assert!(
+        ride.len() >= 3
+            && near(ride[0], ends[0], 0.01)
+            && near(*ride.last().unwrap(), ends[1], 0.01),
+        "ride line {ride:?}, waypoints {ends:?}"
+    );
     // The view holds the car: the boundary spans it.
     let b = c.get(gui::BOUNDARY, VIEW).unwrap();
     let car_xy = c.get(vehicle::POSITION, &id).unwrap();

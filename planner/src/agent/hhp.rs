@@ -562,22 +562,29 @@ impl<L: LocalLayer> Agent for PlanningAgent<L> {
             .iter()
             .map(|m| {
                 let mut points = vec![self.graph.pos(m.from)];
+                let mut along = None;
                 if m.kind == MacroKind::Ride
                     && let Some(c) = m.car
                 {
                     // The waypoints ridden past, so the line follows the car's roads.
                     let r = self.graph.car_route(c);
                     let after = if (r.first..r.end).contains(&m.from.0) {
-                        m.from.0 + 1
+                        m.from.0
                     } else {
                         r.remaining
                     };
-                    points.extend((after..m.to.0).map(|v| self.graph.pos(VertexId(v))));
+                    let passed = (after..=m.to.0).map(VertexId);
+                    let ids = passed.clone().map(|v| self.graph.waypoint_id(v)).collect();
+                    points.extend(passed.filter(|&v| v != m.from).map(|v| self.graph.pos(v)));
+                    along = Some((r.id.clone(), ids));
                 }
-                points.push(self.graph.pos(m.to));
+                if points.len() < 2 {
+                    points.push(self.graph.pos(m.to));
+                }
                 PlanLeg {
                     ride: m.kind == MacroKind::Ride,
                     points,
+                    along,
                 }
             })
             .collect()

@@ -263,6 +263,7 @@ impl Agent for Replanning {
         vec![crate::feed::PlanLeg {
             ride: false,
             points: vec![[0.0, 0.0], [x, 0.0]],
+            along: None,
         }]
     }
     fn boarding_target(&self) -> Option<BoardingTarget> {
@@ -310,6 +311,7 @@ fn a_shown_drone_sends_its_position_every_epoch_and_its_plan_and_focus_when_they
         FeedRequest::Plan(vec![crate::feed::PlanLeg {
             ride: false,
             points: vec![[0.0, 0.0], [x, 0.0]],
+            along: None,
         }])
     };
     let focus = |car: &str| {
