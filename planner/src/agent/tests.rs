@@ -262,6 +262,24 @@ fn the_agent_names_the_car_it_flies_to_board() {
     let target = agent.target().unwrap();
     assert_eq!(target.kind, crate::global::MacroKind::ConstrainedFlight);
     assert_eq!(t.waypoint, target.waypoint);
+    // Its plan as drawn: a flight from the drone to that waypoint, a ride on car-1 from it
+    // through the waypoints passed, then the flight to the goal.
+    let legs = agent.plan_legs();
+    assert_eq!(legs.len(), 3, "{legs:?}");
+    assert!(
+        !legs[0].ride && legs[0].points == [[0.0, 0.0], target.pos],
+        "{legs:?}"
+    );
+    let (car, wps) = legs[1].along.clone().expect("the ride names its car");
+    assert!(
+        legs[1].ride && car == "car-1" && wps[0] == t.waypoint,
+        "{legs:?}"
+    );
+    assert_eq!(legs[1].points.len(), wps.len(), "{legs:?}");
+    assert!(
+        !legs[2].ride && legs[2].points.last() == Some(&goal),
+        "{legs:?}"
+    );
     // Riding, the agent has nothing to board.
     let _ = agent.act(&DroneState::at_rest([0.0, 300.0]), Some("car-1"));
     assert_eq!(agent.boarding_target(), None);
