@@ -50,6 +50,8 @@ pub enum NetworkError {
         lines: Vec<String>,
         /// The full captured output.
         log: PathBuf,
+        /// The data file it read (netconvert's input), when it read one.
+        input: Option<PathBuf>,
     },
     /// A SUMO tool could not be started at all.
     #[error("cannot run {tool} ({})", .program.display())]
@@ -110,10 +112,19 @@ impl NetworkError {
             NetworkError::Tool { tool, status, .. } if status.starts_with("was killed") => {
                 format!("{tool} was stopped from outside dreamr (out of memory? killed?); build the network again")
             }
-            NetworkError::Tool { tool, log, .. } => format!(
-                "correct what {tool}'s lines above name (a recipe option, the data file); its whole output is in {}",
-                log.display()
-            ),
+            NetworkError::Tool {
+                tool,
+                lines,
+                log,
+                input,
+                ..
+            } => match crate::tool::diagnose(tool, lines, input.as_deref()) {
+                Some(what) => format!("{what} ({tool}'s whole output: {})", log.display()),
+                None => format!(
+                    "correct what {tool}'s lines above name (a recipe option, the data file); its whole output is in {}",
+                    log.display()
+                ),
+            },
             NetworkError::Spawn { .. } => {
                 "check the SUMO installation with `dreamr sumo locate` (`dreamr sumo install` makes one)".into()
             }
@@ -154,6 +165,7 @@ mod tests {
             status: "was killed by SIGKILL".into(),
             lines: Vec::new(),
             log: PathBuf::from("logs/network.log"),
+            input: None,
         };
         assert_eq!(
             e.to_string(),

@@ -17,11 +17,14 @@ const MAX_ERROR_LINES: usize = 12;
 /// Runs `cmd` (called `tool` in messages) in `cwd`, writing its stdout and stderr to `log`.
 ///
 /// A non-zero exit is a [`NetworkError::Tool`] holding the tool's error lines.
+/// `input` is the data file the tool reads, named in the error's fix when the tool's own lines
+/// do not name the file they are about.
 pub(crate) fn run(
     tool: &str,
     mut cmd: Command,
     cwd: &Path,
     log: &Path,
+    input: Option<&Path>,
 ) -> Result<(), NetworkError> {
     cmd.current_dir(cwd);
     let program = PathBuf::from(cmd.get_program());
@@ -50,6 +53,106 @@ pub(crate) fn run(
         status: process::describe_exit(out.status),
         lines: error_lines(&stderr, &stdout),
         log: log.to_path_buf(),
+        input: input.map(Path::to_path_buf),
+    })
+}
+
+/// What to fix, in one line naming the file (or the option) and the problem, read from a failed
+/// tool's error `lines`; `None` when the lines say nothing this recognises.
+///
+/// SUMO reports an XML error as `Error: <problem>` / ` In file '<file>'` / ` At line/column
+/// L/C.`, an unknown option as `No option with the name '<name>' exists`, a bad value as
+/// `While processing option '<name>':` / ` '<value>' is not a valid <type>.`
+pub(crate) fn diagnose(tool: &str, lines: &[String], input: Option<&Path>) -> Option<String> {
+    let message = |l: &str| l.strip_prefix("Error:").map(|m| m.trim().to_string());
+    let quoted = |l: &str, prefix: &str| -> Option<String> {
+        let rest = l
+            .trim()
+            .strip_prefix(prefix)?
+            .trim_start()
+            .strip_prefix('\'')?;
+        Some(rest[..rest.find('\'')?].to_string())
+    };
+    // An XML error at a position: the file, the line/column and the `Error:` line above them.
+    for (i, line) in lines.iter().enumerate() {
+        let Some(file) = quoted(line, "In file") else {
+            continue;
+        };
+        let at = lines[i + 1..]
+            .iter()
+            .find_map(|l| l.trim().strip_prefix("At line/column "))
+            .and_then(|p| p.trim_end_matches('.').split_once('/'))
+            .map(|(l, c)| format!(" at line {l}, column {c}"))
+            .unwrap_or_default();
+        let problem = lines[..i]
+            .iter()
+            .rev()
+            .find_map(|l| message(l))
+            .unwrap_or_else(|| "unreadable XML".to_string());
+        let shown = input
+            .filter(|p| {
+                p.file_name()
+                    .is_some_and(|n| file.ends_with(&*n.to_string_lossy()))
+            })
+            .map(|p| p.display().to_string())
+            .unwrap_or(file);
+        let cut_short =
+            problem.contains("unexpected end of input") || problem.starts_with("input ended");
+        return Some(if cut_short {
+            format!(
+                "{shown} ends{at} before its XML does ({problem}): the file is cut short; replace it with a complete copy"
+            )
+        } else if shown.ends_with(".gz") {
+            format!(
+                "{shown} is not well-formed XML once unpacked{at} ({problem}): the file is cut short or damaged; replace it with a complete copy"
+            )
+        } else {
+            format!(
+                "{shown} is not well-formed XML{at} ({problem}): correct the file or replace it with a complete copy"
+            )
+        });
+    }
+    for (i, line) in lines.iter().enumerate() {
+        let text = line.trim();
+        if let Some(m) = message(text) {
+            if let Some(start) = m.find("Could not open ") {
+                let rest = &m[start..];
+                if let Some(file) = rest.split('\'').nth(1) {
+                    return Some(format!(
+                        "{tool} cannot open {file}: check that the file exists and can be read"
+                    ));
+                }
+            }
+        }
+        if let Some(name) = text
+            .find("No option with the name ")
+            .and_then(|at| quoted(&text[at..], "No option with the name"))
+        {
+            return Some(format!(
+                "{tool} has no option --{name}: correct or remove it in the recipe's options"
+            ));
+        }
+        if let Some(name) = message(text).and_then(|m| quoted(&m, "While processing option")) {
+            let why = lines
+                .get(i + 1)
+                .map(|l| l.trim().trim_end_matches('.'))
+                .filter(|l| !l.is_empty() && !l.starts_with("Error"))
+                .unwrap_or("a value it does not accept");
+            return Some(format!(
+                "{tool} option --{name}: {why}; correct it in the recipe's options"
+            ));
+        }
+    }
+    let first = lines.iter().find_map(|l| message(l))?;
+    Some(match input {
+        Some(file) => format!(
+            "{tool} could not use {}: {first}; check that the file is what the recipe's source kind reads (raw OSM XML for `osm`, a SUMO .net.xml for `sumo-net`) and complete",
+            file.display()
+        ),
+        None if tool == "netgenerate" => {
+            format!("netgenerate: {first}; correct the recipe's source.options")
+        }
+        None => return None,
     })
 }
 
@@ -171,5 +274,73 @@ mod tests {
         assert_eq!(error_lines("", ""), vec!["(the tool printed nothing)"]);
         let many: String = (0..30).map(|i| format!("line {i}\n")).collect();
         assert_eq!(error_lines(&many, "").len(), MAX_ERROR_LINES);
+    }
+
+    fn lines(text: &str) -> Vec<String> {
+        error_lines(text, "")
+    }
+
+    #[test]
+    fn a_truncated_xml_file_is_named_with_its_position_and_the_fix() {
+        let stderr = "Error: unexpected end of input\n In file 'area.osm'\n At line/column 6711/34.\n\nQuitting (on error).\n";
+        let input = Path::new("/data/area.osm");
+        let fix = diagnose("netconvert", &lines(stderr), Some(input)).expect("diagnosis");
+        assert_eq!(
+            fix,
+            "/data/area.osm ends at line 6711, column 34 before its XML does (unexpected end of input): the file is cut short; replace it with a complete copy"
+        );
+        let open_tags = "Error: input ended before all started tags were ended; last tag started is 'way'\n In file 'a.osm'\n At line/column 17/5.\n";
+        let fix = diagnose("netconvert", &lines(open_tags), None).expect("diagnosis");
+        assert!(
+            fix.starts_with("a.osm ends at line 17, column 5 before its XML does"),
+            "{fix}"
+        );
+        let gz = "Error: equal sign expected\n In file 'a.osm.gz'\n At line/column 3/26.\n";
+        let fix = diagnose("netconvert", &lines(gz), None).expect("diagnosis");
+        assert!(
+            fix.starts_with("a.osm.gz is not well-formed XML once unpacked at line 3, column 26 (equal sign expected)"),
+            "{fix}"
+        );
+    }
+
+    #[test]
+    fn options_and_missing_files_are_named() {
+        let unknown = "Error: On processing option '--bogus':\n No option with the name 'bogus' exists.\nError: Could not parse commandline options.\n";
+        assert_eq!(
+            diagnose("netconvert", &lines(unknown), None).as_deref(),
+            Some("netconvert has no option --bogus: correct or remove it in the recipe's options")
+        );
+        let value =
+            "Error: While processing option 'junctions.join':\n 'maybe' is not a valid bool.\n";
+        assert_eq!(
+            diagnose("netconvert", &lines(value), None).as_deref(),
+            Some(
+                "netconvert option --junctions.join: 'maybe' is not a valid bool; correct it in the recipe's options"
+            )
+        );
+        let open = "Error: Could not open osm-file 'nope.osm'.\nError: No nodes loaded.\n";
+        assert_eq!(
+            diagnose("netconvert", &lines(open), None).as_deref(),
+            Some("netconvert cannot open nope.osm: check that the file exists and can be read")
+        );
+        let empty = "Error: No nodes loaded.\nQuitting (on error).\n";
+        let fix = diagnose("netconvert", &lines(empty), Some(Path::new("x.net.xml")));
+        assert!(
+            fix.as_deref().is_some_and(
+                |f| f.starts_with("netconvert could not use x.net.xml: No nodes loaded.")
+            ),
+            "{fix:?}"
+        );
+        let grid = "Error: The number of nodes must be positive.\n";
+        assert_eq!(
+            diagnose("netgenerate", &lines(grid), None).as_deref(),
+            Some(
+                "netgenerate: The number of nodes must be positive.; correct the recipe's source.options"
+            )
+        );
+        assert_eq!(
+            diagnose("duarouter", &lines("Traceback\nValueError: x\n"), None),
+            None
+        );
     }
 }

@@ -333,6 +333,77 @@ fn netconvert_failure_shows_its_own_error_lines() {
     );
 }
 
+/// A tiny OSM extract written by hand: two residential streets crossing.
+const TINY_OSM: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6" generator="dreamr test">
+  <node id="1" lat="37.7900" lon="-122.4010"/>
+  <node id="2" lat="37.7900" lon="-122.3990"/>
+  <node id="3" lat="37.7900" lon="-122.3970"/>
+  <node id="4" lat="37.7890" lon="-122.3990"/>
+  <node id="5" lat="37.7910" lon="-122.3990"/>
+  <way id="10">
+    <nd ref="1"/>
+    <nd ref="2"/>
+    <nd ref="3"/>
+    <tag k="highway" v="residential"/>
+  </way>
+  <way id="11">
+    <nd ref="4"/>
+    <nd ref="2"/>
+    <nd ref="5"/>
+    <tag k="highway" v="residential"/>
+  </way>
+</osm>
+"#;
+
+#[test]
+fn truncated_osm_file_ends_stderr_with_the_file_and_the_problem() {
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let dir = tempfile::tempdir().expect("tmp");
+    let osm = dir.path().join("cut.osm");
+    // Cut inside the second way: the XML ends before its elements close.
+    let cut = TINY_OSM
+        .find("<nd ref=\"2\"/>\n    <nd ref=\"5\"")
+        .expect("cut point");
+    std::fs::write(&osm, &TINY_OSM[..cut]).expect("write");
+    let recipe = format!(
+        "name = \"cut\"\ndescription = \"truncated OSM\"\nseed = 1\n\n[source]\nkind = \"osm\"\nfile = {:?}\noptions = []\n\n[demand]\nbegin = 0\nend = 60\nperiod = [5.0]\nvehicle_class = \"passenger\"\n\n[simulation]\nbegin = 0\nend = 60\nstep_length = 1\n",
+        osm.display().to_string()
+    );
+    let path = dir.path().join("cut.toml");
+    std::fs::write(&path, recipe).expect("write");
+    let out = dreamr_with(&sumo, dir.path())
+        .args(["networks", "build"])
+        .arg(&path)
+        .output()
+        .expect("run dreamr");
+    assert_clear_failure(
+        &out,
+        &[
+            "netconvert exited with status",
+            "Error: input ended before all started tags were ended",
+            "At line/column",
+        ],
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let last = stderr.lines().last().unwrap_or_default();
+    let expected = format!(
+        "fix: {} ends at line 17, column 5 before its XML does (input ended before all started tags were ended; last tag started is 'way'): the file is cut short; replace it with a complete copy",
+        osm.display()
+    );
+    assert!(
+        last.starts_with(&expected),
+        "last line {last:?}, stderr:\n{stderr}"
+    );
+    // SUMO's own lines come above the fix.
+    let sumo_line = stderr
+        .find("Error: input ended before all started tags")
+        .expect("SUMO's line");
+    assert!(sumo_line < stderr.rfind("fix: ").expect("fix"), "{stderr}");
+}
+
 #[test]
 fn cli_build_shows_stages_then_up_to_date_then_force_rebuilds() {
     if !crate::support::osm_data("sf-fidi") {

@@ -25,7 +25,7 @@ impl Builder<'_> {
         if let Some(url) = &d.overpass_url {
             cmd.args(["--url", url]);
         }
-        tool::run("osmGet.py", cmd, &self.work, &self.log("download"))?;
+        tool::run("osmGet.py", cmd, &self.work, &self.log("download"), None)?;
         // osmGet.py names its output <prefix>_bbox<suffix>, and on some failures (a TLS
         // certificate error) prints a message and exits 0 without writing it.
         let osm = self.work.join(format!("{name}_bbox.osm.xml.gz"));
@@ -35,10 +35,13 @@ impl Builder<'_> {
 
     /// Writes the `.net.xml` with netgenerate or netconvert.
     pub(super) fn network(&mut self, input: &NetInput) -> Result<(), NetworkError> {
-        let (tool_name, mut cmd, options) = match input {
-            NetInput::Generate { options } => {
-                ("netgenerate", self.sumo.command("netgenerate"), options)
-            }
+        let (tool_name, mut cmd, options, data) = match input {
+            NetInput::Generate { options } => (
+                "netgenerate",
+                self.sumo.command("netgenerate"),
+                options,
+                None,
+            ),
             NetInput::Convert {
                 flag,
                 file,
@@ -46,13 +49,13 @@ impl Builder<'_> {
             } => {
                 let mut cmd = self.sumo.command("netconvert");
                 cmd.arg(flag).arg(file);
-                ("netconvert", cmd, options)
+                ("netconvert", cmd, options, Some(file.as_path()))
             }
         };
         cmd.args(options)
             .arg("--output-file")
             .arg(&self.out.net_file);
-        tool::run(tool_name, cmd, &self.work, &self.log("network"))?;
+        tool::run(tool_name, cmd, &self.work, &self.log("network"), data)?;
         expect_file(tool_name, &self.out.net_file)?;
         tool::replace_header(&self.out.net_file, tool_name, &self.header)
     }
@@ -82,7 +85,7 @@ impl Builder<'_> {
             cmd.args(["--fringe-factor", &f.to_string()]);
         }
         cmd.args(&d.random_trips_options);
-        tool::run("randomTrips.py", cmd, &self.work, &self.log("trips"))?;
+        tool::run("randomTrips.py", cmd, &self.work, &self.log("trips"), None)?;
         expect_file("randomTrips.py", &self.trips)?;
         tool::replace_header(&self.trips, "randomTrips.py", &self.header)
     }
@@ -99,7 +102,7 @@ impl Builder<'_> {
             .arg(self.work.join("alt.rou.xml"));
         cmd.args(["--seed", &r.seed.to_string(), "--no-step-log"]);
         cmd.args(&r.demand.duarouter_options);
-        tool::run("duarouter", cmd, &self.work, &self.log("routing"))?;
+        tool::run("duarouter", cmd, &self.work, &self.log("routing"), None)?;
         expect_file("duarouter", &self.out.route_file)?;
         tool::replace_header(&self.out.route_file, "duarouter", &self.header)
     }
