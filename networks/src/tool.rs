@@ -143,6 +143,12 @@ pub(crate) fn diagnose(tool: &str, lines: &[String], input: Option<&Path>) -> Op
             ));
         }
     }
+    if tool == "osmGet.py" {
+        let last = lines.last()?;
+        return Some(format!(
+            "osmGet.py could not fetch the bounding box ({last}): check the connection to the Overpass server, or give another with --overpass-url"
+        ));
+    }
     let first = lines.iter().find_map(|l| message(l))?;
     Some(match input {
         Some(file) => format!(
