@@ -182,7 +182,32 @@ pub struct Simulation {
     pub end: f64,
     /// Step length (s).
     pub step_length: f64,
+    /// Further SUMO options written into the `.sumocfg` (`["--time-to-teleport", "180"]`; an
+    /// option without a value is a switch set to `true`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub options: Vec<String>,
 }
+
+/// SUMO options the `.sumocfg` sets from the recipe's other keys, or `dreamr run` sets itself.
+const SIMULATION_RESERVED: [&str; 17] = [
+    "-c",
+    "--configuration-file",
+    "-n",
+    "--net-file",
+    "-r",
+    "--route-files",
+    "-b",
+    "--begin",
+    "-e",
+    "--end",
+    "--step-length",
+    "--seed",
+    "--remote-port",
+    "--num-clients",
+    "--gui-settings-file",
+    "--start",
+    "--quit-on-end",
+];
 
 impl Recipe {
     /// The built-in recipe called `name`; an unknown name lists the known ones.
@@ -375,7 +400,52 @@ impl Simulation {
                 self.step_length
             ));
         }
-        Ok(())
+        self.option_pairs().map(|_| ())
+    }
+
+    /// The options as `(name without dashes, value)` pairs, a switch's value `true`; an error
+    /// names a token that is not an option, or one the `.sumocfg` or `dreamr run` sets.
+    pub fn option_pairs(&self) -> Result<Vec<(String, String)>, String> {
+        let mut pairs: Vec<(String, String)> = Vec::new();
+        let mut tokens = self.options.iter().peekable();
+        while let Some(opt) = tokens.next() {
+            let (flag, inline) = match opt.split_once('=') {
+                Some((f, v)) => (f, Some(v.to_string())),
+                None => (opt.as_str(), None),
+            };
+            let name = flag.strip_prefix("--").filter(|n| {
+                !n.is_empty()
+                    && n.bytes()
+                        .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'.' || b == b'_')
+            });
+            let Some(name) = name else {
+                return Err(format!(
+                    "simulation.options: {opt:?} is not a SUMO option (expected \"--name\", then its value)"
+                ));
+            };
+            if SIMULATION_RESERVED.contains(&flag) {
+                return Err(format!(
+                    "simulation.options: {flag} is set from the recipe's other keys or by dreamr run"
+                ));
+            }
+            let value = match inline {
+                Some(v) => v,
+                None => match tokens.next_if(|t| !t.starts_with("--")) {
+                    Some(v) => v.clone(),
+                    None => "true".to_string(),
+                },
+            };
+            if value.contains(['"', '<', '&']) {
+                return Err(format!(
+                    "simulation.options: the value of {flag}, {value:?}, has a character a .sumocfg cannot hold"
+                ));
+            }
+            if pairs.iter().any(|(n, _)| n == name) {
+                return Err(format!("simulation.options: {flag} is given twice"));
+            }
+            pairs.push((name.to_string(), value));
+        }
+        Ok(pairs)
     }
 }
 

@@ -137,7 +137,7 @@ fn sumocfg(b: &Builder<'_>) -> String {
     <random_number>
         <seed value="{seed}"/>
     </random_number>
-</configuration>
+{options}</configuration>
 "#,
         header = b.header.replace("--", "- -"),
         net = file(&b.out.net_file).to_string_lossy(),
@@ -146,7 +146,24 @@ fn sumocfg(b: &Builder<'_>) -> String {
         end = s.end,
         step = s.step_length,
         seed = r.seed,
+        options = options(s),
     )
+}
+
+/// The recipe's further SUMO options as a `<processing>` section (SUMO reads an option in any
+/// section), or nothing.
+fn options(s: &crate::recipe::Simulation) -> String {
+    // Validated with the recipe: every option is a name and a value a .sumocfg can hold.
+    let pairs = s.option_pairs().unwrap_or_default();
+    if pairs.is_empty() {
+        return String::new();
+    }
+    let mut text = String::from("    <processing>\n");
+    for (name, value) in pairs {
+        text.push_str(&format!("        <{name} value=\"{value}\"/>\n"));
+    }
+    text.push_str("    </processing>\n");
+    text
 }
 
 fn expect_file(tool: &str, path: &Path) -> Result<(), NetworkError> {

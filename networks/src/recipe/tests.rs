@@ -201,3 +201,52 @@ fn load_takes_names_and_paths() {
     let e = Recipe::load("sf-south").unwrap_err();
     assert!(matches!(e, NetworkError::UnknownNetwork { .. }), "{e}");
 }
+
+#[test]
+fn simulation_options_are_name_value_pairs_and_a_bare_option_is_a_switch() {
+    let text = MINIMAL.replace(
+        "step_length = 1\n",
+        "step_length = 1\noptions = [\"--time-to-teleport\", \"180\", \"--ignore-junction-blocker=15\", \"--no-internal-links\", \"--device.rerouting.probability\", \"1\"]\n",
+    );
+    let r = Recipe::parse(&text, "toy.toml").unwrap();
+    assert_eq!(
+        r.simulation.option_pairs().unwrap(),
+        vec![
+            ("time-to-teleport".to_string(), "180".to_string()),
+            ("ignore-junction-blocker".to_string(), "15".to_string()),
+            ("no-internal-links".to_string(), "true".to_string()),
+            ("device.rerouting.probability".to_string(), "1".to_string()),
+        ]
+    );
+}
+
+#[test]
+fn simulation_options_the_sumocfg_sets_or_that_are_not_options_are_refused() {
+    let with = |opts: &str| {
+        MINIMAL.replace(
+            "step_length = 1\n",
+            &format!("step_length = 1\noptions = {opts}\n"),
+        )
+    };
+    assert!(problem(&with("[\"--end\", \"50\"]")).contains("--end is set from the recipe"));
+    assert!(problem(&with("[\"--seed\", \"3\"]")).contains("--seed is set from the recipe"));
+    assert!(problem(&with("[\"-e\", \"50\"]")).contains("\"-e\" is not a SUMO option"));
+    assert!(problem(&with("[\"180\"]")).contains("\"180\" is not a SUMO option"));
+    assert!(problem(&with("[\"--a\", \"1\", \"--a\", \"2\"]")).contains("--a is given twice"));
+    assert!(problem(&with("[\"--x\", \"a\\\"b\"]")).contains("a .sumocfg cannot hold"));
+}
+
+#[test]
+fn a_recipe_without_simulation_options_has_the_same_canonical_text() {
+    // The build key hashes the canonical text: recipes without options keep their key.
+    let r = Recipe::parse(MINIMAL, "toy.toml").unwrap();
+    assert!(r.simulation.options.is_empty());
+    assert!(
+        !r.canonical().contains("options = []\n[simulation]"),
+        "{}",
+        r.canonical()
+    );
+    let sim = r.canonical();
+    let sim = &sim[sim.find("[simulation]").unwrap()..];
+    assert!(!sim.contains("options"), "{sim}");
+}
