@@ -350,6 +350,16 @@ impl<L: LocalLayer> PlanningAgent<L> {
             vertices: self.graph.num_remaining(),
             found: self.plan.is_some(),
         });
+        if let Some(s) = self.searches.last() {
+            tracing::debug!(
+                time = s.time,
+                ms = s.seconds * 1e3,
+                expansions = s.expansions,
+                vertices = s.vertices,
+                found = s.found,
+                "global search"
+            );
+        }
         self.counters.replans += 1;
         self.last_plan = self.now;
         self.replan = false;
