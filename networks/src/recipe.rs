@@ -12,10 +12,11 @@ use serde::{Deserialize, Serialize};
 use crate::error::NetworkError;
 
 /// The built-in recipes: (name, embedded TOML text). `grid` first: it is the default.
-const BUILTIN: [(&str, &str); 3] = [
+const BUILTIN: [(&str, &str); 4] = [
     ("grid", include_str!("../recipes/grid.toml")),
     ("sf-north", include_str!("../recipes/sf-north.toml")),
     ("sf-fidi", include_str!("../recipes/sf-fidi.toml")),
+    ("sf-city", include_str!("../recipes/sf-city.toml")),
 ];
 
 /// The name of the default network (generated locally, needs no data file).

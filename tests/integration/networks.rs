@@ -152,6 +152,50 @@ fn sf_fidi_builds_and_simulates_600_s() {
     );
 }
 
+/// sf-city: at least 8,000 trips departing over 1.5 hours, the recipe's SUMO options in its
+/// `.sumocfg`, and a first 600 s that flows. (Its peak of 2,000+ cars at once, late in the
+/// 1.5 hours, is measured in networks/README.md rather than simulated here.)
+#[test]
+fn sf_city_builds_8000_trips_over_1_5_hours() {
+    if !crate::support::osm_data("sf-city") {
+        return;
+    }
+    let Some(sumo) = crate::support::sumo() else {
+        return;
+    };
+    let recipe = Recipe::builtin("sf-city").expect("built-in recipe");
+    let cache = tempfile::tempdir().expect("tempdir");
+    let net = build(&sumo, &recipe, cache.path());
+    assert!(net.stats.vehicles >= 8000, "{}", net.stats);
+    let routes = std::fs::read_to_string(&net.route_file).expect("route file");
+    let departs: Vec<f64> = routes
+        .lines()
+        .filter(|l| l.trim_start().starts_with("<vehicle "))
+        .filter_map(|l| {
+            let rest = &l[l.find(" depart=\"")? + 9..];
+            rest[..rest.find('"')?].parse().ok()
+        })
+        .collect();
+    assert_eq!(departs.len(), net.stats.vehicles);
+    let (first, last) = (departs[0], departs[departs.len() - 1]);
+    assert!(
+        first < 60.0 && (5300.0..5400.0).contains(&last),
+        "{first} .. {last}"
+    );
+    let cfg = std::fs::read_to_string(&net.sumocfg).expect("sumocfg");
+    for line in [
+        "<end value=\"5400\"/>",
+        "<ignore-junction-blocker value=\"15\"/>",
+        "<time-to-teleport value=\"180\"/>",
+    ] {
+        assert!(cfg.contains(line), "{line} missing from:\n{cfg}");
+    }
+    let run = simulate(&sumo, &net, 600);
+    eprintln!("sf-city: {} | 600 s: {run:?}", net.stats);
+    assert!(run.inserted > 700 && run.max_running > 500, "{run:?}");
+    assert!(run.teleports * 50 < run.inserted, "gridlock: {run:?}");
+}
+
 fn files(net: &BuiltNetwork) -> Vec<(String, Vec<u8>)> {
     let names = [&net.net_file, &net.route_file, &net.sumocfg];
     names
@@ -250,7 +294,10 @@ fn unknown_network_name_lists_the_known_ones() {
         .expect("run dreamr");
     assert_clear_failure(
         &out,
-        &["unknown network \"atlantis\"", "grid, sf-north, sf-fidi"],
+        &[
+            "unknown network \"atlantis\"",
+            "grid, sf-north, sf-fidi, sf-city",
+        ],
     );
 }
 

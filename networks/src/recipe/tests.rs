@@ -35,7 +35,7 @@ fn problem(text: &str) -> String {
 #[test]
 fn every_builtin_parses_and_is_named_like_its_file() {
     assert_eq!(list()[0], DEFAULT_NETWORK);
-    assert_eq!(list(), vec!["grid", "sf-north", "sf-fidi"]);
+    assert_eq!(list(), vec!["grid", "sf-north", "sf-fidi", "sf-city"]);
     for name in list() {
         let r = Recipe::builtin(name).unwrap();
         assert_eq!(r.name, name);
@@ -45,7 +45,7 @@ fn every_builtin_parses_and_is_named_like_its_file() {
 
 #[test]
 fn osm_recipes_carry_bbox_and_odbl_attribution() {
-    for name in ["sf-north", "sf-fidi"] {
+    for name in ["sf-north", "sf-fidi", "sf-city"] {
         let r = Recipe::builtin(name).unwrap();
         assert!(r.bbox().is_some(), "{name} has no bbox");
         assert_eq!(r.attribution.as_deref(), Some(crate::OSM_ATTRIBUTION));
@@ -91,7 +91,7 @@ fn canonical_form_ignores_comments_and_layout() {
 fn unknown_name_lists_the_known_ones() {
     let e = Recipe::builtin("atlantis").unwrap_err().to_string();
     assert!(
-        e.contains("atlantis") && e.contains("grid, sf-north, sf-fidi"),
+        e.contains("atlantis") && e.contains("grid, sf-north, sf-fidi, sf-city"),
         "{e}"
     );
 }
