@@ -35,7 +35,7 @@ fn problem(text: &str) -> String {
 #[test]
 fn every_builtin_parses_and_is_named_like_its_file() {
     assert_eq!(list()[0], DEFAULT_NETWORK);
-    assert_eq!(list(), vec!["grid", "sf-north", "sf-fidi"]);
+    assert_eq!(list(), vec!["grid", "sf-north", "sf-fidi", "sf-city"]);
     for name in list() {
         let r = Recipe::builtin(name).unwrap();
         assert_eq!(r.name, name);
@@ -45,7 +45,7 @@ fn every_builtin_parses_and_is_named_like_its_file() {
 
 #[test]
 fn osm_recipes_carry_bbox_and_odbl_attribution() {
-    for name in ["sf-north", "sf-fidi"] {
+    for name in ["sf-north", "sf-fidi", "sf-city"] {
         let r = Recipe::builtin(name).unwrap();
         assert!(r.bbox().is_some(), "{name} has no bbox");
         assert_eq!(r.attribution.as_deref(), Some(crate::OSM_ATTRIBUTION));
@@ -91,7 +91,7 @@ fn canonical_form_ignores_comments_and_layout() {
 fn unknown_name_lists_the_known_ones() {
     let e = Recipe::builtin("atlantis").unwrap_err().to_string();
     assert!(
-        e.contains("atlantis") && e.contains("grid, sf-north, sf-fidi"),
+        e.contains("atlantis") && e.contains("grid, sf-north, sf-fidi, sf-city"),
         "{e}"
     );
 }
@@ -200,4 +200,53 @@ fn load_takes_names_and_paths() {
     assert!(matches!(e, NetworkError::Recipe { .. }), "{e}");
     let e = Recipe::load("sf-south").unwrap_err();
     assert!(matches!(e, NetworkError::UnknownNetwork { .. }), "{e}");
+}
+
+#[test]
+fn simulation_options_are_name_value_pairs_and_a_bare_option_is_a_switch() {
+    let text = MINIMAL.replace(
+        "step_length = 1\n",
+        "step_length = 1\noptions = [\"--time-to-teleport\", \"180\", \"--ignore-junction-blocker=15\", \"--no-internal-links\", \"--device.rerouting.probability\", \"1\"]\n",
+    );
+    let r = Recipe::parse(&text, "toy.toml").unwrap();
+    assert_eq!(
+        r.simulation.option_pairs().unwrap(),
+        vec![
+            ("time-to-teleport".to_string(), "180".to_string()),
+            ("ignore-junction-blocker".to_string(), "15".to_string()),
+            ("no-internal-links".to_string(), "true".to_string()),
+            ("device.rerouting.probability".to_string(), "1".to_string()),
+        ]
+    );
+}
+
+#[test]
+fn simulation_options_the_sumocfg_sets_or_that_are_not_options_are_refused() {
+    let with = |opts: &str| {
+        MINIMAL.replace(
+            "step_length = 1\n",
+            &format!("step_length = 1\noptions = {opts}\n"),
+        )
+    };
+    assert!(problem(&with("[\"--end\", \"50\"]")).contains("--end is set from the recipe"));
+    assert!(problem(&with("[\"--seed\", \"3\"]")).contains("--seed is set from the recipe"));
+    assert!(problem(&with("[\"-e\", \"50\"]")).contains("\"-e\" is not a SUMO option"));
+    assert!(problem(&with("[\"180\"]")).contains("\"180\" is not a SUMO option"));
+    assert!(problem(&with("[\"--a\", \"1\", \"--a\", \"2\"]")).contains("--a is given twice"));
+    assert!(problem(&with("[\"--x\", \"a\\\"b\"]")).contains("a .sumocfg cannot hold"));
+}
+
+#[test]
+fn a_recipe_without_simulation_options_has_the_same_canonical_text() {
+    // The build key hashes the canonical text: recipes without options keep their key.
+    let r = Recipe::parse(MINIMAL, "toy.toml").unwrap();
+    assert!(r.simulation.options.is_empty());
+    assert!(
+        !r.canonical().contains("options = []\n[simulation]"),
+        "{}",
+        r.canonical()
+    );
+    let sim = r.canonical();
+    let sim = &sim[sim.find("[simulation]").unwrap()..];
+    assert!(!sim.contains("options"), "{sim}");
 }
