@@ -27,13 +27,19 @@ use std::time::Duration;
 /// The SUMO seed of every calibration pass: fixed, and far from the small seeds runs use.
 pub const CALIBRATION_SEED: u64 = 271_828_182;
 
-/// The sources whose code decides what the ETA model learns: a prior is keyed by their bytes.
-pub const MODEL_SOURCES: [&str; 5] = [
+/// The sources whose code decides what the ETA model learns (the feed's stepping and reads, the
+/// fleet's observations, the stops' dwell kept out of span times, the learning itself): a
+/// prior is keyed by their bytes.
+pub const MODEL_SOURCES: [&str; 9] = [
     include_str!("travel_times.rs"),
+    include_str!("fleet.rs"),
     include_str!("fleet/step.rs"),
     include_str!("fleet/car.rs"),
-    include_str!("fleet.rs"),
+    include_str!("fleet/rows.rs"),
+    include_str!("feed_core.rs"),
     include_str!("feed_core/queries.rs"),
+    include_str!("feed_core/stops.rs"),
+    include_str!("waypoints/stops.rs"),
 ];
 
 /// The file format's name and version.

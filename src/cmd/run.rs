@@ -773,7 +773,7 @@ fn make_agent(
     match kind {
         AgentKind::Rhc => return Ok(Box::new(RhcAgent::new(params, alpha, config, start, goal))),
         AgentKind::Hover => return Ok(Box::new(dreamr_planner::agent::HoverAgent)),
-        _ => {}
+        AgentKind::Hhp | AgentKind::Direct => {}
     }
     crate::interrupt::stage("solving or loading the policies");
     let cache = super::policy_cache(super::policy_cache_dir());
@@ -795,10 +795,11 @@ fn make_agent(
     });
     bar.finish_and_clear();
     let set = Arc::new(set.context("solving the policies (`dreamr policies build` caches them)")?);
-    Ok(match kind {
-        AgentKind::Hhp | AgentKind::Rhc => Box::new(HhpAgent::new(set, config, start, goal)),
-        AgentKind::Direct => Box::new(dreamr_planner::agent::DirectAgent::new(set, goal, seed)),
-        AgentKind::Hover => Box::new(dreamr_planner::agent::HoverAgent),
+    // RHC and hover returned above: the agents that fly with the policies.
+    Ok(if kind == AgentKind::Direct {
+        Box::new(dreamr_planner::agent::DirectAgent::new(set, goal, seed))
+    } else {
+        Box::new(HhpAgent::new(set, config, start, goal))
     })
 }
 

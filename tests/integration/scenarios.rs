@@ -223,6 +223,15 @@ fn pass_time(eps: &[Epoch], id: &str, x: f64) -> Option<f64> {
     None
 }
 
+/// The ETA epoch `e` gives for car `car`'s waypoint `wp`.
+fn eta_of(e: &Epoch, car: &str, wp: u32) -> f64 {
+    let route = e
+        .car(car)
+        .and_then(|c| c.route.as_ref())
+        .expect("the car's route");
+    route.iter().find(|w| w.id == wp).expect("the waypoint").eta
+}
+
 #[test]
 fn a_buss_eta_past_a_stop_includes_its_dwell() {
     let Some(sumo) = crate::support::sumo() else {
@@ -273,14 +282,7 @@ fn a_buss_eta_past_a_stop_includes_its_dwell() {
         eps.iter().find(|e| e.time == at_stop).unwrap(),
     ] {
         let car = e.car(bus).unwrap();
-        let eta = car
-            .route
-            .as_ref()
-            .unwrap()
-            .iter()
-            .find(|w| w.id == wp.id)
-            .unwrap()
-            .eta;
+        let eta = eta_of(e, bus, wp.id);
         assert!(
             (eta - passed).abs() < 3.0,
             "at {} s (bus at x {}): eta {eta} s, passed {passed} s",
@@ -289,14 +291,7 @@ fn a_buss_eta_past_a_stop_includes_its_dwell() {
         );
     }
     let car = last_before.car(bus).unwrap();
-    let eta = car
-        .route
-        .as_ref()
-        .unwrap()
-        .iter()
-        .find(|w| w.id == wp.id)
-        .unwrap()
-        .eta;
+    let eta = eta_of(last_before, bus, wp.id);
     let free_flow = (wp.pos[0] - car.pos[0]) / limit;
     assert!(
         eta - last_before.time >= free_flow + 20.0,

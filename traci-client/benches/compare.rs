@@ -371,6 +371,21 @@ fn step_batched(cl: &mut Client, b: &mut Batch) -> Result<(usize, f64), BoxErr> 
     Ok((ids.len(), sum))
 }
 
+/// The step's departures and arrivals from the simulation subscription in `res` (none when SUMO
+/// sent no simulation result).
+fn departed_arrived(res: &SubscriptionResults) -> Result<(Vec<String>, Vec<String>), BoxErr> {
+    let sim = res
+        .find(Domain::SIMULATION.subscribe_response, "")
+        .and_then(|s| s.object());
+    Ok(match sim {
+        Some(o) => (
+            o.get(simulation::DEPARTED_IDS)?.to_vec(),
+            o.get(simulation::ARRIVED_IDS)?.to_vec(),
+        ),
+        None => (Vec::new(), Vec::new()),
+    })
+}
+
 /// One round trip: subscribe last step's departures, step, read every vehicle's result.
 fn step_varsubs(cl: &mut Client, b: &mut Batch) -> Result<(usize, f64), BoxErr> {
     let reply = cl.step_with(b, 0.0)?;
@@ -388,16 +403,7 @@ fn step_varsubs(cl: &mut Client, b: &mut Batch) -> Result<(usize, f64), BoxErr> 
             n += 1;
         }
     }
-    let sim = res
-        .find(Domain::SIMULATION.subscribe_response, "")
-        .and_then(|s| s.object());
-    let (departed, arrived) = match sim {
-        Some(o) => (
-            o.get(simulation::DEPARTED_IDS)?.to_vec(),
-            o.get(simulation::ARRIVED_IDS)?.to_vec(),
-        ),
-        None => (Vec::new(), Vec::new()),
-    };
+    let (departed, arrived) = departed_arrived(res)?;
     b.clear();
     for id in &departed {
         b.subscribe(Domain::VEHICLE, id, &VARS);

@@ -39,17 +39,6 @@ struct Figures {
     own_cpu: f64,
 }
 
-/// Time the threads of process `pid` have run so far (ns; 0 once it is gone).
-fn run_ns(pid: u32) -> u64 {
-    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
-        return 0;
-    };
-    tasks
-        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("schedstat")).ok())
-        .filter_map(|s| s.split_whitespace().next()?.parse::<u64>().ok())
-        .sum()
-}
-
 /// The descendants of `pid` whose command is `sumo`.
 fn sumo_descendants(pid: u32, out: &mut Vec<u32>) {
     let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else {
@@ -99,11 +88,11 @@ fn sampled(mut cmd: Command, sumo_is_child: bool) -> Result<Figures, String> {
         if sumo_is_child {
             kids.push(pid);
         } else {
-            own = own.max(run_ns(pid));
+            own = own.max(crate::process_run_ns(pid));
             sumo_descendants(pid, &mut kids);
         }
         for k in kids {
-            let ns = run_ns(k);
+            let ns = crate::process_run_ns(k);
             match sumo.iter_mut().find(|s| s.0 == k) {
                 Some(s) => s.1 = s.1.max(ns),
                 None => sumo.push((k, ns)),
@@ -182,16 +171,16 @@ impl Setup {
             ..FeedConfig::default()
         };
         let me = std::process::id();
-        let (t, own0) = (Instant::now(), run_ns(me));
+        let (t, own0) = (Instant::now(), crate::process_run_ns(me));
         let mut feed = SumoFeed::start(&self.sumo, &self.cfg, self.net.clone(), config)
             .map_err(|e| e.to_string())?;
         while feed.next_epoch().map_err(|e| e.to_string())?.is_some() {}
-        let sumo = run_ns(feed.sumo_pid());
+        let sumo = crate::process_run_ns(feed.sumo_pid());
         feed.close().map_err(|e| e.to_string())?;
         Ok(Figures {
             wall: t.elapsed().as_secs_f64(),
             sumo_cpu: sumo as f64 / 1e9,
-            own_cpu: run_ns(me).saturating_sub(own0) as f64 / 1e9,
+            own_cpu: crate::process_run_ns(me).saturating_sub(own0) as f64 / 1e9,
         })
     }
 }

@@ -492,16 +492,7 @@ impl State {
                 let res = reply.results;
                 let veh = Domain::VEHICLE.subscribe_response;
                 let n = res.iter().filter(|s| s.response() == veh).count();
-                let sim = res
-                    .find(Domain::SIMULATION.subscribe_response, "")
-                    .and_then(|s| s.object());
-                let (departed, arrived) = match sim {
-                    Some(o) => (
-                        o.get(simulation::DEPARTED_IDS)?.to_vec(),
-                        o.get(simulation::ARRIVED_IDS)?.to_vec(),
-                    ),
-                    None => (Vec::new(), Vec::new()),
-                };
+                let (departed, arrived) = super::departed_arrived(res)?;
                 self.batch.clear();
                 for id in departed {
                     self.batch.subscribe(Domain::VEHICLE, &id, v);
